@@ -1,0 +1,1 @@
+"""PID, SMC and ARSMC control laws kept free of ROS, and the nodes hosting them."""
