@@ -1,0 +1,220 @@
+"""Exact zero-order-hold stepping of the linear part, with Coulomb events located in each substep.
+
+Over a step of length h with the input held, ``x(h) = Phi(h) x + Gamma(h) u`` is exact, where
+``Phi`` and ``Gamma`` come from one matrix exponential of the augmented matrix ``[[A, B], [0, 0]]``
+(precomputed per step size). Nonlinear resistor efforts enter as extra held inputs:
+
+* Coulomb elements (``effort = level * sign(flow)``) are piecewise constant, hence exact while the
+  flow keeps its sign. A sign change inside a substep is located by root finding on the exact
+  solution; there the element either sticks (the flow is held at zero by projecting the dynamics
+  onto ``flow = 0`` while the needed friction stays within ``level``) or slips the other way.
+  Breakaway from sticking is located the same way. The result is exact up to the root-finding
+  tolerance, as long as at most one event per element falls in a substep; a second one is handled
+  at the next substep boundary, which bounds the extra error in the element's momentum state by
+  ``level * |effort_gain| * h_sub``.
+* Other static laws are held at their value at the start of each substep (explicit, first order):
+  the local error is bounded by ``0.5 * h_sub * |d effort / d flow| * |d flow / dt| * h_sub``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import brentq
+
+from motor_sim.statespace import StateEquations
+
+_ROOT_XTOL = 1e-15
+
+
+def zoh_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(Phi, Gamma)`` of the exact zero-order-hold discretisation over ``h`` seconds."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = expm(M * h)
+    return E[:n, :n], E[:n, n:]
+
+
+@dataclass
+class _Coulomb:
+    index: int
+    level: float
+    flow_state: np.ndarray
+    flow_input: np.ndarray
+    gain: np.ndarray
+    gain_flow: float
+
+
+class ExactStepper:
+    """Advances state equations by ``period`` seconds with the inputs held, in ``substeps`` parts.
+
+    Parameters
+    ----------
+    eqs
+        The state equations to integrate.
+    period
+        Step length in seconds (> 0): the publish and control period.
+    substeps
+        Number of equal substeps per period used for the nonlinear elements (>= 1). Without
+        nonlinear elements the step is exact whatever this value.
+    """
+
+    def __init__(self, eqs: StateEquations, period: float, substeps: int = 1) -> None:
+        if not period > 0.0 or not np.isfinite(period):
+            raise ValueError(f"period: must be a finite number > 0 s, got {period!r}")
+        if substeps < 1:
+            raise ValueError(f"substeps: must be >= 1, got {substeps!r}")
+        self.eqs = eqs
+        self.period = float(period)
+        n_nl = len(eqs.nonlinear)
+        self.substeps = substeps if n_nl else 1
+        self.h_sub = self.period / self.substeps
+        G = np.column_stack([r.effort_gain for r in eqs.nonlinear]) if n_nl else np.zeros((eqs.n_states, 0))
+        self._B_all = np.hstack([eqs.B, G])
+        self._phi, self._gamma = zoh_matrices(eqs.A, self._B_all, self.h_sub)
+        self._full_substep = {frozenset(): (self._phi, self._gamma)}
+        self._coulomb = [
+            _Coulomb(i, float(r.coulomb_level), r.flow_state, r.flow_input, r.effort_gain,
+                     float(r.flow_state @ r.effort_gain))
+            for i, r in enumerate(eqs.nonlinear)
+            if r.coulomb_level is not None
+        ]
+        self._n_inputs = len(eqs.input_names)
+        self._other = [i for i, r in enumerate(eqs.nonlinear) if r.coulomb_level is None]
+        self._projected: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = {}
+        # Per Coulomb element: +1 or -1 while slipping in that direction, 0 while stuck.
+        self.mode: dict[int, int] = {}
+        self.events = 0
+
+    def reset(self) -> None:
+        """Forget the stick/slip modes (call when the state is set from outside)."""
+        self.mode.clear()
+        self.events = 0
+
+    # -- linear pieces --------------------------------------------------------------------------
+    def _flow(self, c: _Coulomb, x: np.ndarray, u: np.ndarray) -> float:
+        return float(c.flow_state @ x + c.flow_input @ u)
+
+    def _dynamics(self, stuck: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` with the flows of the ``stuck`` elements held at zero by their friction.
+
+        The projector ``P = I - G (F G)^-1 F`` removes the friction direction, so the (unknown)
+        sticking friction drops out of the dynamics.
+        """
+        if not stuck:
+            return self.eqs.A, self._B_all
+        if stuck not in self._projected:
+            cs = [c for c in self._coulomb if c.index in stuck]
+            F = np.vstack([c.flow_state for c in cs])
+            Gs = np.column_stack([c.gain for c in cs])
+            P = np.eye(self.eqs.n_states) - Gs @ np.linalg.solve(F @ Gs, F)
+            self._projected[stuck] = (P @ self.eqs.A, P @ self._B_all)
+        return self._projected[stuck]
+
+    def _advance(self, x: np.ndarray, v: np.ndarray, h: float, stuck: frozenset[int]) -> np.ndarray:
+        """Exact solution after ``h`` s from ``x`` with the extended input ``v`` held."""
+        if h == self.h_sub:
+            if stuck not in self._full_substep:
+                self._full_substep[stuck] = zoh_matrices(*self._dynamics(stuck), h)
+            phi, gamma = self._full_substep[stuck]
+        else:
+            phi, gamma = zoh_matrices(*self._dynamics(stuck), h)
+        return phi @ x + gamma @ v
+
+    def _needed_friction(self, c: _Coulomb, x: np.ndarray, v: np.ndarray) -> float:
+        """Effort of element ``c`` that keeps its flow rate at zero (the sticking friction)."""
+        v_free = v.copy()
+        v_free[self._n_inputs + c.index] = 0.0
+        drive = float(c.flow_state @ (self.eqs.A @ x + self._B_all @ v_free))
+        return -drive / c.gain_flow
+
+    # -- one substep -----------------------------------------------------------------------------
+    def _extended_input(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Inputs followed by the held nonlinear efforts (zero for stuck Coulomb elements)."""
+        v = np.concatenate([u, np.zeros(len(self.eqs.nonlinear))])
+        for i in self._other:
+            nl = self.eqs.nonlinear[i]
+            v[self._n_inputs + i] = float(nl.law(np.asarray(nl.flow_state @ x + nl.flow_input @ u)))
+        for c in self._coulomb:
+            v[self._n_inputs + c.index] = c.level * self.mode[c.index]
+        return v
+
+    def _settle(self, c: _Coulomb, x: np.ndarray, u: np.ndarray) -> int:
+        """Mode of an element whose flow is zero: stuck if friction can hold it, else slipping."""
+        v = self._extended_input(x, u)
+        needed = self._needed_friction(c, x, v)
+        return 0 if abs(needed) <= c.level else int(np.sign(needed))
+
+    def _first_event(self, x0, v, x_end, h, stuck):
+        """Earliest flow reversal (slipping element) or breakaway (stuck element) in ``(0, h]``."""
+        best = None
+        for c in self._coulomb:
+            direction = self.mode[c.index]
+            if direction == 0:
+                def f(tau: float, c: _Coulomb = c) -> float:
+                    xt = self._advance(x0, v, tau, stuck)
+                    return c.level - abs(self._needed_friction(c, xt, v))
+            else:
+                def f(tau: float, c: _Coulomb = c, d: int = direction) -> float:
+                    return d * self._flow(c, self._advance(x0, v, tau, stuck), v[: self._n_inputs])
+            f_end = f(h)
+            if f_end >= 0.0:
+                continue
+            lo = 0.0
+            if f(lo) <= 0.0:
+                lo = h * 1e-9
+                if f(lo) <= 0.0:
+                    tau = 0.0
+                    if best is None or tau < best[0]:
+                        best = (tau, c)
+                    continue
+            tau = brentq(f, lo, h, xtol=_ROOT_XTOL * h)
+            if best is None or tau < best[0]:
+                best = (tau, c)
+        return best
+
+    def _substep(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        remaining = self.h_sub
+        for _ in range(4 * len(self._coulomb) + 2):
+            v = self._extended_input(x, u)
+            stuck = frozenset(i for i, m in self.mode.items() if m == 0)
+            x_end = self._advance(x, v, remaining, stuck)
+            event = self._first_event(x, v, x_end, remaining, stuck) if self._coulomb else None
+            if event is None:
+                return x_end
+            tau, c = event
+            self.events += 1
+            x = self._advance(x, v, tau, stuck) if tau > 0.0 else x
+            if self.mode[c.index] != 0:
+                # The flow reached zero: remove round-off, then decide between stick and slip.
+                x = x - c.gain * (self._flow(c, x, u) / c.gain_flow)
+                self.mode[c.index] = 0
+                self.mode[c.index] = self._settle(c, x, u)
+            else:
+                v_now = self._extended_input(x, u)
+                self.mode[c.index] = int(np.sign(self._needed_friction(c, x, v_now)))
+            remaining -= tau
+            if remaining <= 0.0:
+                return x
+        v = self._extended_input(x, u)
+        return self._advance(x, v, remaining, frozenset(i for i, m in self.mode.items() if m == 0))
+
+    # -- public ----------------------------------------------------------------------------------
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """State after one period from ``x`` with the input vector ``u`` held over the period."""
+        if not self.eqs.nonlinear:
+            return self._phi @ x + self._gamma @ u
+        for c in self._coulomb:
+            if c.index not in self.mode:
+                flow = self._flow(c, x, u)
+                self.mode[c.index] = int(np.sign(flow)) if flow != 0.0 else 0
+        for c in self._coulomb:
+            if self.mode[c.index] == 0 and self._flow(c, x, u) == 0.0:
+                self.mode[c.index] = self._settle(c, x, u)
+        for _ in range(self.substeps):
+            x = self._substep(x, u)
+        return x

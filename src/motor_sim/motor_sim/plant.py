@@ -1,0 +1,184 @@
+"""The plant core: state equations, exact stepping, voltage saturation and named outputs.
+
+This is what both the ROS node and the in-process loop drive, so both give the same numbers.
+Time is kept as an integer step count; the stamp of step ``k`` is ``k * period_ns`` nanoseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from motor_sim.integrator import ExactStepper
+from motor_sim.statespace import StateEquations
+
+OUTPUT_QUANTITIES = ("theta", "omega", "current", "tach_voltage", "torque")
+INITIAL_QUANTITIES = ("theta", "omega", "current")
+
+
+class PlantError(ValueError):
+    """A plant setting is invalid; the message names the setting, its value and the range."""
+
+
+def period_to_ns(period: float) -> int:
+    """Period in integer nanoseconds; refuses periods that are not a whole number of ns."""
+    if not (isinstance(period, int | float) and math.isfinite(period) and period > 0.0):
+        raise PlantError(f"period: must be a finite number > 0 s, got {period!r}")
+    ns = round(period * 1e9)
+    if ns < 1 or abs(ns - period * 1e9) > 1e-6 * max(1.0, period * 1e9):
+        raise PlantError(f"period: {period!r} s is not a whole number of nanoseconds")
+    return ns
+
+
+@dataclass(frozen=True)
+class PlantSample:
+    """Outputs at one step (SI): stamp in ns, angle rad, speed rad/s, current A, voltages V."""
+
+    step: int
+    stamp_ns: int
+    theta: float
+    omega: float
+    current: float
+    tach_voltage: float
+    torque: float
+    voltage: float
+
+    @property
+    def t(self) -> float:
+        """Simulation time in seconds."""
+        return self.stamp_ns * 1e-9
+
+
+class Plant:
+    """A plant stepped with a held terminal voltage and load torque per period.
+
+    Parameters
+    ----------
+    eqs
+        State equations with inputs ``voltage`` and ``load_torque`` and outputs among
+        :data:`OUTPUT_QUANTITIES` (``theta`` and ``omega`` are required).
+    period
+        Step length in seconds.
+    substeps
+        Substeps per period for nonlinear elements (see :mod:`motor_sim.integrator`).
+    voltage_max
+        Terminal voltage limit in volts; commands are clamped to ``[-voltage_max, voltage_max]``.
+        ``math.inf`` disables saturation.
+    initial
+        Initial values of ``theta`` (rad), ``omega`` (rad/s) and, where modelled, ``current`` (A).
+    """
+
+    def __init__(
+        self,
+        eqs: StateEquations,
+        period: float,
+        substeps: int = 10,
+        voltage_max: float = math.inf,
+        initial: dict[str, float] | None = None,
+    ) -> None:
+        for name in ("theta", "omega"):
+            if name not in eqs.output_names:
+                raise PlantError(f"model: output '{name}' is required, outputs are {eqs.output_names}")
+        for name in ("voltage", "load_torque"):
+            if name not in eqs.input_names:
+                raise PlantError(f"model: input '{name}' is required, inputs are {eqs.input_names}")
+        if not voltage_max > 0.0:
+            raise PlantError(f"voltage_max: must be > 0 V, got {voltage_max!r}")
+        self.eqs = eqs
+        self.period_ns = period_to_ns(period)
+        self.period = self.period_ns * 1e-9
+        self.voltage_max = float(voltage_max)
+        self.stepper = ExactStepper(eqs, self.period, substeps)
+        self._u = np.array([eqs.input_defaults.get(n, 0.0) for n in eqs.input_names], dtype=float)
+        self._i_voltage = eqs.input_index("voltage")
+        self._i_load = eqs.input_index("load_torque")
+        self._rows = {q: eqs.output_index(q) for q in OUTPUT_QUANTITIES if q in eqs.output_names}
+        self.step_index = 0
+        self.rejected_commands = 0
+        self.clamped_commands = 0
+        self.x = np.zeros(eqs.n_states)
+        self.set_initial(initial or {})
+
+    @property
+    def stamp_ns(self) -> int:
+        """Simulation time of the current step in nanoseconds."""
+        return self.step_index * self.period_ns
+
+    @property
+    def has_current(self) -> bool:
+        """Whether the model has an armature current (the inertia model has none)."""
+        return "current" in self._rows
+
+    def has_output(self, quantity: str) -> bool:
+        """Whether the model provides ``quantity`` (one of :data:`OUTPUT_QUANTITIES`)."""
+        return quantity in self._rows
+
+    def set_initial(self, initial: dict[str, float]) -> None:
+        """Set the state from physical initial values; unspecified quantities start at zero."""
+        unknown = sorted(set(initial) - set(INITIAL_QUANTITIES))
+        if unknown:
+            raise PlantError(f"initial: unknown quantity '{unknown[0]}' (known: {INITIAL_QUANTITIES})")
+        names = [q for q in INITIAL_QUANTITIES if q in self._rows]
+        for q in initial:
+            if q not in self._rows:
+                raise PlantError(f"initial.{q}: the model has no output '{q}'")
+        C = self.eqs.C[[self._rows[q] for q in names]]
+        y = np.array([float(initial.get(q, 0.0)) for q in names])
+        x, *_ = np.linalg.lstsq(C, y, rcond=None)
+        if not np.allclose(C @ x, y, rtol=1e-12, atol=1e-15) or np.linalg.matrix_rank(C) < len(x):
+            raise PlantError(f"initial: {names} do not determine the model's states uniquely")
+        self.x = x
+        self.step_index = 0
+        self.stepper.reset()
+
+    def take_state_from(self, other: Plant) -> None:
+        """Continue from another plant's physical state and step (after a parameter change)."""
+        sample = other.sample()
+        initial = {"theta": sample.theta, "omega": sample.omega}
+        if self.has_current and other.has_current:
+            initial["current"] = sample.current
+        self.set_initial(initial)
+        self.step_index = other.step_index
+        self._u = other._u.copy()
+        self.rejected_commands = other.rejected_commands
+        self.clamped_commands = other.clamped_commands
+
+    def saturate(self, voltage_command: float) -> float:
+        """The terminal voltage the drive applies for a command: clamped, never non-finite.
+
+        A non-finite command is rejected and the last applied voltage is held (and counted).
+        """
+        command = float(voltage_command)
+        if not math.isfinite(command):
+            self.rejected_commands += 1
+            return float(self._u[self._i_voltage])
+        applied = min(max(command, -self.voltage_max), self.voltage_max)
+        if applied != command:
+            self.clamped_commands += 1
+        return applied
+
+    def sample(self) -> PlantSample:
+        """Outputs at the current step, with the inputs applied over the previous period."""
+        y = self.eqs.outputs(self.x, self._u)
+        get = {q: float(y[i]) for q, i in self._rows.items()}
+        return PlantSample(
+            step=self.step_index,
+            stamp_ns=self.stamp_ns,
+            theta=get["theta"],
+            omega=get["omega"],
+            current=get.get("current", math.nan),
+            tach_voltage=get.get("tach_voltage", math.nan),
+            torque=get.get("torque", math.nan),
+            voltage=float(self._u[self._i_voltage]),
+        )
+
+    def step(self, voltage_command: float, load_torque: float = 0.0) -> float:
+        """Advance one period with the saturated command held; returns the applied voltage."""
+        applied = self.saturate(voltage_command)
+        self._u[self._i_voltage] = applied
+        self._u[self._i_load] = float(load_torque)
+        self.x = self.stepper.step(self.x, self._u)
+        self.step_index += 1
+        return applied

@@ -1,0 +1,30 @@
+"""Topic names and the message types carried on them: the contract users script against.
+
+common_interfaces has no stamped scalar (ROS policy, ros/common_msgs#49, favours semantic types),
+and a custom interface package would need rosidl and CMake, which the PyPI wheels do not ship.
+Scalar signals therefore travel as ``geometry_msgs/Vector3Stamped`` with the value in ``vector.x``
+(y and z are zero), so every sample carries the simulation time of the step it belongs to.
+"""
+
+CLOCK = "/clock"
+JOINT_STATES = "/joint_states"
+TACH_VOLTAGE = "/motor/tach_voltage"
+CURRENT = "/motor/current"
+VOLTAGE = "/motor/voltage"
+VOLTAGE_COMMAND = "/motor/voltage_command"
+LOAD_TORQUE = "/motor/load_torque"
+DIAGNOSTICS = "/diagnostics"
+PUBLICATION_REPORT = "/servo_sim/publication_report"
+
+OUTPUT_JOINT = "output_shaft"
+
+# Topic -> ROS 2 message type name, for recording and for the README table.
+MESSAGE_TYPES = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    TACH_VOLTAGE: "geometry_msgs/msg/Vector3Stamped",
+    CURRENT: "geometry_msgs/msg/Vector3Stamped",
+    VOLTAGE: "geometry_msgs/msg/Vector3Stamped",
+    VOLTAGE_COMMAND: "geometry_msgs/msg/Vector3Stamped",
+    LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
+}
