@@ -32,31 +32,41 @@ def test_table1_voltage_referred_inertia() -> None:
     assert model.time_constant == pytest.approx(14.7e-3, rel=0.01)
 
 
-def test_gear_efficiency_scales_inertia() -> None:
+def test_gear_efficiency_scales_only_the_load_inertia() -> None:
+    # The rotor's inertia torque acts before the lossy gear, so with no load eta cancels out;
+    # a load inertia is divided by eta.
     lossy = voltage_referred_model({**TABLE_1, "gear_efficiency": 0.8})
-    assert lossy.inertia == pytest.approx(0.0199 / 0.8, rel=2e-3)
+    assert lossy.inertia == pytest.approx(0.0199, rel=2e-3)
+    loaded = voltage_referred_model({**TABLE_1, "gear_efficiency": 0.8, "load_inertia": 1e-3})
+    assert loaded.inertia == pytest.approx(0.0199 + 3.13 * 1e-3 / (0.8 * 81 * 0.0168), rel=2e-3)
 
 
 def _full_motor_speed(params: dict, inductance: float, volts: float, t: np.ndarray) -> np.ndarray:
     """Output speed of ``L i' = V - R i - k n w``, ``J_eq w' = eta n k i - B_eq w`` from rest."""
-    r, k, n, eta = (params[x] for x in ("armature_resistance", "torque_constant", "gear_ratio",
-                                        "gear_efficiency"))
-    j_eq = n**2 * params["rotor_inertia"] + params["load_inertia"]
-    b_eq = n**2 * params["rotor_viscous_friction"] + params["load_viscous_friction"]
+    r, k, n, eta = (
+        params[x]
+        for x in ("armature_resistance", "torque_constant", "gear_ratio", "gear_efficiency")
+    )
+    j_eq = eta * n**2 * params["rotor_inertia"] + params["load_inertia"]
+    b_eq = eta * n**2 * params["rotor_viscous_friction"] + params["load_viscous_friction"]
 
     def f(_t: float, x: np.ndarray) -> list[float]:
         i, w = x
         return [(volts - r * i - k * n * w) / inductance, (eta * n * k * i - b_eq * w) / j_eq]
 
-    soln = solve_ivp(f, (0.0, t[-1]), [0.0, 0.0], method="Radau", t_eval=t, rtol=1e-10,
-                     atol=1e-12)
+    soln = solve_ivp(f, (0.0, t[-1]), [0.0, 0.0], method="Radau", t_eval=t, rtol=1e-10, atol=1e-12)
     assert soln.success, soln.message
     return soln.y[1]
 
 
 def test_first_order_model_matches_full_motor_as_inductance_vanishes() -> None:
-    params = {**TABLE_1, "gear_efficiency": 0.8, "rotor_viscous_friction": 2e-6,
-              "load_inertia": 4e-3, "load_viscous_friction": 5e-3}
+    params = {
+        **TABLE_1,
+        "gear_efficiency": 0.8,
+        "rotor_viscous_friction": 2e-6,
+        "load_inertia": 4e-3,
+        "load_viscous_friction": 5e-3,
+    }
     model = voltage_referred_model(params)
     volts = 12.0
     t = np.linspace(0.0, 5.0 * model.time_constant, 400)

@@ -1,9 +1,10 @@
 """The geared DC motor in the form ``J theta'' = u + d`` with u a voltage (paper section 4.4).
 
 With the inductance neglected (``L di/dt = 0``): ``V = R i + k n omega`` and, at the output shaft,
-``eta n k i = J_eq omega' + B_eq omega`` (``J_eq = n^2 J_m + J_L``, ``B_eq = n^2 B_m + B_L``,
-the gear efficiency eta scaling the motor torque passed to the output, back-EMF constant equal
-to the torque constant in SI units). Eliminating i:
+``eta n k i = J_eq omega' + B_eq omega`` (``J_eq = eta n^2 J_m + J_L``,
+``B_eq = eta n^2 B_m + B_L``: the gear passes eta times the torque the rotor delivers, after its
+own inertia and friction, as in the bond graph; back-EMF constant equal to the torque
+constant). Eliminating i:
 ``V = (R J_eq/(eta n k)) omega' + (R B_eq/(eta n k) + k n) omega``.
 """
 
@@ -82,8 +83,8 @@ def voltage_referred_model(params: Mapping[str, float]) -> VoltageReferredModel:
         raise MotorParameterError(f"gear_efficiency = {eta!r}: must be in (0, 1]")
     j_l = _get(params, "load_inertia", positive=False)
     b_l = _get(params, "load_viscous_friction", positive=False)
-    j_eq = n * n * j_m + j_l
-    b_eq = n * n * b_m + b_l
+    j_eq = eta * n * n * j_m + j_l
+    b_eq = eta * n * n * b_m + b_l
     if j_eq <= 0.0:
         raise MotorParameterError("rotor_inertia, load_inertia: the reflected inertia must be > 0")
     scale = r / (eta * n * k)

@@ -73,15 +73,26 @@ class ExactStepper:
         n_nl = len(eqs.nonlinear)
         self.substeps = substeps if n_nl else 1
         self.h_sub = self.period / self.substeps
-        G = np.column_stack([r.effort_gain for r in eqs.nonlinear]) if n_nl else np.zeros((eqs.n_states, 0))
+        G = (
+            np.column_stack([r.effort_gain for r in eqs.nonlinear])
+            if n_nl
+            else np.zeros((eqs.n_states, 0))
+        )
         self._B_all = np.hstack([eqs.B, G])
         self._phi, self._gamma = zoh_matrices(eqs.A, self._B_all, self.h_sub)
         self._full_substep = {frozenset(): (self._phi, self._gamma)}
+        # A Coulomb element of level zero exerts no effort at all: leave it out.
         self._coulomb = [
-            _Coulomb(i, float(r.coulomb_level), r.flow_state, r.flow_input, r.effort_gain,
-                     float(r.flow_state @ r.effort_gain))
+            _Coulomb(
+                i,
+                float(r.coulomb_level),
+                r.flow_state,
+                r.flow_input,
+                r.effort_gain,
+                float(r.flow_state @ r.effort_gain),
+            )
             for i, r in enumerate(eqs.nonlinear)
-            if r.coulomb_level is not None
+            if r.coulomb_level is not None and r.coulomb_level > 0.0
         ]
         self._n_inputs = len(eqs.input_names)
         self._other = [i for i, r in enumerate(eqs.nonlinear) if r.coulomb_level is None]
@@ -155,12 +166,15 @@ class ExactStepper:
         for c in self._coulomb:
             direction = self.mode[c.index]
             if direction == 0:
+
                 def f(tau: float, c: _Coulomb = c) -> float:
                     xt = self._advance(x0, v, tau, stuck)
                     return c.level - abs(self._needed_friction(c, xt, v))
             else:
+
                 def f(tau: float, c: _Coulomb = c, d: int = direction) -> float:
                     return d * self._flow(c, self._advance(x0, v, tau, stuck), v[: self._n_inputs])
+
             f_end = f(h)
             if f_end >= 0.0:
                 continue
@@ -176,6 +190,15 @@ class ExactStepper:
             if best is None or tau < best[0]:
                 best = (tau, c)
         return best
+
+    def _breakaway_direction(
+        self, c: _Coulomb, x: np.ndarray, v: np.ndarray, h: float, stuck: frozenset[int]
+    ) -> int:
+        """Direction of slip at breakaway: that of the friction needed just after the event."""
+        needed = self._needed_friction(c, x, v)
+        if needed == 0.0 and h > 0.0:
+            needed = self._needed_friction(c, self._advance(x, v, h * 1e-9, stuck), v)
+        return int(np.sign(needed)) or 1
 
     def _substep(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         remaining = self.h_sub
@@ -195,8 +218,7 @@ class ExactStepper:
                 self.mode[c.index] = 0
                 self.mode[c.index] = self._settle(c, x, u)
             else:
-                v_now = self._extended_input(x, u)
-                self.mode[c.index] = int(np.sign(self._needed_friction(c, x, v_now)))
+                self.mode[c.index] = self._breakaway_direction(c, x, v, remaining - tau, stuck)
             remaining -= tau
             if remaining <= 0.0:
                 return x

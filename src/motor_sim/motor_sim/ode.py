@@ -24,17 +24,25 @@ def dc_motor_ode(p: Mapping[str, float]) -> StateEquations:
     """Geared DC motor, eqs (1)-(2) read physically, in (i, omega, theta) at the output shaft.
 
     ``L i' = V - R i - k n omega`` and
-    ``(n^2 J_m + J_L) omega' = eta n k i - (n^2 B_m + B_L) omega - T_L - F_c sign(omega)``.
+    ``(eta n^2 J_m + J_L) omega' = eta n k i - (eta n^2 B_m + B_L) omega - T_L - F_c sign(omega)``.
+    The gear passes ``eta`` times the torque the rotor delivers (``k i`` less the rotor's own
+    inertia and friction torques), so the rotor terms are reflected with ``eta n^2``.
     """
     R, L, k = p["armature_resistance"], p["armature_inductance"], p["torque_constant"]
     n, eta = p["gear_ratio"], p["gear_efficiency"]
-    J = n * n * p["rotor_inertia"] + p["load_inertia"]
-    B = n * n * p["rotor_viscous_friction"] + p["load_viscous_friction"]
+    J = eta * n * n * p["rotor_inertia"] + p["load_inertia"]
+    B = eta * n * n * p["rotor_viscous_friction"] + p["load_viscous_friction"]
     k_t = p["tach_constant"]
     A = np.array([[-R / L, -k * n / L, 0.0], [eta * n * k / J, -B / J, 0.0], [0.0, 1.0, 0.0]])
     Bm = np.array([[1.0 / L, 0.0], [0.0, -1.0 / J], [0.0, 0.0]])
     C = np.array(
-        [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, k_t, 0.0], [eta * n * k, 0.0, 0.0]]
+        [
+            [0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, k_t, 0.0],
+            [eta * n * k, 0.0, 0.0],
+        ]
     )
     friction = NonlinearResistor(
         name="load_coulomb_friction",
@@ -48,7 +56,10 @@ def dc_motor_ode(p: Mapping[str, float]) -> StateEquations:
         state_names=("current", "omega", "theta"),
         input_names=("voltage", "load_torque"),
         output_names=DC_MOTOR_OUTPUTS,
-        A=A, B=Bm, C=C, D=np.zeros((5, 2)),
+        A=A,
+        B=Bm,
+        C=C,
+        D=np.zeros((5, 2)),
         nonlinear=(friction,) if p["load_coulomb_friction"] > 0.0 else (),
         input_defaults={"voltage": 0.0, "load_torque": 0.0},
     )

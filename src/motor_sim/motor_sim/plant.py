@@ -80,7 +80,9 @@ class Plant:
     ) -> None:
         for name in ("theta", "omega"):
             if name not in eqs.output_names:
-                raise PlantError(f"model: output '{name}' is required, outputs are {eqs.output_names}")
+                raise PlantError(
+                    f"model: output '{name}' is required, outputs are {eqs.output_names}"
+                )
         for name in ("voltage", "load_torque"):
             if name not in eqs.input_names:
                 raise PlantError(f"model: input '{name}' is required, inputs are {eqs.input_names}")
@@ -119,7 +121,9 @@ class Plant:
         """Set the state from physical initial values; unspecified quantities start at zero."""
         unknown = sorted(set(initial) - set(INITIAL_QUANTITIES))
         if unknown:
-            raise PlantError(f"initial: unknown quantity '{unknown[0]}' (known: {INITIAL_QUANTITIES})")
+            raise PlantError(
+                f"initial: unknown quantity '{unknown[0]}' (known: {INITIAL_QUANTITIES})"
+            )
         names = [q for q in INITIAL_QUANTITIES if q in self._rows]
         for q in initial:
             if q not in self._rows:

@@ -81,7 +81,9 @@ class Sine:
         w = 2.0 * math.pi * self.frequency
         arg = w * t + self.phase
         a = self.amplitude
-        return Sample(a * math.sin(arg) + self.offset, a * w * math.cos(arg), -a * w * w * math.sin(arg))
+        return Sample(
+            a * math.sin(arg) + self.offset, a * w * math.cos(arg), -a * w * w * math.sin(arg)
+        )
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,9 @@ def parse_profile(spec: Any, where: str = "profile") -> Any:
     allowed = set(cls.__dataclass_fields__)
     unknown = sorted(set(fields) - allowed)
     if unknown:
-        raise ProfileError(f"{where}.{unknown[0]}: unknown key for a {kind} (allowed: {sorted(allowed)})")
+        raise ProfileError(
+            f"{where}.{unknown[0]}: unknown key for a {kind} (allowed: {sorted(allowed)})"
+        )
     kwargs = {k: (None if v is None else _number(fields, k, where)) for k, v in fields.items()}
     try:
         return cls(**kwargs)

@@ -1,0 +1,467 @@
+"""Derivation of state equations from a causal bond graph: symbolic first, then numeric.
+
+Every bond gets an effort and a flow symbol; junction laws, two-port relations and constitutive
+laws form a linear system in them (nonlinear R efforts enter as opaque symbols), which sympy
+solves exactly, algebraic loops included. Derivative-causality storage elements get a provisional
+effort (I) or flow (C) symbol that is then solved from the differentiated rigid constraint, which
+adds the reflected inertia (compliance) to its partner: an effective mass matrix.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+from motor_sim.bondgraph.causality import CausalAssignment, assign_causality
+from motor_sim.bondgraph.elements import (
+    Bond,
+    BondGraphModel,
+    Element,
+    ElementKind,
+    OutputKind,
+    ResistorLaw,
+)
+from motor_sim.bondgraph.errors import BondGraphError, CausalityError
+from motor_sim.bondgraph.expressions import parse_expression
+from motor_sim.statespace import NonlinearResistor, StateEquations
+
+FLOW = sp.Symbol("flow", real=True)
+
+
+@dataclass(frozen=True)
+class SymbolicResistor:
+    """A nonlinear R: ``effort = law(flow)`` with ``flow`` linear in states and inputs."""
+
+    name: str
+    effort: sp.Symbol
+    flow: sp.Expr
+    law: sp.Expr
+    coulomb_level: sp.Expr | None
+
+
+@dataclass(frozen=True, eq=False)
+class SymbolicEquations:
+    """State equations in sympy form: ``x' = rhs(x, u, r)``, ``y = outputs(x, u, r)``.
+
+    ``r`` are the efforts of the nonlinear resistors (``resistors[k].effort``); ``closed_rhs``
+    has them replaced by their laws. Parameters appear as real symbols named as in the model.
+    """
+
+    model: BondGraphModel
+    causality: CausalAssignment
+    parameters: dict[str, sp.Symbol]
+    states: tuple[sp.Symbol, ...]
+    inputs: tuple[sp.Symbol, ...]
+    resistors: tuple[SymbolicResistor, ...]
+    rhs: sp.Matrix
+    outputs: dict[str, sp.Expr]
+    state_units: dict[str, str]
+
+    @property
+    def closed_rhs(self) -> sp.Matrix:
+        """``rhs`` with each nonlinear effort replaced by its law of the flow."""
+        return self.rhs.subs(self._closures())
+
+    def closed_outputs(self) -> dict[str, sp.Expr]:
+        """``outputs`` with each nonlinear effort replaced by its law of the flow."""
+        subs = self._closures()
+        return {k: v.subs(subs) for k, v in self.outputs.items()}
+
+    def _closures(self) -> dict[sp.Symbol, sp.Expr]:
+        """Nonlinear effort symbol -> law(flow expression)."""
+        return {r.effort: r.law.subs(FLOW, r.flow) for r in self.resistors}
+
+    @functools.cached_property
+    def matrices(self) -> dict[str, sp.Matrix]:
+        """Symbolic ``A, B, G, C, D, E, F, H`` of ``x' = Ax + Bu + Gr``, ``y = Cx + Du + Er``."""
+        x, u = sp.Matrix(self.states), sp.Matrix(self.inputs)
+        r = sp.Matrix([res.effort for res in self.resistors])
+        y = sp.Matrix(list(self.outputs.values()))
+        flows = sp.Matrix([res.flow for res in self.resistors])
+
+        def jac(m: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
+            return m.jacobian(v) if len(v) else sp.zeros(len(m), 0)
+
+        return {
+            "A": jac(self.rhs, x),
+            "B": jac(self.rhs, u),
+            "G": jac(self.rhs, r),
+            "C": jac(y, x),
+            "D": jac(y, u),
+            "E": jac(y, r),
+            "F": jac(flows, x),
+            "H": jac(flows, u),
+        }
+
+
+def _sym(name: str) -> sp.Symbol:
+    """Real symbol."""
+    return sp.Symbol(name, real=True)
+
+
+def _ports(model: BondGraphModel, element: str) -> tuple[Bond, Bond]:
+    """Port 1 (bond pointing in) and port 2 (bond pointing out) of a two-port."""
+    bonds = model.bonds_of(element)
+    (p1,) = [b for b in bonds if b.head == element]
+    (p2,) = [b for b in bonds if b.tail == element]
+    return p1, p2
+
+
+@functools.lru_cache(maxsize=32)
+def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
+    """Symbolic state equations of ``model`` (cached per model object).
+
+    Raises
+    ------
+    CausalityError
+        If causality cannot be assigned or a derivative storage cannot be reflected.
+    BondGraphError
+        If a nonlinear R's flow or an output is not linear in states and inputs.
+    """
+    causality = assign_causality(model)
+    params = model.symbols()
+    e = {b.name: _sym(f"e_{b.name}") for b in model.bonds}
+    f = {b.name: _sym(f"f_{b.name}") for b in model.bonds}
+    states: list[sp.Symbol] = []
+    units: dict[str, str] = {}
+    inputs = [_sym(src.input_name or src.name) for src in model.sources()]
+    input_of = {src.name: sym for src, sym in zip(model.sources(), inputs, strict=True)}
+    nl_effort: dict[str, sp.Symbol] = {}
+    pseudo: dict[str, sp.Symbol] = {}
+    dx: dict[sp.Symbol, sp.Expr] = {}
+    eqs: list[sp.Expr] = []
+
+    for el in model.elements.values():
+        bonds = model.bonds_of(el.name)
+        k = el.kind
+        if k.is_junction:
+            eqs.extend(_junction_equations(el, bonds, e, f))
+            continue
+        if k.is_two_port:
+            p1, p2 = _ports(model, el.name)
+            m = el.modulus
+            if k is ElementKind.GY:
+                eqs += [e[p1.name] - m * f[p2.name], e[p2.name] - m * f[p1.name]]
+            else:
+                eta = el.efficiency if el.efficiency is not None else sp.Integer(1)
+                eqs += [f[p1.name] - m * f[p2.name], e[p2.name] - eta * m * e[p1.name]]
+            continue
+        (b,) = bonds
+        s = 1 if b.head == el.name else -1  # element flow (power in) = s * bond flow
+        eb, fb = e[b.name], f[b.name]
+        if k is ElementKind.SE:
+            eqs.append(eb - input_of[el.name])
+        elif k is ElementKind.SF:
+            eqs.append(fb - input_of[el.name])
+        elif k is ElementKind.R:
+            if el.is_nonlinear:
+                if not causality.resistance_causality(el.name):
+                    raise CausalityError(
+                        f"nonlinear R '{el.name}' is in conductance causality; its law needs "
+                        "flow in, effort out",
+                        (el.name,),
+                    )
+                nl_effort[el.name] = _sym(f"e_{el.name}")
+                eqs.append(eb - nl_effort[el.name])
+            else:
+                eqs.append(eb - el.modulus * s * fb)
+        elif k.is_storage:
+            storage = causality.storage[el.name]
+            if storage.integral:
+                if k is ElementKind.I:
+                    x = _sym(f"p_{el.name}")
+                    eqs.append(s * fb - x / el.modulus)
+                    dx[x] = eb
+                    units[x.name] = "momentum (effort * s)"
+                else:
+                    x = _sym(f"q_{el.name}")
+                    eqs.append(eb - x / el.modulus)
+                    dx[x] = s * fb
+                    units[x.name] = "displacement (flow * s)"
+                states.append(x)
+            else:
+                pseudo[el.name] = _sym(f"w_{el.name}")
+                eqs.append((eb if k is ElementKind.I else s * fb) - pseudo[el.name])
+
+    unknowns = [e[b.name] for b in model.bonds] + [f[b.name] for b in model.bonds]
+    solution = _solve(eqs, unknowns, model)
+    dx = {x: sp.expand(v.subs(solution)) for x, v in dx.items()}
+    _reflect(model, causality, pseudo, solution, dx, states, inputs, f, e)
+
+    def flow_of(b: Bond) -> sp.Expr:
+        return sp.expand(solution[f[b.name]])
+
+    resistors = []
+    r_syms = set(nl_effort.values())
+    for name, sym in nl_effort.items():
+        el = model.elements[name]
+        (b,) = model.bonds_of(name)
+        s = 1 if b.head == name else -1
+        flow = flow_of(b) * s
+        loop = sorted(str(v) for v in flow.free_symbols & r_syms)
+        if loop:
+            raise BondGraphError(
+                f"flow of nonlinear R '{name}' depends on nonlinear effort(s) {', '.join(loop)}: "
+                "an algebraic loop through a nonlinear law is not supported"
+            )
+        resistors.append(_resistor(el, sym, flow))
+
+    outputs, extra_states = _outputs(model, solution, e, f, params)
+    for x, rate in extra_states.items():
+        states.append(x)
+        dx[x] = rate
+        units[x.name] = "integral of flow"
+    rhs = sp.Matrix([_tidy(dx[x], [*states, *inputs, *r_syms]) for x in states])
+    outputs = {k: _tidy(v, [*states, *inputs, *r_syms]) for k, v in outputs.items()}
+    result = SymbolicEquations(
+        model=model,
+        causality=causality,
+        parameters=params,
+        states=tuple(states),
+        inputs=tuple(inputs),
+        resistors=tuple(resistors),
+        rhs=rhs,
+        outputs=outputs,
+        state_units=units,
+    )
+    _check_linear(result)
+    return result
+
+
+def _junction_equations(
+    j: Element, bonds: tuple[Bond, ...], e: Mapping[str, sp.Symbol], f: Mapping[str, sp.Symbol]
+) -> list[sp.Expr]:
+    """0-junction: equal efforts, flows sum to zero; 1-junction: the dual."""
+    common, summed = (e, f) if j.kind is ElementKind.ZERO else (f, e)
+    first = bonds[0].name
+    eqs = [common[b.name] - common[first] for b in bonds[1:]]
+    eqs.append(sp.Add(*[(1 if b.head == j.name else -1) * summed[b.name] for b in bonds]))
+    return eqs
+
+
+def _solve(
+    eqs: list[sp.Expr], unknowns: list[sp.Symbol], model: BondGraphModel
+) -> dict[sp.Symbol, sp.Expr]:
+    """Unique solution of the linear bond equations, or an error if singular."""
+    sol = sp.linsolve(eqs, unknowns)
+    if not sol:
+        raise BondGraphError(f"model '{model.name}': bond equations are inconsistent")
+    (values,) = sol
+    mapping = dict(zip(unknowns, values, strict=True))
+    free = sorted({str(s) for v in values for s in v.free_symbols} & {str(u) for u in unknowns})
+    if free:
+        raise BondGraphError(
+            f"model '{model.name}': bond equations are under-determined (free: {', '.join(free)})"
+        )
+    return mapping
+
+
+def _reflect(
+    model: BondGraphModel,
+    causality: CausalAssignment,
+    pseudo: dict[str, sp.Symbol],
+    solution: dict[sp.Symbol, sp.Expr],
+    dx: dict[sp.Symbol, sp.Expr],
+    states: list[sp.Symbol],
+    inputs: list[sp.Symbol],
+    f: Mapping[str, sp.Symbol],
+    e: Mapping[str, sp.Symbol],
+) -> None:
+    """Solve the derivative storages' provisional variables and substitute them (in place).
+
+    For a derivative I, ``e = L d(flow)/dt`` where ``flow = a . x`` rigidly, so
+    ``e = L a . x'``; together these are linear equations in the provisional efforts.
+    """
+    if not pseudo:
+        return
+    eqs = []
+    state_vec = sp.Matrix(states)
+    rate_vec = sp.Matrix([dx[x] for x in states])
+    for name, w in pseudo.items():
+        el = model.elements[name]
+        (b,) = model.bonds_of(name)
+        s = 1 if b.head == name else -1
+        tied = sp.expand(
+            solution[f[b.name]] * s if el.kind is ElementKind.I else solution[e[b.name]]
+        )
+        bad = sorted(str(v) for v in tied.free_symbols - set(states) - set(_params(model)))
+        if bad:
+            raise CausalityError(
+                f"storage element '{name}' is in derivative causality but its "
+                f"{'flow' if el.kind is ElementKind.I else 'effort'} depends on {', '.join(bad)}, "
+                f"not only on states (partner '{causality.storage[name].reflected_into}')",
+                (name,),
+            )
+        grad = sp.Matrix([tied]).jacobian(state_vec)
+        eqs.append(w - el.modulus * (grad * rate_vec)[0])
+    sol = sp.linsolve(eqs, list(pseudo.values()))
+    if not sol:
+        raise CausalityError(
+            f"derivative-causality storage {', '.join(pseudo)} cannot be reflected (singular "
+            "effective mass)",
+            tuple(pseudo),
+        )
+    (values,) = sol
+    subs = dict(zip(pseudo.values(), values, strict=True))
+    for x in list(dx):
+        dx[x] = sp.expand(dx[x].subs(subs))
+    for k in list(solution):
+        solution[k] = sp.expand(solution[k].subs(subs))
+
+
+def _params(model: BondGraphModel) -> list[sp.Symbol]:
+    """Parameter symbols."""
+    return list(model.symbols().values())
+
+
+def _resistor(el: Element, effort: sp.Symbol, flow: sp.Expr) -> SymbolicResistor:
+    """Symbolic description of a nonlinear R element."""
+    if el.law is ResistorLaw.COULOMB:
+        return SymbolicResistor(el.name, effort, flow, el.modulus * sp.sign(FLOW), el.modulus)
+    assert el.law_expression is not None
+    return SymbolicResistor(el.name, effort, flow, el.law_expression, None)
+
+
+def _outputs(
+    model: BondGraphModel,
+    solution: Mapping[sp.Symbol, sp.Expr],
+    e: Mapping[str, sp.Symbol],
+    f: Mapping[str, sp.Symbol],
+    params: Mapping[str, sp.Symbol],
+) -> tuple[dict[str, sp.Expr], dict[sp.Symbol, sp.Expr]]:
+    """Output expressions and the extra states that integrals of flow add."""
+    bonds = {b.name: b for b in model.bonds}
+    raw: dict[str, sp.Expr] = {}
+    extra: dict[sp.Symbol, sp.Expr] = {}
+    pending: dict[str, str] = {}
+    for out in model.outputs:
+        if out.kind is OutputKind.EXPRESSION:
+            pending[out.name] = out.target
+            continue
+        bond = bonds.get(out.target) or model.bonds_of(out.target)[0]
+        var = e if out.kind is OutputKind.EFFORT else f
+        value = sp.expand(solution[var[bond.name]])
+        if out.kind is OutputKind.INTEGRAL_OF_FLOW:
+            x = _sym(out.name)
+            extra[x] = value
+            value = x
+        raw[out.name] = value
+    names = {o.name: _sym(o.name) for o in model.outputs}
+    for _ in range(len(pending) + 1):
+        for name, text in list(pending.items()):
+            expr = parse_expression(
+                text, {**params, **{k: v for k, v in names.items() if k != name}}
+            )
+            used = {str(s) for s in expr.free_symbols} & set(names)
+            if used <= set(raw):
+                raw[name] = sp.expand(expr.subs({names[k]: raw[k] for k in used}))
+                del pending[name]
+    if pending:
+        raise BondGraphError(
+            f"model '{model.name}': output expression(s) {', '.join(pending)} refer to each other "
+            "in a cycle"
+        )
+    ordered = {o.name: raw[o.name] for o in model.outputs}
+    return ordered, extra
+
+
+def _tidy(expr: sp.Expr, variables: list[sp.Symbol]) -> sp.Expr:
+    """Linear combination of ``variables`` with each coefficient factored, for reading."""
+    expr = sp.expand(expr)
+    terms = []
+    for v in variables:
+        c = expr.coeff(v)
+        if c != 0:
+            terms.append(sp.factor(c) * v)
+            expr = sp.expand(expr - c * v)
+    if expr != 0:
+        terms.append(sp.factor(expr))
+    return sp.Add(*terms)
+
+
+def _check_linear(eqs: SymbolicEquations) -> None:
+    """Every rhs and output entry must be linear in states, inputs and nonlinear efforts."""
+    variables = [*eqs.states, *eqs.inputs, *(r.effort for r in eqs.resistors)]
+    vs = set(variables)
+    named = [(str(x), v) for x, v in zip(eqs.states, eqs.rhs, strict=True)]
+    named += [(k, v) for k, v in eqs.outputs.items()]
+    for name, expr in named:
+        for v in variables:
+            if sp.diff(expr, v).free_symbols & vs:
+                raise BondGraphError(
+                    f"model '{eqs.model.name}': '{name}' is not linear in states and inputs"
+                )
+
+
+@dataclass(frozen=True)
+class _Coulomb:
+    """``level * sign(flow)``, a picklable law with a readable repr."""
+
+    level: float
+
+    def __call__(self, flow: np.ndarray) -> np.ndarray:
+        return self.level * np.sign(flow)
+
+
+def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> StateEquations:
+    """Numeric state equations of ``model`` at parameter ``values`` (defaults where omitted).
+
+    Raises
+    ------
+    BondGraphError
+        For unknown parameter names or values outside their ranges (the message names them).
+    """
+    resolved = model.resolve_values(values)
+    sym = derive_symbolic(model)
+    numeric = _numeric_matrices(sym)
+    args = [resolved[n] for n in sym.parameters]
+    mats = {
+        k: np.zeros(shape) if 0 in shape else np.asarray(fn(*args), dtype=float).reshape(shape)
+        for k, (fn, shape) in numeric.items()
+    }
+    subs = {sym.parameters[n]: v for n, v in resolved.items()}
+    resistors = []
+    for k, r in enumerate(sym.resistors):
+        law: Callable[[np.ndarray], np.ndarray]
+        level = None
+        if r.coulomb_level is not None:
+            level = float(r.coulomb_level.subs(subs))
+            law = _Coulomb(level)
+        else:
+            law = sp.lambdify(FLOW, r.law.subs(subs), "numpy")
+        resistors.append(
+            NonlinearResistor(
+                name=r.name,
+                law=law,
+                flow_state=mats["F"][k].copy(),
+                flow_input=mats["H"][k].copy(),
+                effort_gain=mats["G"][:, k].copy(),
+                coulomb_level=level,
+            )
+        )
+    defaults = {src.input_name or src.name: src.default for src in model.sources()}
+    return StateEquations(
+        state_names=tuple(str(x) for x in sym.states),
+        input_names=tuple(str(u) for u in sym.inputs),
+        output_names=tuple(sym.outputs),
+        A=mats["A"],
+        B=mats["B"],
+        C=mats["C"],
+        D=mats["D"],
+        nonlinear=tuple(resistors),
+        output_nonlinear_gain=mats["E"] if resistors else None,
+        input_defaults=defaults,
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _numeric_matrices(
+    sym: SymbolicEquations,
+) -> dict[str, tuple[Callable[..., object], tuple[int, int]]]:
+    """Compiled parameter -> matrix functions (plain float arithmetic, no sympy at run time)."""
+    params = list(sym.parameters.values())
+    return {k: (sp.lambdify(params, m, "numpy"), m.shape) for k, m in sym.matrices.items()}

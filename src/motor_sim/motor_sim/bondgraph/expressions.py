@@ -1,0 +1,59 @@
+"""Safe parsing of the small sympy expressions that model files contain."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import sympy as sp
+from sympy.parsing.sympy_parser import parse_expr
+
+# Names an expression may use besides its own symbols; nothing else of sympy is reachable.
+_FUNCTIONS: dict[str, object] = {
+    "sign": sp.sign,
+    "Abs": sp.Abs,
+    "abs": sp.Abs,
+    "sqrt": sp.sqrt,
+    "exp": sp.exp,
+    "log": sp.log,
+    "tanh": sp.tanh,
+    "atan": sp.atan,
+    "sin": sp.sin,
+    "cos": sp.cos,
+    "Min": sp.Min,
+    "Max": sp.Max,
+    "pi": sp.pi,
+}
+_PARSER_NAMES: dict[str, object] = {
+    "Integer": sp.Integer,
+    "Float": sp.Float,
+    "Rational": sp.Rational,
+    "Symbol": sp.Symbol,
+}
+
+
+class ExpressionError(ValueError):
+    """An expression text that does not parse or uses names it may not use."""
+
+
+def parse_expression(text: str, symbols: Mapping[str, sp.Symbol]) -> sp.Expr:
+    """Parse ``text`` into a sympy expression over ``symbols`` (and a few elementary functions).
+
+    Raises
+    ------
+    ExpressionError
+        If the text is not an expression or names something undefined.
+    """
+    local = {**_FUNCTIONS, **symbols}
+    try:
+        expr = parse_expr(str(text), local_dict=local, global_dict=dict(_PARSER_NAMES))
+    except (SyntaxError, TypeError, ValueError, AttributeError, NameError) as err:
+        raise ExpressionError(f"cannot parse expression {text!r}: {err}") from err
+    if not isinstance(expr, sp.Expr):
+        raise ExpressionError(f"{text!r} is not an arithmetic expression")
+    allowed = set(symbols.values())
+    undefined = sorted(s.name for s in expr.free_symbols if s not in allowed)
+    if undefined:
+        raise ExpressionError(
+            f"undefined name(s) {', '.join(map(repr, undefined))} in expression {text!r}"
+        )
+    return expr

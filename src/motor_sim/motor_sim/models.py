@@ -1,0 +1,84 @@
+"""Model files to state equations: the bond graph (primary) or the hand-written ODE (check)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from motor_sim.bondgraph import BondGraphModel, derive, load_model
+from motor_sim.ode import dc_motor_ode, inertia_ode
+from motor_sim.plant import PlantError
+from motor_sim.statespace import StateEquations
+
+ODE_BY_MODEL: dict[str, Callable[[Mapping[str, float]], StateEquations]] = {
+    "dc_motor": dc_motor_ode,
+    "inertia": inertia_ode,
+}
+
+
+@lru_cache(maxsize=16)
+def _load(path: str, mtime_ns: int) -> BondGraphModel:
+    return load_model(path)
+
+
+def load(path: str | Path) -> BondGraphModel:
+    """The bond graph model in ``path`` (cached while the file is unchanged)."""
+    p = Path(path)
+    try:
+        mtime = p.stat().st_mtime_ns
+    except OSError as err:
+        raise PlantError(f"model_file: cannot read {p} ({err.strerror})") from err
+    return _load(str(p.resolve()), mtime)
+
+
+def check_value(spec: Any, value: Any, label: str) -> float:
+    """``value`` as a float within the parameter's range, else a PlantError naming ``label``."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise PlantError(f"{label}: expected a finite number ({spec.unit}), got {value!r}")
+    value = float(value)
+    low = spec.minimum
+    too_low = low is not None and (value <= low if spec.minimum_exclusive else value < low)
+    too_high = spec.maximum is not None and value > spec.maximum
+    if too_low or too_high:
+        bracket = "(" if spec.minimum_exclusive else "["
+        raise PlantError(
+            f"{label}: {value!r} {spec.unit} is outside {bracket}{low}, {spec.maximum}]"
+        )
+    return value
+
+
+def resolve_values(
+    model: BondGraphModel, overrides: Mapping[str, Any], prefix: str = ""
+) -> dict[str, float]:
+    """The model's defaults with ``overrides`` applied, each checked against its range."""
+    values = model.defaults()
+    for name, value in overrides.items():
+        spec = model.parameters.get(name)
+        if spec is None:
+            raise PlantError(
+                f"{prefix}{name}: model '{model.name}' has no such parameter "
+                f"(known: {sorted(model.parameters)})"
+            )
+        values[name] = check_value(spec, value, prefix + name)
+    return values
+
+
+def equations(
+    path: str | Path, values: Mapping[str, float], kind: str = "bond_graph"
+) -> StateEquations:
+    """State equations of the model in ``path`` for ``values``: ``bond_graph`` or ``ode``."""
+    model = load(path)
+    if kind == "bond_graph":
+        return derive(model, values)
+    if kind == "ode":
+        ode = ODE_BY_MODEL.get(model.name)
+        if ode is None:
+            raise PlantError(
+                f"plant_equations: no hand-written ODE for model '{model.name}' "
+                f"(available: {sorted(ODE_BY_MODEL)})"
+            )
+        return ode(values)
+    raise PlantError(f"plant_equations: {kind!r} is not one of ['bond_graph', 'ode']")

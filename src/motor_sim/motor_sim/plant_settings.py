@@ -1,0 +1,174 @@
+"""The plant's settings: one table of parameters (type, default, range, description) for both the
+ROS node, which declares them with descriptors, and in-process runs, which validate the same way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from motor_sim import models
+from motor_sim.plant import Plant, PlantError, period_to_ns
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One plant parameter: its default, description (with unit) and allowed values."""
+
+    name: str
+    default: Any
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    minimum_exclusive: bool = False
+    choices: tuple[str, ...] = ()
+
+    def check(self, value: Any) -> str | None:
+        """A reason why ``value`` is not allowed, or ``None`` when it is."""
+        kind = type(self.default)
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if type(value) is not kind:
+            return f"{self.name}: expected {kind.__name__}, got {value!r}"
+        if self.choices and value not in self.choices:
+            return f"{self.name}: {value!r} is not one of {list(self.choices)}"
+        if kind in (int, float):
+            if not math.isfinite(value):
+                return f"{self.name}: {value!r} is not finite"
+            low_ok = self.minimum is None or (
+                value > self.minimum if self.minimum_exclusive else value >= self.minimum
+            )
+            high_ok = self.maximum is None or value <= self.maximum
+            if not (low_ok and high_ok):
+                low = "(" if self.minimum_exclusive else "["
+                return f"{self.name}: {value!r} is outside {low}{self.minimum}, {self.maximum}]"
+        return None
+
+
+SETTINGS: tuple[Setting, ...] = (
+    Setting("model_file", "", "Bond graph model YAML (config/models/*.yaml)."),
+    Setting(
+        "plant_equations",
+        "bond_graph",
+        "Equations to simulate: derived from the bond graph "
+        "or the hand-written ODE of the same model.",
+        choices=("bond_graph", "ode"),
+    ),
+    Setting("period", 1e-3, "Step, publish and control period in s.", 1e-6, 1.0),
+    Setting(
+        "substeps", 10, "Substeps per period for nonlinear elements (Coulomb friction).", 1, 100000
+    ),
+    Setting(
+        "timing_mode",
+        "lockstep",
+        "lockstep: wait for the command of each step; realtime: "
+        "wall-clock timer with the latest command held.",
+        choices=("lockstep", "realtime"),
+    ),
+    Setting("duration", 0.0, "Simulated time to run in s; 0 runs until stopped.", 0.0, 1e7),
+    Setting(
+        "voltage_max",
+        12.0,
+        "Terminal voltage limit in V (drive saturation).",
+        0.0,
+        1e6,
+        minimum_exclusive=True,
+    ),
+    Setting("saturation_enabled", True, "Clamp commands to +-voltage_max."),
+    Setting("initial_position", 0.0, "Initial output-shaft angle in rad.", -1e9, 1e9),
+    Setting("initial_velocity", 0.0, "Initial output-shaft speed in rad/s.", -1e6, 1e6),
+    Setting(
+        "initial_current", 0.0, "Initial armature current in A (models with a current).", -1e3, 1e3
+    ),
+    Setting(
+        "load_torque_lockstep",
+        False,
+        "In lockstep, also wait for the load torque stamped "
+        "with each step (set when a node publishes a load profile).",
+    ),
+    Setting(
+        "wait_for_subscribers",
+        0,
+        "Before step 0, wait until /joint_states has this many "
+        "matched subscribers (and every other topic one, the recorder).",
+        0,
+        1000,
+    ),
+    Setting(
+        "startup_timeout",
+        30.0,
+        "Wall time in s to wait for subscribers and the command publisher before giving up.",
+        0.0,
+        3600.0,
+        minimum_exclusive=True,
+    ),
+    Setting(
+        "command_timeout",
+        1.0,
+        "Wall time in s to wait for a command before the drive goes to its safe state.",
+        0.0,
+        3600.0,
+        minimum_exclusive=True,
+    ),
+)
+SETTINGS_BY_NAME = {s.name: s for s in SETTINGS}
+MODEL_PREFIX = "model."
+
+
+@dataclass(frozen=True)
+class PlantSettings:
+    """Validated plant settings plus the model's parameter values (SI)."""
+
+    values: Mapping[str, Any]
+    model_values: Mapping[str, float]
+
+    def __getattr__(self, name: str) -> Any:
+        try:
+            return self.values[name]
+        except KeyError as err:
+            raise AttributeError(name) from err
+
+
+def resolve_settings(params: Mapping[str, Any], base_dir: Path | None = None) -> PlantSettings:
+    """Validate flat parameters (``period``, ``model.gear_ratio``, ...) against the table and model.
+
+    Raises :class:`PlantError` naming the parameter, its value and the allowed range.
+    """
+    values = {s.name: s.default for s in SETTINGS}
+    model_overrides: dict[str, Any] = {}
+    for name, value in params.items():
+        if name.startswith(MODEL_PREFIX):
+            model_overrides[name[len(MODEL_PREFIX) :]] = value
+            continue
+        setting = SETTINGS_BY_NAME.get(name)
+        if setting is None:
+            raise PlantError(f"{name}: unknown plant parameter (known: {sorted(SETTINGS_BY_NAME)})")
+        reason = setting.check(value)
+        if reason:
+            raise PlantError(reason)
+        values[name] = float(value) if isinstance(setting.default, float) else value
+    if not values["model_file"]:
+        raise PlantError("model_file: no model file given")
+    path = Path(values["model_file"])
+    if base_dir is not None and not path.is_absolute():
+        path = base_dir / path
+    values["model_file"] = str(path)
+    period_to_ns(values["period"])
+    model = models.load(path)
+    model_values = models.resolve_values(model, model_overrides, prefix=MODEL_PREFIX)
+    return PlantSettings(values=values, model_values=model_values)
+
+
+def build_plant(settings: PlantSettings) -> Plant:
+    """The plant those settings describe, at its initial state."""
+    eqs = models.equations(settings.model_file, settings.model_values, settings.plant_equations)
+    initial = {"theta": settings.initial_position, "omega": settings.initial_velocity}
+    if "current" in eqs.output_names:
+        initial["current"] = settings.initial_current
+    elif settings.initial_current != 0.0:
+        raise PlantError("initial_current: the model has no armature current")
+    voltage_max = settings.voltage_max if settings.saturation_enabled else math.inf
+    return Plant(eqs, settings.period, settings.substeps, voltage_max, initial)

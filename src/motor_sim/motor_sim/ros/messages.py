@@ -1,0 +1,62 @@
+"""Message types of the loop and conversion between plant samples and messages."""
+
+from __future__ import annotations
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from motor_sim.plant import PlantSample
+
+__all__ = [
+    "Clock",
+    "DiagnosticArray",
+    "DiagnosticStatus",
+    "JointState",
+    "PlantMessages",
+    "Vector3Stamped",
+    "WrenchStamped",
+    "set_stamp",
+    "stamp_ns",
+]
+
+
+def stamp_ns(stamp: Time) -> int:
+    """A builtin_interfaces/Time as integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def set_stamp(stamp: Time, ns: int) -> None:
+    """Write integer nanoseconds into a builtin_interfaces/Time in place."""
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+class PlantMessages:
+    """Reusable messages for one plant step (filled in place to avoid per-step allocation)."""
+
+    def __init__(self, joint_name: str) -> None:
+        self.clock = Clock()
+        self.joint = JointState()
+        self.joint.name = [joint_name]
+        self.tach = Vector3Stamped()
+        self.current = Vector3Stamped()
+        self.voltage = Vector3Stamped()
+
+    def fill(self, s: PlantSample) -> None:
+        """Stamp every message with the step's sim time and copy the sample's values."""
+        for stamp in (
+            self.clock.clock,
+            self.joint.header.stamp,
+            self.tach.header.stamp,
+            self.current.header.stamp,
+            self.voltage.header.stamp,
+        ):
+            set_stamp(stamp, s.stamp_ns)
+        self.joint.position = [s.theta]
+        self.joint.velocity = [s.omega]
+        self.joint.effort = [s.torque]
+        self.tach.vector.x = s.tach_voltage
+        self.current.vector.x = s.current
+        self.voltage.vector.x = s.voltage

@@ -1,0 +1,314 @@
+"""The plant node ``motor_sim``: integrates the motor and publishes its state at simulation time.
+
+Lockstep (default): publish the state of step k, wait for the voltage command stamped with step
+k, advance. Deterministic, and as fast as the loop allows. Realtime: a wall-clock timer advances
+one step per period with the latest command held (zero-order hold).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from motor_sim import topics
+from motor_sim.plant import PlantError, PlantSample
+from motor_sim.plant_settings import (
+    MODEL_PREFIX,
+    SETTINGS,
+    SETTINGS_BY_NAME,
+    build_plant,
+    resolve_settings,
+)
+from motor_sim.ros import messages, qos
+from motor_sim.ros.parameters import declare_model_parameters, declare_settings, parameter_values
+from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
+
+# Settings that shape the run; changing them mid-run would break the step/stamp contract.
+_STRUCTURAL = ("model_file", "plant_equations", "period", "timing_mode")
+
+
+def emit_event(event: str, **fields) -> None:
+    """One JSON line on stdout: how the orchestrator follows progress without another subscriber."""
+    print(json.dumps({"event": event, **fields}), flush=True)
+
+
+class MotorSimNode(Node):
+    """Adapts :class:`motor_sim.plant.Plant` to topics and parameters."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("motor_sim", **kwargs)
+        self._accepting_runtime_changes = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        declare_settings(self, SETTINGS)
+        model_file = self.get_parameter("model_file").value
+        self.settings = resolve_settings({"model_file": model_file, **self._setting_values()})
+        declare_model_parameters(self, self.settings.model_file, MODEL_PREFIX)
+        self.settings = resolve_settings(self._all_values())
+        self.plant = build_plant(self.settings)
+        self._accepting_runtime_changes = True
+        self._rebuild_pending = False
+
+        self._counts: dict[str, int] = {}
+        self._pub_clock = self._publisher(messages.Clock, topics.CLOCK)
+        self._pub_joint = self._publisher(messages.JointState, topics.JOINT_STATES)
+        self._pub_tach = self._publisher(messages.Vector3Stamped, topics.TACH_VOLTAGE)
+        self._pub_current = self._publisher(messages.Vector3Stamped, topics.CURRENT)
+        self._pub_voltage = self._publisher(messages.Vector3Stamped, topics.VOLTAGE)
+        self._pub_report = self.create_publisher(
+            messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
+        )
+        self._commands: dict[int, float] = {}
+        self._latest_command = 0.0
+        self._load_torque = 0.0
+        self._load_torques: dict[int, float] = {}
+        self._sub_command = self.create_subscription(
+            messages.Vector3Stamped, topics.VOLTAGE_COMMAND, self._on_command, qos.LOCKSTEP
+        )
+        self._sub_load = self.create_subscription(
+            messages.WrenchStamped, topics.LOAD_TORQUE, self._on_load_torque, qos.LOCKSTEP
+        )
+        self._msgs = messages.PlantMessages(topics.OUTPUT_JOINT)
+        self.timeouts = 0
+        self.finished = False
+        steps = round(self.settings.duration / self.plant.period)
+        self._last_step = steps if self.settings.duration > 0.0 else None
+        self._progress_every = max(1, steps // 100) if self._last_step else 1000
+        self.get_logger().info(
+            f"model {self.settings.model_file} ({self.settings.plant_equations}), "
+            f"period {self.plant.period} s, {self.settings.timing_mode}, "
+            f"{'until stopped' if self._last_step is None else f'{self._last_step} steps'}"
+        )
+
+    # -- parameters -------------------------------------------------------------------------------
+    def _setting_values(self) -> dict:
+        return {s.name: self.get_parameter(s.name).value for s in SETTINGS}
+
+    def _all_values(self) -> dict:
+        return parameter_values(self)
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate a change as a whole against the settings table and the model's ranges."""
+        if not self._accepting_runtime_changes:
+            return self._validate_declaration(params)
+        proposed = self._all_values()
+        for p in params:
+            if p.name in _STRUCTURAL and p.value != proposed.get(p.name):
+                return SetParametersResult(
+                    successful=False, reason=f"{p.name}: cannot change during a run"
+                )
+            proposed[p.name] = p.value
+        try:
+            resolve_settings(proposed)
+        except (PlantError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        self._rebuild_pending = True
+        return SetParametersResult(successful=True)
+
+    def _validate_declaration(self, params: list[Parameter]) -> SetParametersResult:
+        for p in params:
+            setting = SETTINGS_BY_NAME.get(p.name)
+            reason = setting.check(p.value) if setting is not None else None
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _apply_pending_changes(self) -> None:
+        """Rebuild the plant with new parameters at a step boundary, keeping its physical state."""
+        if not self._rebuild_pending:
+            return
+        self._rebuild_pending = False
+        self.settings = resolve_settings(self._all_values())
+        plant = build_plant(self.settings)
+        plant.take_state_from(self.plant)
+        self.plant = plant
+        self.get_logger().info(f"parameters applied at step {plant.step_index}")
+
+    # -- topics -----------------------------------------------------------------------------------
+    def _publisher(self, msg_type, topic: str):
+        self._counts[topic] = 0
+        return self.create_publisher(msg_type, topic, qos.LOCKSTEP)
+
+    def _on_command(self, msg) -> None:
+        stamp = messages.stamp_ns(msg.header.stamp)
+        self._latest_command = msg.vector.x
+        if stamp >= self.plant.stamp_ns:
+            self._commands[stamp] = msg.vector.x
+
+    def _on_load_torque(self, msg) -> None:
+        self._load_torque = msg.wrench.torque.z
+        stamp = messages.stamp_ns(msg.header.stamp)
+        if stamp >= self.plant.stamp_ns:
+            self._load_torques[stamp] = msg.wrench.torque.z
+
+    def publish_sample(self, sample: PlantSample) -> None:
+        """Publish /clock, then the state topics of one step, all stamped with its sim time."""
+        if sample.step % self._progress_every == 0:
+            emit_event("progress", t=sample.t, step=sample.step)
+        m = self._msgs
+        m.fill(sample)
+        self._pub_clock.publish(m.clock)
+        self._pub_joint.publish(m.joint)
+        self._pub_voltage.publish(m.voltage)
+        counted = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE]
+        if self.plant.has_output("tach_voltage"):
+            self._pub_tach.publish(m.tach)
+            counted.append(topics.TACH_VOLTAGE)
+        if self.plant.has_current:
+            self._pub_current.publish(m.current)
+            counted.append(topics.CURRENT)
+        for topic in counted:
+            self._counts[topic] += 1
+
+    # -- loops ------------------------------------------------------------------------------------
+    def _missing_peers(self) -> list[str]:
+        """What is not yet matched before step 0 (empty when the run may start)."""
+        wanted = self.settings.wait_for_subscribers
+        if wanted == 0:
+            return []
+        missing = []
+        if self._pub_joint.get_subscription_count() < wanted:
+            missing.append(f"{topics.JOINT_STATES} subscribers ({wanted})")
+        for topic, pub in (
+            (topics.CLOCK, self._pub_clock),
+            (topics.VOLTAGE, self._pub_voltage),
+            (topics.TACH_VOLTAGE, self._pub_tach),
+            (topics.CURRENT, self._pub_current),
+        ):
+            if pub.get_subscription_count() < 1:
+                missing.append(f"{topic} subscriber")
+        if self.settings.timing_mode == "lockstep" and self._sub_command.get_publisher_count() < 1:
+            missing.append(f"{topics.VOLTAGE_COMMAND} publisher")
+        if self.settings.load_torque_lockstep and self._sub_load.get_publisher_count() < 1:
+            missing.append(f"{topics.LOAD_TORQUE} publisher")
+        return missing
+
+    def wait_for_peers(self, executor) -> None:
+        """Block until every expected peer is matched, so no step is published to nobody."""
+        deadline = time.monotonic() + self.settings.startup_timeout
+        while missing := self._missing_peers():
+            if time.monotonic() > deadline:
+                raise PlantError(f"startup_timeout: still waiting for {', '.join(missing)}")
+            executor.spin_once(timeout_sec=0.01)
+
+    def _done(self) -> bool:
+        return self._last_step is not None and self.plant.step_index >= self._last_step
+
+    def _inputs_ready(self, stamp: int) -> bool:
+        if stamp not in self._commands:
+            return False
+        return not self.settings.load_torque_lockstep or stamp in self._load_torques
+
+    def _wait_for_command(self, executor, stamp: int) -> float | None:
+        """Spin until the command (and, if required, the load torque) of ``stamp`` arrived."""
+        deadline = time.monotonic() + self.settings.command_timeout
+        while not self._inputs_ready(stamp):
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0 or not rclpy.ok(context=self.context):
+                return None
+            executor.spin_once(timeout_sec=remaining)
+        if self.settings.load_torque_lockstep:
+            self._load_torque = self._load_torques[stamp]
+        return self._commands[stamp]
+
+    def run_lockstep(self, executor) -> None:
+        """Publish step k, wait for its command, advance; until the duration is reached."""
+        while rclpy.ok(context=self.context):
+            self.publish_sample(self.plant.sample())
+            if self._done():
+                break
+            stamp = self.plant.stamp_ns
+            command = self._wait_for_command(executor, stamp)
+            if command is None:
+                self.timeouts += 1
+                if self.timeouts == 1 or self.timeouts % 100 == 0:
+                    self.get_logger().warn(
+                        f"no command for step {self.plant.step_index} within "
+                        f"{self.settings.command_timeout} s: applying 0 V "
+                        f"(timeouts: {self.timeouts})"
+                    )
+                command = 0.0
+            for pending in (self._commands, self._load_torques):
+                for old in [s for s in pending if s <= stamp]:
+                    del pending[old]
+            self.plant.step(command, self._load_torque)
+            self._apply_pending_changes()
+        self.finish()
+
+    def run_realtime(self, executor) -> None:
+        """Advance one step per wall-clock period with the latest command held."""
+        self.publish_sample(self.plant.sample())
+
+        def tick() -> None:
+            if self._done():
+                timer.cancel()
+                self.finished = True
+                return
+            self.plant.step(self._latest_command, self._load_torque)
+            self._apply_pending_changes()
+            self.publish_sample(self.plant.sample())
+
+        timer = self.create_timer(self.plant.period, tick)
+        while rclpy.ok(context=self.context) and not self.finished:
+            executor.spin_once(timeout_sec=0.1)
+        self.finish()
+
+    def finish(self) -> None:
+        """Report what was published and wait until reliable subscribers acknowledged it."""
+        self.finished = True
+        self._pub_report.publish(make_report(self.get_name(), self._counts))
+        for pub in (
+            self._pub_clock,
+            self._pub_joint,
+            self._pub_tach,
+            self._pub_voltage,
+            self._pub_current,
+            self._pub_report,
+        ):
+            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+        emit_event(
+            "plant_finished",
+            t=self.plant.stamp_ns * 1e-9,
+            steps=self.plant.step_index,
+            command_timeouts=self.timeouts,
+            rejected_commands=self.plant.rejected_commands,
+            clamped_commands=self.plant.clamped_commands,
+            counts=self._counts,
+        )
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``motor_sim_node``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = MotorSimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.wait_for_peers(executor)
+        if node.settings.timing_mode == "lockstep":
+            node.run_lockstep(executor)
+        else:
+            node.run_realtime(executor)
+    except (PlantError, rclpy.exceptions.InvalidParameterValueException, ValueError) as err:
+        print(f"motor_sim: {err}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,162 @@
+"""The plant against independent answers: eigen-decomposition solutions, steady states, and
+closed-form stick/slip of Coulomb friction."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from motor_sim.ode import dc_motor_ode, inertia_ode
+from motor_sim.plant import Plant, PlantError
+from motor_sim.plant_settings import build_plant, resolve_settings
+
+from motor_sim import models
+
+CONFIG = Path(__file__).resolve().parents[1] / "config"
+
+DC_MOTOR = CONFIG / "models" / "dc_motor.yaml"
+INERTIA = CONFIG / "models" / "inertia.yaml"
+
+
+def paper_values() -> dict[str, float]:
+    return models.load(DC_MOTOR).defaults()
+
+
+def eigen_step_response(A: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    """x(t) from rest for x' = A x + b, through the eigen-decomposition (no expm, no ZOH)."""
+    lam, V = np.linalg.eig(A)
+    w = np.linalg.solve(V, b)
+    phi = np.array([(np.expm1(e * t) / e) if e != 0 else t for e in lam])
+    return np.real(V @ (phi * w))
+
+
+@pytest.mark.parametrize("period", [1e-4, 1e-3, 1e-2])
+@pytest.mark.parametrize("source", ["bond_graph", "ode"])
+def test_open_loop_step_matches_analytic_solution(period: float, source: str) -> None:
+    values = paper_values()
+    values["load_inertia"] = 2e-4
+    values["load_viscous_friction"] = 1e-3
+    eqs = models.equations(DC_MOTOR, values, source)
+    plant = Plant(eqs, period)
+    ref = dc_motor_ode(values)  # independent coordinates: (current, omega, theta)
+    volts = 6.0
+    b = ref.B @ np.array([volts, 0.0])
+    worst = 0.0
+    for _ in range(round(0.2 / period)):
+        plant.step(volts)
+        s = plant.sample()
+        x = eigen_step_response(ref.A, b, s.t)
+        got = np.array([s.current, s.omega, s.theta])
+        worst = max(worst, float(np.max(np.abs(got - x) / np.maximum(np.abs(x), 1e-3))))
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.05])
+def test_no_load_speed_is_v_over_nke_corrected_for_friction(friction: float) -> None:
+    values = paper_values()
+    values["load_viscous_friction"] = friction
+    eqs = models.equations(DC_MOTOR, values)
+    plant = Plant(eqs, 1e-3)
+    for _ in range(1000):
+        plant.step(6.0)
+    R, k, n = values["armature_resistance"], values["torque_constant"], values["gear_ratio"]
+    B_eq = n * n * values["rotor_viscous_friction"] + friction
+    expected = 6.0 / (k * n + R * B_eq / (n * k))
+    assert plant.sample().omega == pytest.approx(expected, rel=1e-9)
+    assert expected < 6.0 / (n * k)
+
+
+def test_paper_friction_draws_most_of_the_nominal_current_at_6_volts() -> None:
+    plant = Plant(models.equations(DC_MOTOR, paper_values()), 1e-3)
+    for _ in range(1000):
+        plant.step(6.0)
+    assert plant.sample().current == pytest.approx(0.9565, abs=1e-3)
+
+
+def test_no_load_current_alternative_draws_the_datasheet_no_load_current() -> None:
+    settings = resolve_settings(
+        {**_param_file(CONFIG / "motor_sim_no_load_current.yaml"), "duration": 1.0}
+    )
+    plant = build_plant(settings)
+    for _ in range(1000):
+        plant.step(6.0)
+    i_0 = 1.08 - 17.4e-3 / 16.8e-3
+    assert plant.sample().current == pytest.approx(i_0, rel=1e-6)
+
+
+def _param_file(path):
+    from motor_sim.ros_params import load_node_parameters
+
+    params = load_node_parameters(path, "motor_sim")
+    params["model_file"] = str(path.parent / params["model_file"])
+    return params
+
+
+def test_coulomb_friction_stops_at_the_closed_form_time_and_sticks() -> None:
+    # J w' = u - b w - F sign(w) from w = 2 with u = 1 < F: w = -1 + 3 exp(-t/2) until it
+    # stops at t = 2 ln 3, then friction holds it (|u| < F).
+    eqs = inertia_ode({"inertia": 1.0, "viscous_friction": 0.5, "coulomb_friction": 1.5})
+    plant = Plant(eqs, 1e-3, substeps=1, initial={"omega": 2.0})
+    t_stop = 2.0 * math.log(3.0)
+    theta_stop = -t_stop + 6.0 * (1.0 - math.exp(-0.5 * t_stop))
+    for _ in range(3000):
+        plant.step(1.0)
+        s = plant.sample()
+        if s.t < t_stop - 1e-3:
+            assert s.omega == pytest.approx(-1.0 + 3.0 * math.exp(-0.5 * s.t), rel=1e-10)
+    assert plant.sample().omega == 0.0
+    assert plant.sample().theta == pytest.approx(theta_stop, rel=1e-12)
+
+
+def test_coulomb_friction_breaks_away_when_the_drive_exceeds_it() -> None:
+    eqs = inertia_ode({"inertia": 2.0, "viscous_friction": 0.0, "coulomb_friction": 1.5})
+    plant = Plant(eqs, 1e-3)
+    for _ in range(100):
+        plant.step(1.4)
+    assert plant.sample().omega == 0.0
+    for _ in range(1000):
+        plant.step(2.0)
+    assert plant.sample().omega == pytest.approx((2.0 - 1.5) / 2.0 * 1.0, rel=1e-12)
+
+
+def test_bond_graph_and_ode_plants_give_the_same_samples() -> None:
+    values = {**models.load(INERTIA).defaults(), "inertia": 3.0}
+    a = Plant(models.equations(INERTIA, values, "bond_graph"), 1e-3, initial={"omega": 1.0})
+    b = Plant(models.equations(INERTIA, values, "ode"), 1e-3, initial={"omega": 1.0})
+    for k in range(5000):
+        u = 2.0 * math.sin(1e-3 * k)
+        a.step(u)
+        b.step(u)
+        sa, sb = a.sample(), b.sample()
+        assert sa.theta == pytest.approx(sb.theta, rel=1e-12, abs=1e-12)
+        assert sa.omega == pytest.approx(sb.omega, rel=1e-12, abs=1e-12)
+
+
+def test_saturation_clamps_and_non_finite_commands_hold_the_last_voltage() -> None:
+    plant = Plant(models.equations(DC_MOTOR, paper_values()), 1e-3, voltage_max=6.0)
+    assert plant.step(100.0) == 6.0
+    assert plant.step(-3.0) == -3.0
+    assert plant.step(math.nan) == -3.0
+    assert plant.step(math.inf) == -3.0
+    assert (plant.rejected_commands, plant.clamped_commands) == (2, 1)
+    assert np.all(np.isfinite(plant.x))
+
+
+@pytest.mark.parametrize(
+    ("params", "name"),
+    [
+        ({"period": -1e-3}, "period"),
+        ({"voltage_max": 0.0}, "voltage_max"),
+        ({"timing_mode": "fast"}, "timing_mode"),
+        ({"model.armature_resistance": 0.0}, "model.armature_resistance"),
+        ({"model.rotor_inertia": -1.0}, "model.rotor_inertia"),
+        ({"model.gear_ratio": 0.0}, "model.gear_ratio"),
+        ({"model.armature_inductance": float("nan")}, "model.armature_inductance"),
+        ({"model.no_such": 1.0}, "model.no_such"),
+    ],
+)
+def test_bad_plant_parameters_are_rejected_with_their_name(params: dict, name: str) -> None:
+    with pytest.raises(PlantError, match=rf"^{name}: "):
+        resolve_settings({"model_file": str(DC_MOTOR), **params})
