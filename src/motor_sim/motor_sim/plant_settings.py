@@ -90,6 +90,12 @@ SETTINGS: tuple[Setting, ...] = (
         "with each step (set when a node publishes a load profile).",
     ),
     Setting(
+        "command_source",
+        "",
+        "Node whose voltage commands drive the plant (the command's header.frame_id); empty "
+        "accepts any. Changing it mid-run hot-swaps controllers at a step boundary.",
+    ),
+    Setting(
         "wait_for_subscribers",
         0,
         "Before step 0, wait until /joint_states has this many "

@@ -7,6 +7,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
 
 from motor_sim.plant import PlantSample
 
@@ -15,6 +16,7 @@ __all__ = [
     "DiagnosticArray",
     "DiagnosticStatus",
     "JointState",
+    "JointTrajectory",
     "PlantMessages",
     "Vector3Stamped",
     "WrenchStamped",

@@ -13,7 +13,7 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -27,6 +27,7 @@ from motor_sim.plant_settings import (
     resolve_settings,
 )
 from motor_sim.ros import messages, qos
+from motor_sim.ros.node_main import run_node
 from motor_sim.ros.parameters import declare_model_parameters, declare_settings, parameter_values
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
 
@@ -64,7 +65,7 @@ class MotorSimNode(Node):
         self._pub_report = self.create_publisher(
             messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
         )
-        self._commands: dict[int, float] = {}
+        self._commands: dict[str, dict[int, float]] = {}
         self._latest_command = 0.0
         self._load_torque = 0.0
         self._load_torques: dict[int, float] = {}
@@ -91,7 +92,12 @@ class MotorSimNode(Node):
         return {s.name: self.get_parameter(s.name).value for s in SETTINGS}
 
     def _all_values(self) -> dict:
-        return parameter_values(self)
+        """Settings and model parameters (not rclpy's own, such as use_sim_time)."""
+        return {
+            name: value
+            for name, value in parameter_values(self).items()
+            if name in SETTINGS_BY_NAME or name.startswith(MODEL_PREFIX)
+        }
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Validate a change as a whole against the settings table and the model's ranges."""
@@ -136,10 +142,23 @@ class MotorSimNode(Node):
         return self.create_publisher(msg_type, topic, qos.LOCKSTEP)
 
     def _on_command(self, msg) -> None:
+        """Keep every source's commands by stamp; ``command_source`` picks one at each step."""
         stamp = messages.stamp_ns(msg.header.stamp)
-        self._latest_command = msg.vector.x
+        source = msg.header.frame_id
+        if self._accepts(source):
+            self._latest_command = msg.vector.x
         if stamp >= self.plant.stamp_ns:
-            self._commands[stamp] = msg.vector.x
+            self._commands.setdefault(source, {})[stamp] = msg.vector.x
+
+    def _accepts(self, source: str) -> bool:
+        wanted = self.settings.command_source
+        return not wanted or source == wanted
+
+    def _command_for(self, stamp: int) -> tuple[str, float] | None:
+        for source, by_stamp in self._commands.items():
+            if self._accepts(source) and stamp in by_stamp:
+                return source, by_stamp[stamp]
+        return None
 
     def _on_load_torque(self, msg) -> None:
         self._load_torque = msg.wrench.torque.z
@@ -201,11 +220,11 @@ class MotorSimNode(Node):
         return self._last_step is not None and self.plant.step_index >= self._last_step
 
     def _inputs_ready(self, stamp: int) -> bool:
-        if stamp not in self._commands:
+        if self._command_for(stamp) is None:
             return False
         return not self.settings.load_torque_lockstep or stamp in self._load_torques
 
-    def _wait_for_command(self, executor, stamp: int) -> float | None:
+    def _wait_for_command(self, executor, stamp: int) -> tuple[str, float] | None:
         """Spin until the command (and, if required, the load torque) of ``stamp`` arrived."""
         deadline = time.monotonic() + self.settings.command_timeout
         while not self._inputs_ready(stamp):
@@ -215,7 +234,7 @@ class MotorSimNode(Node):
             executor.spin_once(timeout_sec=remaining)
         if self.settings.load_torque_lockstep:
             self._load_torque = self._load_torques[stamp]
-        return self._commands[stamp]
+        return self._command_for(stamp)
 
     def run_lockstep(self, executor) -> None:
         """Publish step k, wait for its command, advance; until the duration is reached."""
@@ -224,8 +243,8 @@ class MotorSimNode(Node):
             if self._done():
                 break
             stamp = self.plant.stamp_ns
-            command = self._wait_for_command(executor, stamp)
-            if command is None:
+            answer = self._wait_for_command(executor, stamp)
+            if answer is None:
                 self.timeouts += 1
                 if self.timeouts == 1 or self.timeouts % 100 == 0:
                     self.get_logger().warn(
@@ -233,11 +252,12 @@ class MotorSimNode(Node):
                         f"{self.settings.command_timeout} s: applying 0 V "
                         f"(timeouts: {self.timeouts})"
                     )
-                command = 0.0
-            for pending in (self._commands, self._load_torques):
+                answer = ("", 0.0)
+            for pending in (*self._commands.values(), self._load_torques):
                 for old in [s for s in pending if s <= stamp]:
                     del pending[old]
-            self.plant.step(command, self._load_torque)
+            self._msgs.voltage.header.frame_id = answer[0]
+            self.plant.step(answer[1], self._load_torque)
             self._apply_pending_changes()
         self.finish()
 
@@ -283,31 +303,19 @@ class MotorSimNode(Node):
         )
 
 
+def _spin(node: MotorSimNode) -> None:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.wait_for_peers(executor)
+    if node.settings.timing_mode == "lockstep":
+        node.run_lockstep(executor)
+    else:
+        node.run_realtime(executor)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``motor_sim_node``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = MotorSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.wait_for_peers(executor)
-        if node.settings.timing_mode == "lockstep":
-            node.run_lockstep(executor)
-        else:
-            node.run_realtime(executor)
-    except (PlantError, rclpy.exceptions.InvalidParameterValueException, ValueError) as err:
-        print(f"motor_sim: {err}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return code
+    return run_node("motor_sim", MotorSimNode, _spin, args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,137 @@
+"""Base of the nodes that answer every plant step (voltage source, reference, controllers).
+
+Such a node collects, per step stamp, the inputs it needs from several topics, and answers the
+step once all have arrived, in stamp order. It holds its answers until its outputs are matched
+(so the recorder sees the first one), and when the plant reports that it finished, it publishes
+its own publication report and stops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from motor_sim.ros import messages, qos
+from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
+
+
+class LockstepNode(Node):
+    """Collects stamped inputs per step and calls :meth:`answer` when a step is complete."""
+
+    def __init__(self, name: str, **kwargs: Any) -> None:
+        super().__init__(name, **kwargs)
+        self.declare_parameter(
+            "plant_node",
+            "motor_sim",
+            ParameterDescriptor(description="Plant node whose final report ends this node."),
+        )
+        self.declare_parameter(
+            "wait_for_subscribers",
+            0,
+            ParameterDescriptor(
+                description="Hold answers until every output has this many matched subscribers "
+                "(for example the plant and the recorder)."
+            ),
+        )
+        self._plant_node = self.get_parameter("plant_node").value
+        self._wanted = self.get_parameter("wait_for_subscribers").value
+        self.counts: dict[str, int] = {}
+        self._gated: list[Any] = []
+        self._publishers_by_topic: dict[str, Any] = {}
+        self._required: list[str] = []
+        self._slots: dict[int, dict[str, Any]] = {}
+        self._complete: list[int] = []
+        self._pub_report = self.create_publisher(
+            messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
+        )
+        self.create_subscription(
+            messages.DiagnosticStatus, REPORT_TOPIC, self._on_report, REPORT_QOS
+        )
+        self.finished = False
+
+    # -- wiring -----------------------------------------------------------------------------------
+    def add_input(
+        self,
+        key: str,
+        msg_type: type,
+        topic: str,
+        extract: Callable[[Any], Any],
+        stamp: Callable[[Any], Any],
+    ) -> None:
+        """Require ``extract(msg)`` from ``topic`` for every step, keyed by ``stamp(msg)``."""
+        self._required.append(key)
+
+        def on_msg(msg: Any) -> None:
+            ns = messages.stamp_ns(stamp(msg))
+            slot = self._slots.setdefault(ns, {})
+            slot[key] = extract(msg)
+            if len(slot) == len(self._required):
+                self._complete.append(ns)
+                if self.ready():
+                    self.flush()
+
+        self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
+
+    def add_output(self, msg_type: type, topic: str, gated: bool = True) -> Any:
+        """A reliable publisher on ``topic``, counted for the report; ``gated`` waits for peers."""
+        pub = self.create_publisher(msg_type, topic, qos.LOCKSTEP)
+        self.counts[topic] = 0
+        self._publishers_by_topic[topic] = pub
+        if gated:
+            self._gated.append(pub)
+        return pub
+
+    def publish(self, topic: str, msg: Any) -> None:
+        """Publish ``msg`` on one of this node's outputs and count it."""
+        self._publishers_by_topic[topic].publish(msg)
+        self.counts[topic] += 1
+
+    # -- answering --------------------------------------------------------------------------------
+    def ready(self) -> bool:
+        """Whether every gated output has the expected number of matched subscribers."""
+        return all(p.get_subscription_count() >= self._wanted for p in self._gated)
+
+    @property
+    def has_pending(self) -> bool:
+        """Whether complete steps wait for an answer."""
+        return bool(self._complete)
+
+    def flush(self) -> None:
+        """Answer every complete step, in stamp order."""
+        for ns in sorted(self._complete):
+            self.answer(ns, self._slots.pop(ns))
+        self._complete.clear()
+
+    def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
+        """Answer the step stamped ``stamp_ns`` given its ``inputs`` (override)."""
+        raise NotImplementedError
+
+    # -- ending -----------------------------------------------------------------------------------
+    def _on_report(self, msg: Any) -> None:
+        name, _ = parse_report(msg)
+        if name == self._plant_node and not self.finished:
+            if self._complete and self.ready():
+                self.flush()
+            self.finish()
+
+    def finish(self) -> None:
+        """Publish this node's publication report and wait for it to be acknowledged."""
+        self.finished = True
+        self._pub_report.publish(make_report(self.get_name(), self.counts))
+        for pub in (*self._publishers_by_topic.values(), self._pub_report):
+            pub.wait_for_all_acked(Duration(seconds=5.0))
+
+    def spin_until_finished(self) -> None:
+        """Spin until the plant's final report arrived."""
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        while rclpy.ok(context=self.context) and not self.finished:
+            executor.spin_once(timeout_sec=0.01)
+            if self.has_pending and self.ready():
+                self.flush()

@@ -1,0 +1,104 @@
+"""Write the loop's messages straight to a rosbag2 bag with rosbags (no rclpy), for in-process runs.
+
+The topics, types, stamps and log times are those the recorder writes for a run through ROS, so
+export, plots and metrics read both kinds of run the same way.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from motor_sim import topics
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+_T = TYPESTORE.types
+REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+
+
+def _time(ns: int) -> Any:
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    return _T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
+
+
+def _header(ns: int) -> Any:
+    return _T["std_msgs/msg/Header"](stamp=_time(ns), frame_id="")
+
+
+def scalar(ns: int, value: float) -> Any:
+    """A Vector3Stamped carrying ``value`` in ``vector.x``."""
+    return _T["geometry_msgs/msg/Vector3Stamped"](
+        header=_header(ns), vector=_T["geometry_msgs/msg/Vector3"](x=float(value), y=0.0, z=0.0)
+    )
+
+
+def joint_state(ns: int, theta: float, omega: float, torque: float) -> Any:
+    """The output shaft's JointState."""
+    return _T["sensor_msgs/msg/JointState"](
+        header=_header(ns),
+        name=[topics.OUTPUT_JOINT],
+        position=np.array([theta]),
+        velocity=np.array([omega]),
+        effort=np.array([torque]),
+    )
+
+
+def clock(ns: int) -> Any:
+    """A rosgraph_msgs/Clock at ``ns``."""
+    return _T["rosgraph_msgs/msg/Clock"](clock=_time(ns))
+
+
+def wrench_torque(ns: int, torque_z: float) -> Any:
+    """A WrenchStamped with only ``torque.z`` (the load torque about the shaft)."""
+    v3 = _T["geometry_msgs/msg/Vector3"]
+    return _T["geometry_msgs/msg/WrenchStamped"](
+        header=_header(ns),
+        wrench=_T["geometry_msgs/msg/Wrench"](
+            force=v3(x=0.0, y=0.0, z=0.0), torque=v3(x=0.0, y=0.0, z=float(torque_z))
+        ),
+    )
+
+
+def report(node_name: str, counts: dict[str, int]) -> Any:
+    """The publication report a node publishes when it finishes (see the recorder)."""
+    kv = _T["diagnostic_msgs/msg/KeyValue"]
+    return _T[REPORT_TYPE](
+        level=0,
+        name=node_name,
+        message="final",
+        hardware_id="",
+        values=[kv(key=t, value=str(c)) for t, c in sorted(counts.items())],
+    )
+
+
+class SimBagWriter:
+    """A rosbag2 writer (mcap) for the loop's topics; counts what it wrote per topic."""
+
+    def __init__(self, path: Path, topic_types: dict[str, str]) -> None:
+        self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._conns = {
+            topic: self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+            for topic, msgtype in topic_types.items()
+        }
+        self.counts = dict.fromkeys(topic_types, 0)
+
+    def write(self, topic: str, log_ns: int, msg: Any) -> None:
+        """Serialize ``msg`` and write it at log time ``log_ns`` (simulation time)."""
+        conn = self._conns[topic]
+        self._writer.write(conn, log_ns, TYPESTORE.serialize_cdr(msg, conn.msgtype))
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        """Finish the bag (writes the index and metadata)."""
+        self._writer.close()
+
+    def __enter__(self) -> SimBagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

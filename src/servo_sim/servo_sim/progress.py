@@ -1,0 +1,37 @@
+"""A progress bar over simulated time (tqdm on stderr; silent when disabled or not a TTY)."""
+
+from __future__ import annotations
+
+import sys
+
+from tqdm import tqdm
+
+
+class Progress:
+    """Shows how much of ``duration`` seconds of simulated time has run."""
+
+    def __init__(self, duration: float, enabled: bool = True, label: str = "") -> None:
+        self._bar = None
+        if enabled:
+            self._bar = tqdm(
+                total=duration,
+                desc=label,
+                unit="s sim",
+                file=sys.stderr,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} s "
+                "[{elapsed}<{remaining}]",
+                disable=None,
+            )
+        self._last = 0.0
+
+    def update(self, t: float) -> None:
+        """Advance the bar to simulated time ``t`` (s)."""
+        if self._bar is not None and t > self._last:
+            self._bar.update(t - self._last)
+            self._last = t
+
+    def close(self) -> None:
+        """Finish the bar."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None

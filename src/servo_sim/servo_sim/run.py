@@ -1,0 +1,200 @@
+"""``servo-sim run``: one experiment through real ROS processes, recorded to a rosbag2 bag.
+
+The plant, the node driving it and the recorder each run in their own process, in a domain of
+their own with localhost discovery. The plant waits until everyone is matched before step 0, the
+recorder finishes once every publisher's final report is matched by what it received, and
+``run.json`` records what ran and how many messages crossed.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from motor_sim.ros_params import write_node_parameters
+
+from motor_sim import topics
+from servo_sim import run_files
+from servo_sim.experiment import Experiment
+from servo_sim.isolation import reserve_domain
+from servo_sim.processes import NodeProcess
+from servo_sim.progress import Progress
+
+RECORDER_NODE = "recorder"
+
+
+class RunError(RuntimeError):
+    """A run could not complete; the message says which node failed and when."""
+
+    def __init__(self, message: str, exit_code: int = 1) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+@dataclass
+class RunResult:
+    """Where a run's outputs are and how it ended."""
+
+    out: Path
+    bag: Path
+    summary: dict[str, Any]
+
+
+def _profile_text(spec: Any) -> str:
+    return yaml.safe_dump(spec, default_flow_style=True).strip()
+
+
+def node_parameters(exp: Experiment, bag: Path) -> dict[str, dict[str, Any]]:
+    """Parameters of every node of the run, as written to ``DIR/params/<node>.yaml``."""
+    plant = dict(exp.plant_params)
+    plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
+    plant["wait_for_subscribers"] = 2
+    source = {
+        "profile": _profile_text(exp.raw["source"]["voltage"]),
+        "load_torque_profile": _profile_text(exp.raw["source"]["load_torque"])
+        if exp.load_torque_profile is not None
+        else "",
+        "wait_for_subscribers": 2,
+    }
+    recorded = [
+        topics.CLOCK,
+        topics.JOINT_STATES,
+        topics.VOLTAGE,
+        topics.VOLTAGE_COMMAND,
+        topics.PUBLICATION_REPORT,
+    ]
+    eqs_outputs = run_files.plant_outputs(exp)
+    if "tach_voltage" in eqs_outputs:
+        recorded.append(topics.TACH_VOLTAGE)
+    if "current" in eqs_outputs:
+        recorded.append(topics.CURRENT)
+    if exp.load_torque_profile is not None:
+        recorded.append(topics.LOAD_TORQUE)
+    recorder = {
+        "output": str(bag),
+        "topics": recorded,
+        "wait_for": ["motor_sim", "voltage_source"],
+    }
+    return {"motor_sim": plant, "voltage_source": source, RECORDER_NODE: recorder}
+
+
+def run_experiment(
+    exp: Experiment,
+    out: Path,
+    overwrite: bool = False,
+    progress: bool = True,
+    wall_timeout: float | None = None,
+) -> RunResult:
+    """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure."""
+    out = run_files.prepare_output(out, overwrite)
+    bag = out / "bag"
+    params = node_parameters(exp, bag)
+    (out / "params").mkdir()
+    (out / "logs").mkdir()
+    for node, values in params.items():
+        write_node_parameters(out / "params" / f"{node}.yaml", node, values)
+    modules = {
+        RECORDER_NODE: "servo_sim.recorder_node",
+        "voltage_source": "motor_sim.ros.voltage_source_node",
+        "motor_sim": "motor_sim.ros.plant_node",
+    }
+    bar = Progress(exp.duration, enabled=progress, label=exp.name)
+    started = time.time()
+
+    def on_event(name: str, event: dict) -> None:
+        if event.get("event") == "progress":
+            bar.update(float(event["t"]))
+
+    with reserve_domain() as domain:
+        env = domain.environment()
+        procs = {
+            name: NodeProcess(
+                name, module, out / "params" / f"{name}.yaml", out / "logs", env, on_event=on_event
+            )
+            for name, module in modules.items()
+        }
+        interrupted = False
+        failure: str | None = None
+        previous = signal.getsignal(signal.SIGINT)
+
+        def on_sigint(signum, frame) -> None:
+            nonlocal interrupted
+            interrupted = True
+
+        signal.signal(signal.SIGINT, on_sigint)
+        try:
+            for p in procs.values():
+                p.start()
+            failure = _supervise(procs, exp, wall_timeout, lambda: interrupted)
+        finally:
+            for name in ("motor_sim", "voltage_source", RECORDER_NODE):
+                procs[name].stop()
+            signal.signal(signal.SIGINT, previous)
+            bar.close()
+        wall = time.time() - started
+        summary = run_files.summarize(
+            exp,
+            procs,
+            params,
+            domain.domain_id,
+            started,
+            wall,
+            mode="ros",
+            interrupted=interrupted,
+            failure=failure,
+        )
+    run_files.write_run_json(out, summary)
+    if interrupted:
+        raise RunError(f"interrupted: nodes stopped, bag closed at {bag}", exit_code=130)
+    if failure:
+        raise RunError(failure)
+    return RunResult(out=out, bag=bag, summary=summary)
+
+
+def _supervise(
+    procs: dict[str, NodeProcess], exp: Experiment, wall_timeout: float | None, interrupted
+) -> str | None:
+    """Wait for plant, source and recorder to finish in turn; the first failure, if any."""
+    deadline = None if wall_timeout is None else time.monotonic() + wall_timeout
+    t0 = time.monotonic()
+    order = ["motor_sim", "voltage_source", RECORDER_NODE]
+    while True:
+        if interrupted():
+            return None
+        for name in order:
+            code = procs[name].poll()
+            if code is not None and code != 0:
+                reason = procs[name].last_error_line()
+                return (
+                    f"node '{name}' exited with code {code} after "
+                    f"{procs[name].ended - t0:.1f} s: {reason}"
+                )
+        if all(procs[n].poll() == 0 for n in order):
+            return None
+        if deadline is not None and time.monotonic() > deadline:
+            running = [n for n in order if procs[n].poll() is None]
+            return f"wall timeout of {wall_timeout} s reached with {', '.join(running)} running"
+        time.sleep(0.05)
+
+
+def _counts_line(summary: dict[str, Any]) -> str:
+    counts = summary.get("message_counts", {})
+    return ", ".join(f"{t} {c}" for t, c in sorted(counts.items()))
+
+
+def describe_result(result: RunResult) -> str:
+    """Lines telling the user where the outputs are."""
+    s = result.summary
+    lines = [
+        f"run '{s['experiment']['name']}' ({s['mode']}): {s['steps']} steps, "
+        f"{s['sim_time']:.3f} s simulated in {s['wall_time']:.1f} s",
+        f"  bag:      {result.bag}",
+        f"  run.json: {result.out / 'run.json'}",
+    ]
+    if s.get("message_counts"):
+        lines.append(f"  recorded: {_counts_line(s)}")
+    return "\n".join(lines)

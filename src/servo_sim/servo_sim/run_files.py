@@ -1,0 +1,133 @@
+"""A run's directory: refusing to overwrite, and ``run.json`` describing what ran."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from motor_sim import models
+
+RUN_JSON = "run.json"
+_VERSIONED = (
+    "ros-rclpy",
+    "ros-jazzy-rclpy",
+    "rosbags",
+    "numpy",
+    "scipy",
+    "sympy",
+    "motor_sim",
+    "controllers",
+    "servo_sim",
+)
+
+
+class OutputError(ValueError):
+    """The output directory cannot be used; the message says why and what to do."""
+
+
+def prepare_output(out: Path, overwrite: bool) -> Path:
+    """Create ``out``; an existing run is refused unless ``overwrite``, anything else always."""
+    out = Path(out)
+    if out.exists():
+        if not overwrite:
+            raise OutputError(f"{out}: already exists; choose another --out or pass --overwrite")
+        is_run = (out / RUN_JSON).is_file() or (out / "bag").is_dir()
+        if not out.is_dir() or not (is_run or not any(out.iterdir())):
+            raise OutputError(f"{out}: exists and is not a servo-sim run; refusing to delete it")
+        shutil.rmtree(out.resolve())
+    out.mkdir(parents=True)
+    return out
+
+
+def plant_outputs(exp: Any) -> tuple[str, ...]:
+    """Output names of the experiment's plant equations."""
+    s = exp.plant_settings
+    return models.equations(s.model_file, s.model_values, s.plant_equations).output_names
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, the platform, the key packages and the git commit."""
+    found = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for name in _VERSIONED:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            timeout=5,
+            check=False,
+        )
+        if commit.returncode == 0:
+            found["git_commit"] = commit.stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    return found
+
+
+def summarize(
+    exp: Any,
+    procs: dict,
+    params: dict,
+    domain_id: int | None,
+    started: float,
+    wall: float,
+    mode: str,
+    interrupted: bool = False,
+    failure: str | None = None,
+) -> dict[str, Any]:
+    """The content of ``run.json`` for a run through ROS processes."""
+    events = {name: p.events for name, p in procs.items()}
+    plant_end = next(
+        (e for e in events.get("motor_sim", []) if e.get("event") == "plant_finished"), {}
+    )
+    recorder_end = next(
+        (e for e in events.get("recorder", []) if e.get("event") == "recorder_finished"), {}
+    )
+    return {
+        "experiment": {
+            "name": exp.name,
+            "path": str(exp.path),
+            "description": exp.description,
+            "content": exp.raw,
+        },
+        "mode": mode,
+        "parameters": params,
+        "model_values": dict(exp.plant_settings.model_values),
+        "versions": versions(),
+        "ros_domain_id": domain_id,
+        "started_unix": started,
+        "wall_time": wall,
+        "steps": plant_end.get("steps", 0),
+        "sim_time": plant_end.get("t", 0.0),
+        "command_timeouts": plant_end.get("command_timeouts"),
+        "rejected_commands": plant_end.get("rejected_commands"),
+        "clamped_commands": plant_end.get("clamped_commands"),
+        "published_counts": plant_end.get("counts", {}),
+        "message_counts": recorder_end.get("counts", {}),
+        "recording_complete": recorder_end.get("complete", False),
+        "exit_codes": {name: p.poll() for name, p in procs.items()},
+        "interrupted": interrupted,
+        "failure": failure,
+    }
+
+
+def write_run_json(out: Path, summary: dict[str, Any]) -> None:
+    """Write ``run.json`` atomically."""
+    fd, tmp = tempfile.mkstemp(dir=out, prefix=".run.", suffix=".json")
+    with os.fdopen(fd, "w") as f:
+        json.dump(summary, f, indent=2, default=str)
+        f.write("\n")
+    os.replace(tmp, out / RUN_JSON)
