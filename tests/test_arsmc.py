@@ -7,10 +7,11 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from controllers.arsmc import Arsmc, ArsmcGains, projected_rate
-from controllers.base import GainError, Measurement, Reference
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from controllers.arsmc import Arsmc, ArsmcGains, projected_rate
+from controllers.base import GainError, Measurement, Reference
 
 DT = 1e-3
 
@@ -116,13 +117,18 @@ def test_large_step_is_clipped_to_bound() -> None:
 
 
 finite = st.floats(min_value=-1e3, max_value=1e3, allow_nan=False)
-step = st.tuples(
-    st.floats(min_value=0.0, max_value=0.2), finite, finite, finite, finite, finite
-)
+step = st.tuples(st.floats(min_value=0.0, max_value=0.2), finite, finite, finite, finite, finite)
 gain_sets = st.builds(
     lambda c, ks, k, gamma, lo, width, frac, layer: ArsmcGains(
-        c=c, k_s=ks, k=k, gamma=gamma, inertia_min=lo, inertia_max=lo + width,
-        inertia_estimate_initial=lo + frac * width, boundary_layer=layer, boundary_width=0.1,
+        c=c,
+        k_s=ks,
+        k=k,
+        gamma=gamma,
+        inertia_min=lo,
+        inertia_max=lo + width,
+        inertia_estimate_initial=lo + frac * width,
+        boundary_layer=layer,
+        boundary_width=0.1,
     ),
     st.floats(1e-3, 1e3),
     st.floats(0.0, 1e3),

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from motor_sim.bondgraph import CausalityError, assign_causality, load_model
 
 MODELS = Path(__file__).resolve().parents[1] / "config" / "models"

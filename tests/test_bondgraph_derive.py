@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import sympy as sp
+
 from motor_sim.bondgraph import BondGraphError, derive, derive_symbolic, load_model
 
 MODELS = Path(__file__).resolve().parents[1] / "config" / "models"

@@ -7,6 +7,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+
 from motor_sim.bondgraph import derive_symbolic, describe, load_model, render_png
 
 MODELS = Path(__file__).resolve().parents[1] / "config" / "models"

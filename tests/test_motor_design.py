@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from controllers.motor_design import MotorParameterError, voltage_referred_model
 from scipy.integrate import solve_ivp
+
+from controllers.motor_design import MotorParameterError, voltage_referred_model
 
 # Maxon A-max 26 (110961) with the 81:1 gear (paper Tables 1 and 2), SI units.
 TABLE_1 = {

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from scipy import signal
+
 from controllers.base import GainError, Measurement, Reference
 from controllers.pid import Pid, PidGains
-from scipy import signal
 
 NAN = float("nan")
 
@@ -91,8 +92,9 @@ def test_derivative_on_measurement_equals_error_form_for_constant_reference() ->
 
 def _first_order_loop(mode: str, reference, t_end: float = 10.0, dt: float = 1e-3):
     """PI on ``0.5 y' = -y + u`` with ``|u| <= 1.2``; returns times, outputs, commands, i-terms."""
-    pid = Pid(PidGains(kp=2.0, ki=4.0, kd=0.0, u_min=-1.2, u_max=1.2, antiwindup=mode,
-                       feedback="omega"))
+    pid = Pid(
+        PidGains(kp=2.0, ki=4.0, kd=0.0, u_min=-1.2, u_max=1.2, antiwindup=mode, feedback="omega")
+    )
     a = math.exp(-dt / 0.5)
     y = 0.0
     rows = []
@@ -110,8 +112,9 @@ def _settling_time(t: np.ndarray, y: np.ndarray, target: float, after: float = 0
 
 
 def test_antiwindup_step_into_saturation() -> None:
-    results = {m: _first_order_loop(m, lambda t: 1.0) for m in ("none", "back_calculation",
-                                                                "conditional")}
+    results = {
+        m: _first_order_loop(m, lambda t: 1.0) for m in ("none", "back_calculation", "conditional")
+    }
     t, y_none, _, i_none = results["none"]
     assert y_none.max() - 1.0 > 0.05  # windup overshoot
     assert i_none.max() > 1.2  # the integral alone exceeds the output limit
@@ -140,8 +143,11 @@ def test_antiwindup_recovery_after_long_saturation() -> None:
 
 
 def test_integrator_clamp() -> None:
-    pid = Pid(PidGains(kp=0.0, ki=10.0, kd=0.0, i_min=-0.3, i_max=0.4, antiwindup="none",
-                       feedback="omega"))
+    pid = Pid(
+        PidGains(
+            kp=0.0, ki=10.0, kd=0.0, i_min=-0.3, i_max=0.4, antiwindup="none", feedback="omega"
+        )
+    )
     values = []
     for k in range(300):
         pid.update(k * 1e-2, Measurement(omega=0.0), Reference(omega=1.0 if k < 150 else -1.0))
@@ -199,8 +205,9 @@ def test_negative_dt_and_bad_time_raise() -> None:
 
 
 def test_non_finite_input_returns_nan_and_leaves_state_alone() -> None:
-    gains = PidGains(kp=1.0, ki=3.0, kd=0.05, u_min=-2.0, u_max=2.0, feedback="tach_voltage",
-                     tach_constant=0.8)
+    gains = PidGains(
+        kp=1.0, ki=3.0, kd=0.05, u_min=-2.0, u_max=2.0, feedback="tach_voltage", tach_constant=0.8
+    )
     clean, poisoned = Pid(gains), Pid(gains)
     bad = {50: (NAN, 1.0), 51: (0.1, math.inf), 120: (-math.inf, 1.0)}
     for k in range(200):

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from motor_sim import models
 from motor_sim.ode import dc_motor_ode, inertia_ode
 from motor_sim.plant import Plant, PlantError
 from motor_sim.plant_settings import build_plant, resolve_settings
-
-from motor_sim import models
 
 CONFIG = Path(__file__).resolve().parents[1] / "config"
 

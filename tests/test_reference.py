@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from controllers.base import Reference
 from controllers.reference import ProfileError, ReferenceGenerator
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from controllers.base import GainError, Measurement, Reference
 from controllers.smc import Smc, SmcGains, switching
 

@@ -18,5 +18,12 @@ setup(
     maintainer_email="servo-sim@example.org",
     description="PID, SMC and ARSMC control laws and the ROS 2 nodes that host them.",
     license="Apache-2.0",
-    entry_points={"console_scripts": []},
+    entry_points={
+        "console_scripts": [
+            "pid_controller = controllers.ros.controller_node:pid_main",
+            "smc_controller = controllers.ros.controller_node:smc_main",
+            "arsmc_controller = controllers.ros.controller_node:arsmc_main",
+            "reference_generator = controllers.ros.reference_node:main",
+        ],
+    },
 )

@@ -8,9 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from motor_sim.profiles import ProfileError, parse_profile
-
 from controllers.base import NAN, Reference
+from motor_sim.profiles import ProfileError, parse_profile
 
 QUANTITIES = ("theta", "omega")
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from motor_sim import models
 from motor_sim.plant import Plant, PlantError, period_to_ns
+from motor_sim.profiles import ProfileError, parse_profile_text
 
 
 @dataclass(frozen=True)
@@ -84,10 +85,10 @@ SETTINGS: tuple[Setting, ...] = (
         "initial_current", 0.0, "Initial armature current in A (models with a current).", -1e3, 1e3
     ),
     Setting(
-        "load_torque_lockstep",
-        False,
-        "In lockstep, also wait for the load torque stamped "
-        "with each step (set when a node publishes a load profile).",
+        "load_torque_profile",
+        "",
+        "Load torque in N m as a YAML profile of sim time (positive opposes rotation), added to "
+        "any external /motor/load_torque; empty for none. Deterministic in lockstep.",
     ),
     Setting(
         "command_source",
@@ -163,6 +164,10 @@ def resolve_settings(params: Mapping[str, Any], base_dir: Path | None = None) ->
         path = base_dir / path
     values["model_file"] = str(path)
     period_to_ns(values["period"])
+    try:
+        parse_profile_text("load_torque_profile", values["load_torque_profile"])
+    except ProfileError as err:
+        raise PlantError(str(err)) from err
     model = models.load(path)
     model_values = models.resolve_values(model, model_overrides, prefix=MODEL_PREFIX)
     return PlantSettings(values=values, model_values=model_values)

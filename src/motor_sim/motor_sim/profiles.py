@@ -11,6 +11,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import yaml
+
 
 class ProfileError(ValueError):
     """A profile specification is malformed; the message names the offending key."""
@@ -143,3 +145,14 @@ def parse_profile(spec: Any, where: str = "profile") -> Any:
         return cls(**kwargs)
     except TypeError as err:
         raise ProfileError(f"{where}: {kind} is missing a required key ({err})") from err
+
+
+def parse_profile_text(name: str, text: str) -> Any:
+    """A profile from a YAML string (a ROS parameter), or None for an empty string."""
+    if not text.strip():
+        return None
+    try:
+        spec = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ProfileError(f"{name}: not valid YAML ({err})") from err
+    return parse_profile(spec, name)

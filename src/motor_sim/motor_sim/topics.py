@@ -13,6 +13,8 @@ CURRENT = "/motor/current"
 VOLTAGE = "/motor/voltage"
 VOLTAGE_COMMAND = "/motor/voltage_command"
 LOAD_TORQUE = "/motor/load_torque"
+APPLIED_LOAD_TORQUE = "/motor/applied_load_torque"
+REFERENCE = "/reference"
 DIAGNOSTICS = "/diagnostics"
 PUBLICATION_REPORT = "/servo_sim/publication_report"
 
@@ -27,4 +29,6 @@ MESSAGE_TYPES = {
     VOLTAGE: "geometry_msgs/msg/Vector3Stamped",
     VOLTAGE_COMMAND: "geometry_msgs/msg/Vector3Stamped",
     LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
+    APPLIED_LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
+    REFERENCE: "trajectory_msgs/msg/JointTrajectory",
 }

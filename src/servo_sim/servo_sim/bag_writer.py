@@ -25,14 +25,15 @@ def _time(ns: int) -> Any:
     return _T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
 
-def _header(ns: int) -> Any:
-    return _T["std_msgs/msg/Header"](stamp=_time(ns), frame_id="")
+def _header(ns: int, frame_id: str = "") -> Any:
+    return _T["std_msgs/msg/Header"](stamp=_time(ns), frame_id=frame_id)
 
 
-def scalar(ns: int, value: float) -> Any:
-    """A Vector3Stamped carrying ``value`` in ``vector.x``."""
+def scalar(ns: int, value: float, frame_id: str = "") -> Any:
+    """A Vector3Stamped carrying ``value`` in ``vector.x`` (``frame_id``: the publishing node)."""
     return _T["geometry_msgs/msg/Vector3Stamped"](
-        header=_header(ns), vector=_T["geometry_msgs/msg/Vector3"](x=float(value), y=0.0, z=0.0)
+        header=_header(ns, frame_id),
+        vector=_T["geometry_msgs/msg/Vector3"](x=float(value), y=0.0, z=0.0),
     )
 
 
@@ -44,6 +45,20 @@ def joint_state(ns: int, theta: float, omega: float, torque: float) -> Any:
         position=np.array([theta]),
         velocity=np.array([omega]),
         effort=np.array([torque]),
+    )
+
+
+def reference(ns: int, theta: float, omega: float, accel: float) -> Any:
+    """The JointTrajectory the reference generator publishes for one step."""
+    point = _T["trajectory_msgs/msg/JointTrajectoryPoint"](
+        positions=np.array([theta]),
+        velocities=np.array([omega]),
+        accelerations=np.array([accel]),
+        effort=np.array([], dtype=np.float64),
+        time_from_start=_T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0),
+    )
+    return _T["trajectory_msgs/msg/JointTrajectory"](
+        header=_header(ns), joint_names=[topics.OUTPUT_JOINT], points=[point]
     )
 
 

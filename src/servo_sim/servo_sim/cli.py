@@ -12,7 +12,6 @@ from pathlib import Path
 
 from motor_sim.bondgraph import BondGraphError
 from motor_sim.plant import PlantError
-
 from servo_sim import paths
 from servo_sim.run_files import OutputError
 from servo_sim.yaml_source import ConfigError

@@ -1,27 +1,80 @@
 """Experiment files (``config/experiments/*.yaml``): what to run, parsed and validated up front.
 
 An experiment names a model, the plant parameters (a ROS parameter file and/or overrides), the
-duration, and what drives the plant: an open-loop voltage profile (and optional load torque).
-Every error names the file, the key and the line.
+duration, an optional load-torque profile, and what drives the plant: either an open-loop
+``source`` (a voltage profile) or a ``reference`` plus one or more ``controllers`` (the first,
+or ``active``, drives the plant; the others run alongside for hot swaps). A ``sweep`` maps a
+dotted key to a list of values and yields one run per value. Every error names file, key, line.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import yaml
+
+from controllers.base import GainError
+from controllers.motor_design import MotorParameterError, voltage_referred_model
+from controllers.reference import QUANTITIES, ReferenceGenerator
+from controllers.registry import LAWS, default_gains, gains_from_parameters
 from motor_sim.plant import PlantError
 from motor_sim.plant_settings import PlantSettings, resolve_settings
 from motor_sim.profiles import ProfileError, parse_profile
 from motor_sim.ros_params import ParameterFileError, load_node_parameters
+from servo_sim.yaml_source import ConfigError, LocatedYaml
 
-from servo_sim.yaml_source import LocatedYaml
-
-TOP_LEVEL_KEYS = ("name", "description", "model", "parameters", "plant", "duration", "source")
-SOURCE_KEYS = ("voltage", "load_torque")
+TOP_LEVEL_KEYS = (
+    "name",
+    "description",
+    "model",
+    "parameters",
+    "plant",
+    "duration",
+    "load_torque",
+    "source",
+    "reference",
+    "controllers",
+    "active",
+    "sweep",
+)
 PLANT_NODE = "motor_sim"
+CONTROLLER_KEYS = ("type", "gains", "design")
+DESIGN_KEYS = ("voltage_referred", "inertia_bounds")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller node of a run: its law, validated gains (ROS values) and design notes."""
+
+    kind: str
+    gains: dict[str, Any]
+    true_inertia: float | None = None
+
+    @property
+    def node(self) -> str:
+        """The controller's node name."""
+        return f"{self.kind}_controller"
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """The reference profile and the quantity it describes (theta or omega)."""
+
+    quantity: str
+    spec: Any
+
+    def generator(self) -> ReferenceGenerator:
+        """A fresh generator of ``Reference(theta, omega, accel)``."""
+        return ReferenceGenerator(self.spec, self.quantity)
+
+    @property
+    def text(self) -> str:
+        """The profile as the YAML string the reference node takes."""
+        return yaml_text(self.spec)
 
 
 @dataclass(frozen=True)
@@ -34,14 +87,48 @@ class Experiment:
     duration: float
     plant_params: dict[str, Any]
     plant_settings: PlantSettings
-    voltage_profile: Any
-    load_torque_profile: Any | None
-    raw: dict[str, Any] = field(repr=False)
+    voltage_profile: Any | None
+    voltage_spec: Any | None
+    reference: ReferenceSpec | None
+    controllers: tuple[ControllerSpec, ...]
+    active: str | None
+    variant: str = ""
+    sweep_value: Any = None
+    raw: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def steps(self) -> int:
         """Number of plant steps (periods) in the run."""
         return round(self.duration / self.plant_settings.period)
+
+    @property
+    def closed_loop(self) -> bool:
+        """Whether controllers drive the plant."""
+        return bool(self.controllers)
+
+    @property
+    def driver_nodes(self) -> list[str]:
+        """Nodes that answer plant steps: the voltage source, or reference and controllers."""
+        if not self.closed_loop:
+            return ["voltage_source"]
+        return ["reference_generator", *[c.node for c in self.controllers]]
+
+    def controller_info(self) -> dict[str, Any] | None:
+        """What run.json records about the active controller."""
+        for c in self.controllers:
+            if c.node == self.active:
+                return {
+                    "type": c.kind,
+                    "node": c.node,
+                    "gains": c.gains,
+                    "true_inertia": c.true_inertia,
+                }
+        return None
+
+
+def yaml_text(spec: Any) -> str:
+    """A profile spec as the one-line YAML string a node parameter takes."""
+    return yaml.safe_dump(spec, default_flow_style=True).strip()
 
 
 def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
@@ -52,7 +139,7 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
         out[prefix] = value
 
 
-def _require_mapping(doc: LocatedYaml, value: Any, key: tuple) -> dict:
+def _mapping(doc: LocatedYaml, value: Any, key: tuple) -> dict:
     if not isinstance(value, dict):
         raise doc.error(key, f"expected a mapping, got {type(value).__name__}")
     return value
@@ -60,29 +147,65 @@ def _require_mapping(doc: LocatedYaml, value: Any, key: tuple) -> dict:
 
 def _profile(doc: LocatedYaml, spec: Any, key: tuple) -> Any:
     try:
-        return parse_profile(spec, ".".join(key))
+        return parse_profile(spec, ".".join(str(k) for k in key))
     except ProfileError as err:
         text = str(err)
-        dotted = text.split(":", 1)[0]
+        dotted, _, message = text.partition(": ")
         parts = tuple(
             int(p) if p.isdigit() else p
             for p in dotted.replace("[", ".").replace("]", "").split(".")
         )
-        raise doc.error(parts, text.split(":", 1)[1].strip()) from err
+        raise doc.error(parts, message) from err
+
+
+def _set_dotted(data: dict, dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    node: Any = data
+    for part in parts[:-1]:
+        node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
+    last = parts[-1]
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+def load_experiments(path: str | Path) -> list[Experiment]:
+    """All runs of an experiment file: one, or one per value of its ``sweep``."""
+    doc = LocatedYaml(path)
+    data = _mapping(doc, doc.data, ())
+    sweep = data.get("sweep")
+    if sweep is None:
+        return [_build(doc, data)]
+    sweep = _mapping(doc, sweep, ("sweep",))
+    if len(sweep) != 1:
+        raise doc.error(("sweep",), "expected exactly one 'dotted.key: [values...]' entry")
+    ((dotted, values),) = sweep.items()
+    if not isinstance(values, list) or not values:
+        raise doc.error(("sweep", dotted), "expected a non-empty list of values")
+    runs = []
+    for value in values:
+        variant = copy.deepcopy(data)
+        variant.pop("sweep")
+        try:
+            _set_dotted(variant, dotted, value)
+        except (KeyError, IndexError, ValueError, TypeError) as err:
+            raise doc.error(("sweep", dotted), f"cannot set this key ({err})") from err
+        label = f"{dotted.split('.')[-1]}_{value}"
+        runs.append(_build(doc, variant, variant=label, sweep_value=value))
+    return runs
 
 
 def load_experiment(path: str | Path) -> Experiment:
-    """Parse and validate an experiment file; raises :class:`ConfigError` naming key and line."""
-    doc = LocatedYaml(path)
-    data = _require_mapping(doc, doc.data, ())
-    for key in data:
-        if key not in TOP_LEVEL_KEYS:
-            raise doc.error((key,), f"unknown key (allowed: {', '.join(TOP_LEVEL_KEYS)})")
-    base = doc.path.parent
-    name = data.get("name", doc.path.stem)
-    if not isinstance(name, str) or not name:
-        raise doc.error(("name",), "expected a non-empty string")
+    """The single run of an experiment file (an error for a sweep: use load_experiments)."""
+    runs = load_experiments(path)
+    if len(runs) != 1:
+        raise ConfigError(path, "sweep", f"the file defines {len(runs)} runs (a sweep)")
+    return runs[0]
 
+
+def _plant_params(doc: LocatedYaml, data: dict) -> dict[str, Any]:
+    base = doc.path.parent
     params: dict[str, Any] = {}
     if "parameters" in data:
         ref = data["parameters"]
@@ -96,7 +219,9 @@ def load_experiment(path: str | Path) -> Experiment:
             params["model_file"] = str((base / ref).parent / params["model_file"])
     if "plant" in data:
         overrides: dict[str, Any] = {}
-        _flatten("", _require_mapping(doc, data["plant"], ("plant",)), overrides)
+        _flatten("", _mapping(doc, data["plant"], ("plant",)), overrides)
+        if "model_file" in overrides:
+            overrides["model_file"] = str(base / overrides["model_file"])
         params.update(overrides)
     if "model" in data:
         if not isinstance(data["model"], str):
@@ -104,9 +229,6 @@ def load_experiment(path: str | Path) -> Experiment:
         params["model_file"] = str(base / data["model"])
     if "model_file" not in params:
         raise doc.error(("model",), "no model given (key 'model' or model_file in the parameters)")
-    if "model_file" in data.get("plant", {}):
-        params["model_file"] = str(base / data["plant"]["model_file"])
-
     duration = data.get("duration")
     if (
         isinstance(duration, bool)
@@ -115,42 +237,138 @@ def load_experiment(path: str | Path) -> Experiment:
     ):
         raise doc.error(("duration",), f"expected a number of seconds > 0, got {duration!r}")
     params["duration"] = float(duration)
+    if "load_torque" in data:
+        _profile(doc, data["load_torque"], ("load_torque",))
+        params["load_torque_profile"] = yaml_text(data["load_torque"])
+    return params
 
+
+def _settings(doc: LocatedYaml, params: dict[str, Any]) -> PlantSettings:
     try:
-        settings = resolve_settings(params)
+        return resolve_settings(params)
     except PlantError as err:
-        key = str(err).split(":", 1)[0]
-        located = ("plant", *key.split(".")) if key in params or "." in key else ("model",)
-        if key == "model_file":
-            located = ("model",)
-        raise doc.error(located, str(err).split(":", 1)[1].strip()) from err
+        key, _, message = str(err).partition(": ")
+        located: tuple = ("plant", *key.split("."))
+        if key in ("model_file", "duration"):
+            located = ("model",) if key == "model_file" else ("duration",)
+        elif key == "load_torque_profile":
+            located = ("load_torque",)
+        raise doc.error(located, message) from err
     except ValueError as err:
         raise doc.error(("model",), str(err)) from err
 
-    source = _require_mapping(doc, data.get("source"), ("source",))
-    for key in source:
-        if key not in SOURCE_KEYS:
-            raise doc.error(("source", key), f"unknown key (allowed: {', '.join(SOURCE_KEYS)})")
-    if "voltage" not in source:
-        raise doc.error(("source",), "missing key 'voltage' (the voltage profile)")
-    voltage = _profile(doc, source["voltage"], ("source", "voltage"))
-    load = (
-        _profile(doc, source["load_torque"], ("source", "load_torque"))
-        if "load_torque" in source
-        else None
-    )
-    if load is not None:
-        params["load_torque_lockstep"] = True
-        settings = resolve_settings(params)
+
+def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings) -> ControllerSpec:
+    spec = _mapping(doc, spec, key)
+    for k in spec:
+        if k not in CONTROLLER_KEYS:
+            raise doc.error((*key, k), f"unknown key (allowed: {', '.join(CONTROLLER_KEYS)})")
+    kind = spec.get("type")
+    if kind not in LAWS:
+        raise doc.error((*key, "type"), f"expected one of {sorted(LAWS)}, got {kind!r}")
+    gains = default_gains(kind)
+    given = _mapping(doc, spec.get("gains", {}), (*key, "gains"))
+    for name in given:
+        if name not in gains:
+            raise doc.error(
+                (*key, "gains", name),
+                f"unknown gain for {kind} (known: {', '.join(sorted(gains))})",
+            )
+    gains.update(given)
+    values = settings.model_values
+    true_inertia = values.get("inertia")
+    if kind == "pid" and "tach_constant" not in given and "tach_constant" in values:
+        gains["tach_constant"] = values["tach_constant"]
+    design = _mapping(doc, spec.get("design", {}), (*key, "design"))
+    for k in design:
+        if k not in DESIGN_KEYS:
+            raise doc.error((*key, "design", k), f"unknown key (allowed: {', '.join(DESIGN_KEYS)})")
+    if design.get("voltage_referred"):
+        try:
+            model = voltage_referred_model(values)
+        except MotorParameterError as err:
+            raise doc.error((*key, "design"), str(err)) from err
+        true_inertia = model.inertia
+        if kind == "smc":
+            gains["inertia"] = model.inertia
+        if kind == "arsmc":
+            low, high = design.get("inertia_bounds", [0.5, 1.5])
+            gains["inertia_min"] = low * model.inertia
+            gains["inertia_max"] = high * model.inertia
+    try:
+        gains_from_parameters(kind, gains)
+    except (GainError, TypeError) as err:
+        raise doc.error((*key, "gains"), str(err)) from err
+    return ControllerSpec(kind=kind, gains=gains, true_inertia=true_inertia)
+
+
+def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = None) -> Experiment:
+    for key in data:
+        if key not in TOP_LEVEL_KEYS:
+            raise doc.error((key,), f"unknown key (allowed: {', '.join(TOP_LEVEL_KEYS)})")
+    name = data.get("name", doc.path.stem)
+    if not isinstance(name, str) or not name:
+        raise doc.error(("name",), "expected a non-empty string")
+    params = _plant_params(doc, data)
+    settings = _settings(doc, params)
+
+    voltage = voltage_spec = reference = None
+    controllers: tuple[ControllerSpec, ...] = ()
+    active = None
+    if "source" in data:
+        if "controllers" in data or "reference" in data:
+            raise doc.error(
+                ("source",),
+                "give either 'source' (open loop) or 'reference' and "
+                "'controllers' (closed loop), not both",
+            )
+        source = _mapping(doc, data["source"], ("source",))
+        for key in source:
+            if key != "voltage":
+                raise doc.error(("source", key), "unknown key (allowed: voltage)")
+        if "voltage" not in source:
+            raise doc.error(("source",), "missing key 'voltage' (the voltage profile)")
+        voltage = _profile(doc, source["voltage"], ("source", "voltage"))
+        voltage_spec = source["voltage"]
+    elif "controllers" in data:
+        ref = _mapping(doc, data.get("reference"), ("reference",))
+        quantity = ref.get("quantity", "theta")
+        if quantity not in QUANTITIES:
+            raise doc.error(("reference", "quantity"), f"expected one of {list(QUANTITIES)}")
+        if "profile" not in ref:
+            raise doc.error(("reference",), "missing key 'profile'")
+        _profile(doc, ref["profile"], ("reference", "profile"))
+        reference = ReferenceSpec(quantity=quantity, spec=ref["profile"])
+        specs = data["controllers"]
+        if not isinstance(specs, list) or not specs:
+            raise doc.error(("controllers",), "expected a non-empty list of controllers")
+        controllers = tuple(
+            _controller(doc, s, ("controllers", i), settings) for i, s in enumerate(specs)
+        )
+        nodes = [c.node for c in controllers]
+        if len(set(nodes)) != len(nodes):
+            raise doc.error(("controllers",), "each controller type may appear once")
+        active = data.get("active", nodes[0])
+        if active not in nodes:
+            raise doc.error(("active",), f"expected one of {nodes}, got {active!r}")
+        params["command_source"] = active
+        settings = _settings(doc, params)
+    else:
+        raise doc.error((), "missing 'source' (open loop) or 'controllers' (closed loop)")
 
     return Experiment(
         path=doc.path,
         name=name,
         description=str(data.get("description", "")),
-        duration=float(duration),
+        duration=float(params["duration"]),
         plant_params=params,
         plant_settings=settings,
         voltage_profile=voltage,
-        load_torque_profile=load,
+        voltage_spec=voltage_spec,
+        reference=reference,
+        controllers=controllers,
+        active=active,
+        variant=variant,
+        sweep_value=sweep_value,
         raw=data,
     )

@@ -20,7 +20,7 @@ class NodeProcess:
     """One node in its own process, its stdout parsed for JSON events, stderr kept in a log."""
 
     name: str
-    module: str
+    module: list[str]
     params_file: Path
     log_dir: Path
     env: dict[str, str]
@@ -36,7 +36,7 @@ class NodeProcess:
         argv = [
             sys.executable,
             "-m",
-            self.module,
+            *self.module,
             "--ros-args",
             "--params-file",
             str(self.params_file),

@@ -14,17 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
 from motor_sim.ros_params import write_node_parameters
-
-from motor_sim import topics
 from servo_sim import run_files
 from servo_sim.experiment import Experiment
 from servo_sim.isolation import reserve_domain
 from servo_sim.processes import NodeProcess
 from servo_sim.progress import Progress
-
-RECORDER_NODE = "recorder"
+from servo_sim.topology import MODULES, RECORDER_NODE, node_parameters
 
 
 class RunError(RuntimeError):
@@ -44,44 +40,6 @@ class RunResult:
     summary: dict[str, Any]
 
 
-def _profile_text(spec: Any) -> str:
-    return yaml.safe_dump(spec, default_flow_style=True).strip()
-
-
-def node_parameters(exp: Experiment, bag: Path) -> dict[str, dict[str, Any]]:
-    """Parameters of every node of the run, as written to ``DIR/params/<node>.yaml``."""
-    plant = dict(exp.plant_params)
-    plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
-    plant["wait_for_subscribers"] = 2
-    source = {
-        "profile": _profile_text(exp.raw["source"]["voltage"]),
-        "load_torque_profile": _profile_text(exp.raw["source"]["load_torque"])
-        if exp.load_torque_profile is not None
-        else "",
-        "wait_for_subscribers": 2,
-    }
-    recorded = [
-        topics.CLOCK,
-        topics.JOINT_STATES,
-        topics.VOLTAGE,
-        topics.VOLTAGE_COMMAND,
-        topics.PUBLICATION_REPORT,
-    ]
-    eqs_outputs = run_files.plant_outputs(exp)
-    if "tach_voltage" in eqs_outputs:
-        recorded.append(topics.TACH_VOLTAGE)
-    if "current" in eqs_outputs:
-        recorded.append(topics.CURRENT)
-    if exp.load_torque_profile is not None:
-        recorded.append(topics.LOAD_TORQUE)
-    recorder = {
-        "output": str(bag),
-        "topics": recorded,
-        "wait_for": ["motor_sim", "voltage_source"],
-    }
-    return {"motor_sim": plant, "voltage_source": source, RECORDER_NODE: recorder}
-
-
 def run_experiment(
     exp: Experiment,
     out: Path,
@@ -92,16 +50,12 @@ def run_experiment(
     """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure."""
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
-    params = node_parameters(exp, bag)
+    params = node_parameters(exp, bag, run_files.plant_outputs(exp))
     (out / "params").mkdir()
     (out / "logs").mkdir()
     for node, values in params.items():
         write_node_parameters(out / "params" / f"{node}.yaml", node, values)
-    modules = {
-        RECORDER_NODE: "servo_sim.recorder_node",
-        "voltage_source": "motor_sim.ros.voltage_source_node",
-        "motor_sim": "motor_sim.ros.plant_node",
-    }
+    modules = {name: MODULES[name] for name in (RECORDER_NODE, *exp.driver_nodes, "motor_sim")}
     bar = Progress(exp.duration, enabled=progress, label=exp.name)
     started = time.time()
 
@@ -129,9 +83,9 @@ def run_experiment(
         try:
             for p in procs.values():
                 p.start()
-            failure = _supervise(procs, exp, wall_timeout, lambda: interrupted)
+            failure = _supervise(procs, wall_timeout, lambda: interrupted)
         finally:
-            for name in ("motor_sim", "voltage_source", RECORDER_NODE):
+            for name in ("motor_sim", *exp.driver_nodes, RECORDER_NODE):
                 procs[name].stop()
             signal.signal(signal.SIGINT, previous)
             bar.close()
@@ -156,12 +110,12 @@ def run_experiment(
 
 
 def _supervise(
-    procs: dict[str, NodeProcess], exp: Experiment, wall_timeout: float | None, interrupted
+    procs: dict[str, NodeProcess], wall_timeout: float | None, interrupted
 ) -> str | None:
-    """Wait for plant, source and recorder to finish in turn; the first failure, if any."""
+    """Wait until every node finished; the first failure, if any."""
     deadline = None if wall_timeout is None else time.monotonic() + wall_timeout
     t0 = time.monotonic()
-    order = ["motor_sim", "voltage_source", RECORDER_NODE]
+    order = list(procs)
     while True:
         if interrupted():
             return None

@@ -77,35 +77,33 @@ def versions() -> dict[str, str]:
     return found
 
 
-def summarize(
+def summary(
     exp: Any,
-    procs: dict,
-    params: dict,
+    mode: str,
+    parameters: dict,
     domain_id: int | None,
     started: float,
     wall: float,
-    mode: str,
+    plant_end: dict,
+    recorder_end: dict,
+    exit_codes: dict | None = None,
     interrupted: bool = False,
     failure: str | None = None,
 ) -> dict[str, Any]:
-    """The content of ``run.json`` for a run through ROS processes."""
-    events = {name: p.events for name, p in procs.items()}
-    plant_end = next(
-        (e for e in events.get("motor_sim", []) if e.get("event") == "plant_finished"), {}
-    )
-    recorder_end = next(
-        (e for e in events.get("recorder", []) if e.get("event") == "recorder_finished"), {}
-    )
+    """The content of ``run.json``: what ran, with which parameters and versions, and counts."""
     return {
         "experiment": {
             "name": exp.name,
             "path": str(exp.path),
             "description": exp.description,
+            "variant": exp.variant,
             "content": exp.raw,
         },
         "mode": mode,
-        "parameters": params,
+        "parameters": parameters,
         "model_values": dict(exp.plant_settings.model_values),
+        "controller": exp.controller_info(),
+        "controllers": [c.node for c in exp.controllers],
         "versions": versions(),
         "ros_domain_id": domain_id,
         "started_unix": started,
@@ -118,10 +116,42 @@ def summarize(
         "published_counts": plant_end.get("counts", {}),
         "message_counts": recorder_end.get("counts", {}),
         "recording_complete": recorder_end.get("complete", False),
-        "exit_codes": {name: p.poll() for name, p in procs.items()},
+        "exit_codes": exit_codes or {},
         "interrupted": interrupted,
         "failure": failure,
     }
+
+
+def summarize(
+    exp: Any,
+    procs: dict,
+    params: dict,
+    domain_id: int | None,
+    started: float,
+    wall: float,
+    mode: str,
+    interrupted: bool = False,
+    failure: str | None = None,
+) -> dict[str, Any]:
+    """``run.json`` of a run through ROS processes, from the events the nodes printed."""
+
+    def last(node: str, event: str) -> dict:
+        found = [e for e in getattr(procs.get(node), "events", []) if e.get("event") == event]
+        return found[-1] if found else {}
+
+    return summary(
+        exp,
+        mode,
+        params,
+        domain_id,
+        started,
+        wall,
+        plant_end=last("motor_sim", "plant_finished"),
+        recorder_end=last("recorder", "recorder_finished"),
+        exit_codes={name: p.poll() for name, p in procs.items()},
+        interrupted=interrupted,
+        failure=failure,
+    )
 
 
 def write_run_json(out: Path, summary: dict[str, Any]) -> None:

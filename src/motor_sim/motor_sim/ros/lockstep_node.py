@@ -14,10 +14,10 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
-from motor_sim.ros import messages, qos
+from motor_sim.ros import backpressure, messages, qos
+from motor_sim.ros.executors import make_executor
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
 
 
@@ -42,9 +42,12 @@ class LockstepNode(Node):
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
         self.counts: dict[str, int] = {}
-        self._gated: list[Any] = []
+        self._gated: list[tuple[Any, int]] = []
         self._publishers_by_topic: dict[str, Any] = {}
         self._required: list[str] = []
+        self._input_topics: list[str] = []
+        self._answered = 0
+        self._expected: int | None = None
         self._slots: dict[int, dict[str, Any]] = {}
         self._complete: list[int] = []
         self._pub_report = self.create_publisher(
@@ -66,6 +69,7 @@ class LockstepNode(Node):
     ) -> None:
         """Require ``extract(msg)`` from ``topic`` for every step, keyed by ``stamp(msg)``."""
         self._required.append(key)
+        self._input_topics.append(topic)
 
         def on_msg(msg: Any) -> None:
             ns = messages.stamp_ns(stamp(msg))
@@ -78,24 +82,27 @@ class LockstepNode(Node):
 
         self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
 
-    def add_output(self, msg_type: type, topic: str, gated: bool = True) -> Any:
-        """A reliable publisher on ``topic``, counted for the report; ``gated`` waits for peers."""
+    def add_output(self, msg_type: type, topic: str, primary: bool = False) -> Any:
+        """A reliable publisher on ``topic``, counted for the report.
+
+        Answers wait until the ``primary`` output has ``wait_for_subscribers`` matched
+        subscribers and every other output one (the recorder).
+        """
         pub = self.create_publisher(msg_type, topic, qos.LOCKSTEP)
         self.counts[topic] = 0
         self._publishers_by_topic[topic] = pub
-        if gated:
-            self._gated.append(pub)
+        self._gated.append((pub, self._wanted if primary else min(self._wanted, 1)))
         return pub
 
     def publish(self, topic: str, msg: Any) -> None:
         """Publish ``msg`` on one of this node's outputs and count it."""
-        self._publishers_by_topic[topic].publish(msg)
+        backpressure.publish(self._publishers_by_topic[topic], msg)
         self.counts[topic] += 1
 
     # -- answering --------------------------------------------------------------------------------
     def ready(self) -> bool:
         """Whether every gated output has the expected number of matched subscribers."""
-        return all(p.get_subscription_count() >= self._wanted for p in self._gated)
+        return all(p.get_subscription_count() >= wanted for p, wanted in self._gated)
 
     @property
     def has_pending(self) -> bool:
@@ -106,7 +113,10 @@ class LockstepNode(Node):
         """Answer every complete step, in stamp order."""
         for ns in sorted(self._complete):
             self.answer(ns, self._slots.pop(ns))
+            self._answered += 1
         self._complete.clear()
+        if self._expected is not None and self._answered >= self._expected:
+            self.finish()
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         """Answer the step stamped ``stamp_ns`` given its ``inputs`` (override)."""
@@ -114,14 +124,21 @@ class LockstepNode(Node):
 
     # -- ending -----------------------------------------------------------------------------------
     def _on_report(self, msg: Any) -> None:
-        name, _ = parse_report(msg)
-        if name == self._plant_node and not self.finished:
-            if self._complete and self.ready():
-                self.flush()
+        """The plant finished: answer up to its last step (also the final state), then stop."""
+        name, counts = parse_report(msg)
+        if name != self._plant_node or self.finished:
+            return
+        from_plant = [counts[t] for t in self._input_topics if t in counts]
+        self._expected = min(from_plant) if from_plant else self._answered
+        if self._complete and self.ready():
+            self.flush()
+        if self._answered >= self._expected:
             self.finish()
 
     def finish(self) -> None:
         """Publish this node's publication report and wait for it to be acknowledged."""
+        if self.finished:
+            return
         self.finished = True
         self._pub_report.publish(make_report(self.get_name(), self.counts))
         for pub in (*self._publishers_by_topic.values(), self._pub_report):
@@ -129,7 +146,7 @@ class LockstepNode(Node):
 
     def spin_until_finished(self) -> None:
         """Spin until the plant's final report arrived."""
-        executor = SingleThreadedExecutor()
+        executor = make_executor(self.context)
         executor.add_node(self)
         while rclpy.ok(context=self.context) and not self.finished:
             executor.spin_once(timeout_sec=0.01)

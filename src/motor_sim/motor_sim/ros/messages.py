@@ -45,6 +45,7 @@ class PlantMessages:
         self.tach = Vector3Stamped()
         self.current = Vector3Stamped()
         self.voltage = Vector3Stamped()
+        self.load = WrenchStamped()
 
     def fill(self, s: PlantSample) -> None:
         """Stamp every message with the step's sim time and copy the sample's values."""

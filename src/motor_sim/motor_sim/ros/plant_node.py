@@ -13,7 +13,6 @@ import time
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -26,7 +25,9 @@ from motor_sim.plant_settings import (
     build_plant,
     resolve_settings,
 )
-from motor_sim.ros import messages, qos
+from motor_sim.profiles import parse_profile_text
+from motor_sim.ros import backpressure, messages, qos
+from motor_sim.ros.executors import make_executor
 from motor_sim.ros.node_main import run_node
 from motor_sim.ros.parameters import declare_model_parameters, declare_settings, parameter_values
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
@@ -59,16 +60,23 @@ class MotorSimNode(Node):
         self._counts: dict[str, int] = {}
         self._pub_clock = self._publisher(messages.Clock, topics.CLOCK)
         self._pub_joint = self._publisher(messages.JointState, topics.JOINT_STATES)
-        self._pub_tach = self._publisher(messages.Vector3Stamped, topics.TACH_VOLTAGE)
-        self._pub_current = self._publisher(messages.Vector3Stamped, topics.CURRENT)
+        self._pub_tach = self._pub_current = None
+        if self.plant.has_output("tach_voltage"):
+            self._pub_tach = self._publisher(messages.Vector3Stamped, topics.TACH_VOLTAGE)
+        if self.plant.has_current:
+            self._pub_current = self._publisher(messages.Vector3Stamped, topics.CURRENT)
         self._pub_voltage = self._publisher(messages.Vector3Stamped, topics.VOLTAGE)
         self._pub_report = self.create_publisher(
             messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
         )
         self._commands: dict[str, dict[int, float]] = {}
         self._latest_command = 0.0
-        self._load_torque = 0.0
-        self._load_torques: dict[int, float] = {}
+        self._external_load = 0.0
+        self._load_profile = parse_profile_text("load_torque_profile",
+                                                self.settings.load_torque_profile)
+        self._pub_load = None
+        if self._load_profile is not None:
+            self._pub_load = self._publisher(messages.WrenchStamped, topics.APPLIED_LOAD_TORQUE)
         self._sub_command = self.create_subscription(
             messages.Vector3Stamped, topics.VOLTAGE_COMMAND, self._on_command, qos.LOCKSTEP
         )
@@ -161,10 +169,20 @@ class MotorSimNode(Node):
         return None
 
     def _on_load_torque(self, msg) -> None:
-        self._load_torque = msg.wrench.torque.z
-        stamp = messages.stamp_ns(msg.header.stamp)
-        if stamp >= self.plant.stamp_ns:
-            self._load_torques[stamp] = msg.wrench.torque.z
+        """An external load torque, held until the next one arrives (added to the profile)."""
+        self._external_load = msg.wrench.torque.z
+
+    def _load_torque(self) -> float:
+        """Load torque over the coming step: the profile at t_k plus the external input."""
+        if self._load_profile is None:
+            return self._external_load
+        load = self._load_profile(self.plant.stamp_ns * 1e-9).value + self._external_load
+        msg = self._msgs.load
+        messages.set_stamp(msg.header.stamp, self.plant.stamp_ns)
+        msg.wrench.torque.z = load
+        backpressure.publish(self._pub_load, msg)
+        self._counts[topics.APPLIED_LOAD_TORQUE] += 1
+        return load
 
     def publish_sample(self, sample: PlantSample) -> None:
         """Publish /clock, then the state topics of one step, all stamped with its sim time."""
@@ -172,15 +190,16 @@ class MotorSimNode(Node):
             emit_event("progress", t=sample.t, step=sample.step)
         m = self._msgs
         m.fill(sample)
-        self._pub_clock.publish(m.clock)
-        self._pub_joint.publish(m.joint)
-        self._pub_voltage.publish(m.voltage)
+        # What the loop waits on goes first: clock (reference), state and tach (controllers).
+        backpressure.publish(self._pub_clock, m.clock)
+        backpressure.publish(self._pub_joint, m.joint)
         counted = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE]
-        if self.plant.has_output("tach_voltage"):
-            self._pub_tach.publish(m.tach)
+        if self._pub_tach is not None:
+            backpressure.publish(self._pub_tach, m.tach)
             counted.append(topics.TACH_VOLTAGE)
-        if self.plant.has_current:
-            self._pub_current.publish(m.current)
+        backpressure.publish(self._pub_voltage, m.voltage)
+        if self._pub_current is not None:
+            backpressure.publish(self._pub_current, m.current)
             counted.append(topics.CURRENT)
         for topic in counted:
             self._counts[topic] += 1
@@ -200,12 +219,12 @@ class MotorSimNode(Node):
             (topics.TACH_VOLTAGE, self._pub_tach),
             (topics.CURRENT, self._pub_current),
         ):
-            if pub.get_subscription_count() < 1:
+            if pub is not None and pub.get_subscription_count() < 1:
                 missing.append(f"{topic} subscriber")
         if self.settings.timing_mode == "lockstep" and self._sub_command.get_publisher_count() < 1:
             missing.append(f"{topics.VOLTAGE_COMMAND} publisher")
-        if self.settings.load_torque_lockstep and self._sub_load.get_publisher_count() < 1:
-            missing.append(f"{topics.LOAD_TORQUE} publisher")
+        if self._pub_load is not None and self._pub_load.get_subscription_count() < 1:
+            missing.append(f"{topics.APPLIED_LOAD_TORQUE} subscriber")
         return missing
 
     def wait_for_peers(self, executor) -> None:
@@ -219,21 +238,14 @@ class MotorSimNode(Node):
     def _done(self) -> bool:
         return self._last_step is not None and self.plant.step_index >= self._last_step
 
-    def _inputs_ready(self, stamp: int) -> bool:
-        if self._command_for(stamp) is None:
-            return False
-        return not self.settings.load_torque_lockstep or stamp in self._load_torques
-
     def _wait_for_command(self, executor, stamp: int) -> tuple[str, float] | None:
-        """Spin until the command (and, if required, the load torque) of ``stamp`` arrived."""
+        """Spin until the command of ``stamp`` from the active source arrived."""
         deadline = time.monotonic() + self.settings.command_timeout
-        while not self._inputs_ready(stamp):
+        while self._command_for(stamp) is None:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0 or not rclpy.ok(context=self.context):
                 return None
             executor.spin_once(timeout_sec=remaining)
-        if self.settings.load_torque_lockstep:
-            self._load_torque = self._load_torques[stamp]
         return self._command_for(stamp)
 
     def run_lockstep(self, executor) -> None:
@@ -253,11 +265,11 @@ class MotorSimNode(Node):
                         f"(timeouts: {self.timeouts})"
                     )
                 answer = ("", 0.0)
-            for pending in (*self._commands.values(), self._load_torques):
+            for pending in self._commands.values():
                 for old in [s for s in pending if s <= stamp]:
                     del pending[old]
             self._msgs.voltage.header.frame_id = answer[0]
-            self.plant.step(answer[1], self._load_torque)
+            self.plant.step(answer[1], self._load_torque())
             self._apply_pending_changes()
         self.finish()
 
@@ -270,7 +282,7 @@ class MotorSimNode(Node):
                 timer.cancel()
                 self.finished = True
                 return
-            self.plant.step(self._latest_command, self._load_torque)
+            self.plant.step(self._latest_command, self._load_torque())
             self._apply_pending_changes()
             self.publish_sample(self.plant.sample())
 
@@ -282,16 +294,18 @@ class MotorSimNode(Node):
     def finish(self) -> None:
         """Report what was published and wait until reliable subscribers acknowledged it."""
         self.finished = True
-        self._pub_report.publish(make_report(self.get_name(), self._counts))
+        backpressure.publish(self._pub_report, make_report(self.get_name(), self._counts))
         for pub in (
             self._pub_clock,
             self._pub_joint,
             self._pub_tach,
             self._pub_voltage,
             self._pub_current,
+            self._pub_load,
             self._pub_report,
         ):
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+            if pub is not None:
+                pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
         emit_event(
             "plant_finished",
             t=self.plant.stamp_ns * 1e-9,
@@ -304,7 +318,7 @@ class MotorSimNode(Node):
 
 
 def _spin(node: MotorSimNode) -> None:
-    executor = SingleThreadedExecutor()
+    executor = make_executor(node.context)
     executor.add_node(node)
     node.wait_for_peers(executor)
     if node.settings.timing_mode == "lockstep":

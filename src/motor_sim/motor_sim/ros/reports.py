@@ -15,8 +15,9 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from motor_sim.topics import PUBLICATION_REPORT
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from motor_sim.topics import PUBLICATION_REPORT
 
 REPORT_TOPIC = PUBLICATION_REPORT
 REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"

@@ -1,0 +1,126 @@
+"""Names of the laws, their gain classes, and the names their signals carry on topics and in CSV.
+
+Pure Python: the in-process loop and the ROS nodes build laws from the same table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
+from controllers.arsmc import Arsmc, ArsmcGains
+from controllers.base import ControlLaw, GainError, Gains
+from controllers.pid import Pid, PidGains
+from controllers.smc import Smc, SmcGains
+
+LAWS: dict[str, tuple[type[ControlLaw], type[Gains]]] = {
+    "pid": (Pid, PidGains),
+    "smc": (Smc, SmcGains),
+    "arsmc": (Arsmc, ArsmcGains),
+}
+
+#: Gains whose ``None`` ("choose automatically") is written as 0.0 in ROS parameters.
+AUTO_WHEN_ZERO = ("tracking_time_constant", "inertia_estimate_initial")
+
+#: Law signal -> the name it has as a topic (``/<node>/<name>``) and as a CSV column.
+SIGNAL_NAMES = {
+    "r": "reference",
+    "y": "measurement",
+    "e": "error",
+    "e_dot": "error_rate",
+    "p": "p_term",
+    "i": "i_term",
+    "d": "d_term",
+    "s": "sliding_surface",
+    "J_hat": "inertia_estimate",
+    "J_hat_dot": "inertia_estimate_rate",
+    "u_a": "u_a",
+    "u_s1": "u_s1",
+    "u_s2": "u_s2",
+    "u_unsat": "command_unsaturated",
+    "u": "command",
+}
+
+#: Signals published by default: the command itself is already on /motor/voltage_command, and
+#: r and y are the reference and the measurement, recorded anyway.
+DEFAULT_SIGNALS = ("e", "e_dot", "p", "i", "d", "s", "J_hat", "u_a", "u_s1", "u_s2")
+
+#: Allowed range of each numeric gain as declared to ROS (the law's own validate() adds the
+#: strict and relational checks: c > 0, u_min < u_max, J_min <= J_hat(0) <= J_max ...).
+GAIN_RANGES = {
+    "kp": (0.0, 1e9),
+    "ki": (0.0, 1e9),
+    "kd": (0.0, 1e9),
+    "derivative_time_constant": (0.0, 10.0),
+    "tracking_time_constant": (0.0, 1e6),
+    "tach_constant": (0.0, 1e6),
+    "c": (0.0, 1e9),
+    "k": (0.0, 1e9),
+    "k_s": (0.0, 1e9),
+    "gamma": (0.0, 1e12),
+    "inertia": (0.0, 1e9),
+    "inertia_min": (0.0, 1e9),
+    "inertia_max": (0.0, 1e9),
+    "inertia_estimate_initial": (0.0, 1e9),
+    "boundary_width": (0.0, 1e9),
+}
+
+
+def law_kind(kind: str) -> tuple[type[ControlLaw], type[Gains]]:
+    """The law and gain classes of ``kind`` (pid, smc or arsmc)."""
+    try:
+        return LAWS[kind]
+    except KeyError:
+        raise GainError(f"controller type {kind!r}: must be one of {sorted(LAWS)}") from None
+
+
+def default_gains(kind: str) -> dict[str, Any]:
+    """The default gains of ``kind`` as ROS parameter values (None written as 0.0)."""
+    _, gains_cls = law_kind(kind)
+    values = {}
+    for f in dataclasses.fields(gains_cls):
+        value = f.default
+        values[f.name] = 0.0 if value is None else value
+    return values
+
+
+def gains_from_parameters(kind: str, params: Mapping[str, Any]) -> Gains:
+    """Validated gains of ``kind`` from ROS-style values (0.0 means automatic where allowed)."""
+    _, gains_cls = law_kind(kind)
+    values = dict(params)
+    for name in AUTO_WHEN_ZERO:
+        if values.get(name) == 0.0:
+            values[name] = None
+    for name, value in values.items():
+        if isinstance(value, int) and not isinstance(value, bool):
+            values[name] = float(value)
+    return gains_cls.from_mapping(values)
+
+
+def make_law(kind: str, params: Mapping[str, Any]) -> ControlLaw:
+    """A law of ``kind`` with gains from ``params``."""
+    law_cls, _ = law_kind(kind)
+    return law_cls(gains_from_parameters(kind, params))
+
+
+def gain_descriptions(kind: str) -> dict[str, str]:
+    """Per-gain descriptions read from the gain class's numpydoc ``Attributes`` section."""
+    _, gains_cls = law_kind(kind)
+    doc = gains_cls.__doc__ or ""
+    lines = doc.splitlines()
+    out: dict[str, str] = {}
+    names: list[str] = []
+    text: list[str] = []
+    starts = [i for i, ln in enumerate(lines) if ln.strip() == "Attributes"]
+    for line in lines[starts[0] + 2 :] if starts else []:
+        if line.startswith("    ") and not line.startswith("        ") and line.strip():
+            for n in names:
+                out[n] = " ".join(text)
+            names = [n.strip() for n in line.split(",")]
+            text = []
+        elif line.strip():
+            text.append(line.strip())
+    for n in names:
+        out[n] = " ".join(text)
+    return out

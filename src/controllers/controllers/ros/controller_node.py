@@ -1,0 +1,174 @@
+"""One node shell hosting a control law: pid_controller, smc_controller, arsmc_controller.
+
+For every plant step it waits for the state (and the tachogenerator voltage when the law feeds
+back on it) and the reference stamped with that step, runs the law, and publishes the voltage
+command stamped with the same step (``header.frame_id`` = this node, so the plant can pick the
+active controller) plus the law's internal signals on ``/<node>/<signal>``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.parameter import Parameter
+
+from controllers.base import GainError, Measurement, Reference
+from controllers.registry import (
+    DEFAULT_SIGNALS,
+    GAIN_RANGES,
+    SIGNAL_NAMES,
+    default_gains,
+    gain_descriptions,
+    gains_from_parameters,
+    law_kind,
+)
+from motor_sim import topics
+from motor_sim.ros import messages
+from motor_sim.ros.lockstep_node import LockstepNode
+from motor_sim.ros.node_main import run_node
+
+REFERENCE_TOPIC = topics.REFERENCE
+
+
+def _gain_descriptor(name: str, default: Any, text: str) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text)
+    if isinstance(default, float) and name in GAIN_RANGES:
+        low, high = GAIN_RANGES[name]
+        d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    return d
+
+
+def reference_from_msg(msg: Any) -> Reference:
+    """theta_d, theta_d', theta_d'' from the single point of a JointTrajectory."""
+    p = msg.points[0]
+    return Reference(theta=p.positions[0], omega=p.velocities[0], accel=p.accelerations[0])
+
+
+class ControllerNode(LockstepNode):
+    """Adapts a :class:`controllers.base.ControlLaw` to the plant's topics and parameters."""
+
+    def __init__(self, kind: str, **kwargs: Any) -> None:
+        super().__init__(f"{kind}_controller", **kwargs)
+        self.kind = kind
+        law_cls, _ = law_kind(kind)
+        self._gain_names = list(default_gains(kind))
+        self._declared = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        texts = gain_descriptions(kind)
+        for name, default in default_gains(kind).items():
+            self.declare_parameter(
+                name, default, _gain_descriptor(name, default, texts.get(name, ""))
+            )
+        self.declare_parameter(
+            "signals",
+            [SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS],
+            ParameterDescriptor(description="Internal signals to publish on /<node>/<signal>."),
+        )
+        self._declared = True
+        self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
+        wanted = set(self.get_parameter("signals").value)
+        unknown = wanted - {SIGNAL_NAMES[s] for s in law_cls.SIGNALS}
+        if unknown:
+            raise ValueError(f"signals: unknown signal {sorted(unknown)[0]!r} for {kind}")
+        self._signals = [(s, SIGNAL_NAMES[s]) for s in law_cls.SIGNALS if SIGNAL_NAMES[s] in wanted]
+        self._command = messages.Vector3Stamped()
+        self._command.header.frame_id = self.get_name()
+        self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
+        self._signal_msg = messages.Vector3Stamped()
+        self._signal_topics = {}
+        for signal, name in self._signals:
+            topic = f"/{self.get_name()}/{name}"
+            self._signal_topics[signal] = topic
+            self.add_output(messages.Vector3Stamped, topic)
+        self.add_input(
+            "state",
+            messages.JointState,
+            topics.JOINT_STATES,
+            extract=lambda m: (m.position[0], m.velocity[0]),
+            stamp=lambda m: m.header.stamp,
+        )
+        if getattr(self.law.gains, "feedback", None) == "tach_voltage":
+            self.add_input(
+                "tach",
+                messages.Vector3Stamped,
+                topics.TACH_VOLTAGE,
+                extract=lambda m: m.vector.x,
+                stamp=lambda m: m.header.stamp,
+            )
+        self.add_input(
+            "reference",
+            messages.JointTrajectory,
+            REFERENCE_TOPIC,
+            extract=reference_from_msg,
+            stamp=lambda m: m.header.stamp,
+        )
+
+    def _gain_values(self) -> dict[str, Any]:
+        return {p.name: p.value for p in self.get_parameters(self._gain_names)}
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Validate the gains as a whole; on success they apply from the next step."""
+        if not self._declared:
+            return SetParametersResult(successful=True)
+        proposed = self._gain_values()
+        for p in params:
+            if p.name in ("signals", "plant_node", "wait_for_subscribers"):
+                return SetParametersResult(successful=False, reason=f"{p.name}: read-only")
+            if p.name in proposed:
+                proposed[p.name] = p.value
+        try:
+            gains = gains_from_parameters(self.kind, proposed)
+            if getattr(gains, "feedback", None) != getattr(self.law.gains, "feedback", None):
+                raise GainError("feedback: cannot change during a run")
+            self.law.set_gains(gains)
+        except (GainError, TypeError, ValueError) as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
+        theta, omega = inputs["state"]
+        measurement = Measurement(
+            theta=theta, omega=omega, tach_voltage=inputs.get("tach", math.nan)
+        )
+        u = self.law.update(stamp_ns * 1e-9, measurement, inputs["reference"])
+        messages.set_stamp(self._command.header.stamp, stamp_ns)
+        self._command.vector.x = u
+        self.publish(topics.VOLTAGE_COMMAND, self._command)
+        if self._signals:
+            values = self.law.signals
+            msg = self._signal_msg
+            messages.set_stamp(msg.header.stamp, stamp_ns)
+            for signal, topic in self._signal_topics.items():
+                msg.vector.x = values[signal]
+                self.publish(topic, msg)
+
+
+def _main(kind: str, args: list[str] | None) -> int:
+    return run_node(
+        f"{kind}_controller",
+        lambda: ControllerNode(kind),
+        lambda node: node.spin_until_finished(),
+        args,
+    )
+
+
+def pid_main(args: list[str] | None = None) -> int:
+    """Entry point of ``pid_controller``."""
+    return _main("pid", args)
+
+
+def smc_main(args: list[str] | None = None) -> int:
+    """Entry point of ``smc_controller``."""
+    return _main("smc", args)
+
+
+def arsmc_main(args: list[str] | None = None) -> int:
+    """Entry point of ``arsmc_controller``."""
+    return _main("arsmc", args)
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1], [sys.argv[0], *sys.argv[2:]]))

@@ -1,0 +1,99 @@
+"""The ``reference_generator`` node: theta_d, theta_d', theta_d'' for every plant step.
+
+Answers each ``/clock`` tick with a ``trajectory_msgs/JointTrajectory`` on ``/reference``
+(one point: positions, velocities, accelerations of joint ``output_shaft``), stamped with the
+step, computed analytically from the profile (never by numerical differentiation).
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import yaml
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from controllers.reference import QUANTITIES, ReferenceGenerator
+from motor_sim import topics
+from motor_sim.profiles import ProfileError
+from motor_sim.ros import messages
+from motor_sim.ros.lockstep_node import LockstepNode
+from motor_sim.ros.node_main import run_node
+
+REFERENCE_TOPIC = topics.REFERENCE
+
+
+def generator_from_parameters(profile: str, quantity: str) -> ReferenceGenerator:
+    """A reference generator from the YAML ``profile`` parameter."""
+    try:
+        spec = yaml.safe_load(profile)
+    except yaml.YAMLError as err:
+        raise ProfileError(f"profile: not valid YAML ({err})") from err
+    return ReferenceGenerator(spec, quantity, where="profile")
+
+
+class ReferenceNode(LockstepNode):
+    """Publishes the reference of every step on ``/reference``."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("reference_generator", **kwargs)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.declare_parameter(
+            "quantity",
+            "theta",
+            ParameterDescriptor(
+                description=f"What the profile describes: one of {', '.join(QUANTITIES)}.",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "profile",
+            "{type: constant, value: 0.0}",
+            ParameterDescriptor(
+                description="Reference profile (rad or rad/s), YAML, e.g. "
+                "{type: sine, amplitude: 1.0, angular_frequency: 1.0}."
+            ),
+        )
+        self.generator = generator_from_parameters(
+            self.get_parameter("profile").value, self.get_parameter("quantity").value
+        )
+        self._msg = messages.JointTrajectory()
+        self._msg.joint_names = [topics.OUTPUT_JOINT]
+        self._point = JointTrajectoryPoint()
+        self.add_output(messages.JointTrajectory, REFERENCE_TOPIC, primary=True)
+        self.add_input(
+            "clock", messages.Clock, topics.CLOCK, extract=lambda m: None, stamp=lambda m: m.clock
+        )
+
+    def _on_set_parameters(self, params: list) -> SetParametersResult:
+        """A new profile must parse; it applies from the next step."""
+        for p in params:
+            if p.name == "profile":
+                try:
+                    generator = generator_from_parameters(
+                        p.value, self.get_parameter("quantity").value
+                    )
+                except (ProfileError, ValueError) as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+                if hasattr(self, "generator"):
+                    self.generator = generator
+        return SetParametersResult(successful=True)
+
+    def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
+        ref = self.generator(stamp_ns * 1e-9)
+        messages.set_stamp(self._msg.header.stamp, stamp_ns)
+        self._point.positions = [ref.theta]
+        self._point.velocities = [ref.omega]
+        self._point.accelerations = [ref.accel]
+        self._msg.points = [self._point]
+        self.publish(REFERENCE_TOPIC, self._msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``reference_generator``."""
+    return run_node("reference_generator", ReferenceNode, lambda n: n.spin_until_finished(), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,35 @@
+"""Publishing that never drops: wait for slow reliable subscribers instead of failing.
+
+With reliable keep-all QoS, Fast DDS refuses a sample ("cannot publish data") once the writer's
+history is full of samples a subscriber has not acknowledged yet, typically a recorder that
+fell behind. Retrying after a short pause turns that into back-pressure: the lockstep loop slows
+to the pace of its slowest subscriber and nothing is lost.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rclpy._rclpy_pybind11 import RCLError
+
+RETRY_PAUSE = 0.001
+RETRY_LIMIT = 60.0
+
+
+def publish(publisher: Any, msg: Any) -> None:
+    """Publish ``msg``, retrying for up to RETRY_LIMIT seconds while the history is full."""
+    try:
+        publisher.publish(msg)
+        return
+    except RCLError:
+        pass
+    deadline = time.monotonic() + RETRY_LIMIT
+    while True:
+        time.sleep(RETRY_PAUSE)
+        try:
+            publisher.publish(msg)
+            return
+        except RCLError:
+            if time.monotonic() > deadline:
+                raise

@@ -1,0 +1,148 @@
+"""Export a recorded run as CSV: one row per plant step, keyed by the ``/joint_states`` stamp.
+
+Columns are declared in :data:`COLUMNS` (name -> topic, field, join rule), so later signals are one
+line each. A column whose topic has no message in the bag is omitted; ``t``, ``theta`` and
+``omega`` are required. Values are written with ``repr`` (shortest round-trip form), so reading the
+CSV back with ``float()`` gives the recorded float64 exactly; a step without a matching sample is
+``nan``. The file is written to a temporary file beside the target and renamed into place.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from motor_sim.topics import (
+    CURRENT,
+    JOINT_STATES,
+    LOAD_TORQUE,
+    TACH_VOLTAGE,
+    VOLTAGE,
+    VOLTAGE_COMMAND,
+)
+from servo_sim.bag_reader import BagError, RunData, read_bag
+
+
+class Join(Enum):
+    """How a topic's samples are matched to the plant step with stamp t."""
+
+    KEY = "key"  # the row key itself: /joint_states, one row per message
+    EXACT = "exact"  # the sample whose header stamp equals t (the last one if several); else nan
+    HOLD = "hold"  # zero-order hold: the latest sample with stamp <= t; nan before the first
+
+
+@dataclass(frozen=True)
+class Column:
+    """One CSV column: ``field`` of the Series of ``topic``, joined by ``join``."""
+
+    name: str
+    topic: str
+    field: str
+    join: Join
+    unit: str
+    required: bool = False
+
+
+COLUMNS: tuple[Column, ...] = (
+    Column("t", JOINT_STATES, "stamp", Join.KEY, "s", required=True),
+    Column("theta", JOINT_STATES, "position", Join.KEY, "rad", required=True),
+    Column("omega", JOINT_STATES, "velocity", Join.KEY, "rad/s", required=True),
+    Column("current", CURRENT, "value", Join.EXACT, "A"),
+    Column("tach_voltage", TACH_VOLTAGE, "value", Join.EXACT, "V"),
+    Column("voltage", VOLTAGE, "value", Join.EXACT, "V"),
+    Column("voltage_command", VOLTAGE_COMMAND, "value", Join.EXACT, "V"),
+    Column("load_torque", LOAD_TORQUE, "torque_z", Join.HOLD, "N m"),
+)
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    """What :func:`export_csv` wrote."""
+
+    csv_path: Path
+    columns: tuple[str, ...]
+    rows: int
+    truncated: bool  # the bag was truncated; the CSV holds what could be recovered
+
+
+def build_table(run: RunData, columns: tuple[Column, ...] = COLUMNS) -> dict[str, np.ndarray]:
+    """Column name -> float64 array (one entry per ``/joint_states`` message), in column order.
+
+    Raises
+    ------
+    BagError
+        A required column's topic has no message in the bag.
+    """
+    key = run.series.get(JOINT_STATES)
+    if key is None or len(key) == 0:
+        raise BagError(f"{run.path}: no {JOINT_STATES} messages; cannot build per-step rows")
+    table: dict[str, np.ndarray] = {}
+    for column in columns:
+        if not run.has_data(column.topic):
+            if column.required:
+                raise BagError(f"{run.path}: column {column.name!r} needs {column.topic}")
+            continue
+        source = run.series[column.topic]
+        values = np.asarray(source[column.field], dtype=np.float64)
+        if column.join is Join.KEY:
+            if column.topic != JOINT_STATES:
+                raise ValueError(f"column {column.name!r}: only {JOINT_STATES} can be the key")
+            table[column.name] = values
+        else:
+            table[column.name] = _join(key.stamp_ns, source.stamp_ns, values, column.join)
+    return table
+
+
+def _join(t_ns: np.ndarray, stamp_ns: np.ndarray, values: np.ndarray, join: Join) -> np.ndarray:
+    """Values at the key stamps ``t_ns`` (int64 ns) by exact match or zero-order hold."""
+    order = np.argsort(stamp_ns, kind="stable")  # stable: among equal stamps, the last received
+    stamps, values = stamp_ns[order], values[order]
+    index = np.searchsorted(stamps, t_ns, side="right") - 1
+    valid = index >= 0
+    if join is Join.EXACT:
+        valid &= stamps[np.clip(index, 0, None)] == t_ns
+    out = np.full(len(t_ns), np.nan)
+    out[valid] = values[index[valid]]
+    return out
+
+
+def export_csv(
+    bag_path: str | Path, csv_path: str | Path, columns: tuple[Column, ...] = COLUMNS
+) -> ExportResult:
+    """Write the per-step CSV of the bag at ``bag_path`` to ``csv_path`` atomically.
+
+    Raises
+    ------
+    BagError
+        The bag cannot be read (see :func:`servo_sim.bag_reader.read_bag`) or lacks
+        ``/joint_states``. Nothing is written then.
+    """
+    run = read_bag(bag_path)
+    table = build_table(run, columns)
+    csv_path = Path(csv_path)
+    write_csv_atomic(csv_path, table)
+    rows = len(next(iter(table.values())))
+    return ExportResult(csv_path, tuple(table), rows, run.truncated)
+
+
+def write_csv_atomic(csv_path: Path, table: dict[str, np.ndarray]) -> None:
+    """Write ``table`` (equal-length columns) as CSV via a temporary file and a rename."""
+    names = list(table)
+    columns = [table[name].tolist() for name in names]  # Python floats: repr round-trips
+    fd, tmp = tempfile.mkstemp(prefix=f".{csv_path.name}.", suffix=".tmp", dir=csv_path.parent)
+    try:
+        os.fchmod(fd, 0o644)  # mkstemp creates 0600; a CSV is for everyone to read
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as out:
+            out.write(",".join(names) + "\n")
+            out.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns, strict=True))
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(tmp, csv_path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,389 @@
+"""Recorder node: writes the serialized messages of a run into a rosbag2 bag with ``rosbags``.
+
+There is no rosbag2 (C++) in the venv, so this node subscribes with ``raw=True`` (rclpy hands over
+the CDR bytes, exactly what rosbag2 stores) and writes them with ``rosbags.rosbag2.Writer``.
+
+The log timestamp of each message is *simulation* time: for types whose first field is a
+``std_msgs/Header`` or a ``builtin_interfaces/Time`` (Clock, JointState, Vector3Stamped, ...) it is
+read straight from the CDR bytes, for all others it is the latest ``/clock`` time received.
+
+Finishing: when every node in ``wait_for`` has published its publication report
+(:mod:`motor_sim.ros.reports`) and every recorded topic has at least the reported number of
+messages,
+the bag is closed and one JSON line is printed on stdout::
+
+    {"event": "recorder_finished", "reason": "complete", "complete": true, "counts": {...},
+     "missing": {}, "missing_reports": [], "bag": "<output>"}
+
+Exit codes: 0 complete or stopped by SIGINT/SIGTERM, 3 ``finish_timeout`` expired with messages
+missing, 2 invalid parameters (nothing written).
+
+Loss on SIGKILL: rosbags' MCAP writer keeps the open chunk in memory until it exceeds 1 MiB (a
+fixed threshold, no option), which at lockstep rates is several seconds of data; its SQLite
+writer commits only on close. A timer therefore closes the pending chunk (mcap) or commits
+(sqlite3) and flushes the file every ``FLUSH_PERIOD`` seconds, so a SIGKILL loses at most that
+much; :func:`servo_sim.bag_reader.read_bag` recovers the complete chunks of such a bag.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import struct
+import sys
+import time
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from rosbags.interfaces import Nodetype
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.store import Typestore
+
+from motor_sim.ros.reports import (
+    REPORT_QOS,
+    REPORT_TOPIC,
+    REPORT_TYPE,
+    ReportError,
+    parse_report,
+    summed_counts,
+)
+from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
+
+TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
+
+# Topics the recorder knows besides the motor_sim contract.
+EXTRA_TYPES = {
+    REPORT_TOPIC: REPORT_TYPE,
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
+
+# Data topics: never drop (reliable, keep-all); volatile because only live data is recorded.
+DATA_QOS = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_ALL,
+)
+
+FLUSH_PERIOD = 0.5  # s of wall time between chunk closes / commits: bounds the loss on SIGKILL
+CHECK_PERIOD = 0.05  # s of wall time between checks of the finishing condition
+
+EXIT_OK = 0
+EXIT_BAD_PARAMETERS = 2
+EXIT_INCOMPLETE = 3
+
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time: int32 sec, uint32 nanosec
+_CDR_LE = b"\x00\x01"  # encapsulation kind CDR_LE (the 2 bytes after it are options)
+
+STAMPED_FIRST_FIELDS = ("std_msgs/msg/Header", "builtin_interfaces/msg/Time")
+
+
+def has_leading_stamp(msgtype: str, typestore: Typestore = TYPESTORE) -> bool:
+    """Whether the first field of ``msgtype`` is a Header or a Time (so a stamp at CDR offset 4)."""
+    _, fields = typestore.fielddefs[msgtype]
+    if not fields:
+        return False
+    _, (nodetype, typename) = fields[0]
+    return nodetype == Nodetype.NAME and typename in STAMPED_FIRST_FIELDS
+
+
+def _time_ns(time: Any) -> int:
+    return int(time.sec) * 1_000_000_000 + int(time.nanosec)
+
+
+def leading_stamp_ns(
+    data: bytes | memoryview, msgtype: str, typestore: Typestore = TYPESTORE
+) -> int:
+    """Stamp (ns) of a message whose first field is a Header or Time, from its CDR bytes.
+
+    Little-endian CDR (what Fast DDS sends): int32 sec at byte 4, uint32 nanosec at byte 8, right
+    after the 4-byte encapsulation header; both are 4-aligned so CDR inserts no padding. Any other
+    encapsulation is deserialized.
+    """
+    if data[:2] == _CDR_LE:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        return sec * 1_000_000_000 + nanosec
+    msg = typestore.deserialize_cdr(bytes(data), msgtype)
+    first = getattr(msg, typestore.fielddefs[msgtype][1][0][0])
+    return _time_ns(getattr(first, "stamp", first))
+
+
+def known_types(extra_topics: list[str], extra_types: list[str]) -> dict[str, str]:
+    """Topic -> type table: motor_sim's contract, the recorder's extras, then user additions."""
+    if len(extra_topics) != len(extra_types):
+        raise ValueError(
+            f"extra_topics ({len(extra_topics)}) and topic_types ({len(extra_types)}) "
+            "must be parallel arrays of the same length"
+        )
+    table = {**MESSAGE_TYPES, **EXTRA_TYPES}
+    for topic, msgtype in zip(extra_topics, extra_types, strict=True):
+        if msgtype not in TYPESTORE.fielddefs:
+            raise ValueError(f"{topic}: type {msgtype!r} is not in the Jazzy typestore")
+        table[topic] = msgtype
+    return table
+
+
+def message_class(msgtype: str) -> type:
+    """rclpy message class of ``pkg/msg/Type``."""
+    package, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+class Recorder(Node):
+    """Records the configured topics into one bag; see the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        params = self._declare_parameters()
+        output = Path(params["output"])
+        topics = list(params["topics"])
+        storage = str(params["storage"])
+        self.wait_for = frozenset(params["wait_for"])
+        self.finish_timeout = float(params["finish_timeout"])
+        table = known_types(list(params["extra_topics"]), list(params["topic_types"]))
+
+        if not str(output) or str(output) == ".":
+            raise ValueError("parameter 'output' (bag directory to create) is required")
+        if output.exists():
+            raise ValueError(f"output {output} exists already; refusing to overwrite it")
+        if storage not in ("mcap", "sqlite3"):
+            raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+        if unknown := [t for t in topics if t not in table]:
+            raise ValueError(
+                f"unknown topics {unknown}: add them with extra_topics/topic_types "
+                f"(known: {sorted(table)})"
+            )
+        if REPORT_TOPIC not in topics:
+            topics.append(REPORT_TOPIC)
+        if len(set(topics)) != len(topics):
+            raise ValueError(f"topics lists a topic twice: {topics}")
+
+        self.output = output
+        self.counts = dict.fromkeys(topics, 0)
+        self.reports: dict[str, dict[str, int]] = {}
+        self.clock_ns = 0
+        self.done: Future = Future()
+        self._deadline: float | None = None
+        self._writer: Writer | None = Writer(
+            output,
+            version=Writer.VERSION_LATEST,
+            storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3,
+        )
+        self._writer.open()
+        try:
+            for topic in topics:
+                self._subscribe(topic, table[topic])
+        except BaseException:
+            self._writer.abort()
+            raise
+        self.create_timer(FLUSH_PERIOD, self._flush)
+        self.create_timer(CHECK_PERIOD, self._check_finished)
+        self.get_logger().info(
+            f"recording {len(topics)} topics to {output} ({storage}), waiting for "
+            f"{sorted(self.wait_for) or 'nothing (stop with SIGINT)'}"
+        )
+
+    def _declare_parameters(self) -> dict[str, Any]:
+        """Declare the parameters and return their values (unset string arrays -> [])."""
+        declared = self.declare_parameters(
+            "",
+            [
+                ("output", "", _describe("bag directory to create; refused if it exists")),
+                (
+                    "topics",
+                    sorted(MESSAGE_TYPES),
+                    _describe(
+                        "topics to record; each must be in motor_sim.topics.MESSAGE_TYPES, the "
+                        "recorder's extras (/servo_sim/publication_report, /diagnostics) or "
+                        "extra_topics; the publication report topic is always recorded"
+                    ),
+                ),
+                (
+                    "extra_topics",
+                    Parameter.Type.STRING_ARRAY,
+                    _describe("topic names not in the known table, parallel to topic_types"),
+                ),
+                (
+                    "topic_types",
+                    Parameter.Type.STRING_ARRAY,
+                    _describe("message types (pkg/msg/Type) of extra_topics, parallel array"),
+                ),
+                ("storage", "mcap", _describe("rosbag2 storage plugin: 'mcap' or 'sqlite3'")),
+                (
+                    "wait_for",
+                    Parameter.Type.STRING_ARRAY,
+                    _describe(
+                        "node names whose publication reports must arrive before finishing; "
+                        "empty: record until SIGINT/SIGTERM"
+                    ),
+                ),
+                (
+                    "finish_timeout",
+                    10.0,
+                    ParameterDescriptor(
+                        description="s to wait for missing messages after the last awaited "
+                        "report before giving up",
+                        floating_point_range=[
+                            FloatingPointRange(from_value=0.0, to_value=3600.0, step=0.0)
+                        ],
+                    ),
+                ),
+            ],
+        )
+        return {
+            p.name: ([] if p.value is None and p.name != "output" else p.value) for p in declared
+        }
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        conn = self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
+        write = self._writer.write
+        counts = self.counts
+        callback: Callable[[bytes], None]
+        if topic == REPORT_TOPIC:
+            callback = partial(self._on_report, conn)
+            qos = REPORT_QOS
+        elif has_leading_stamp(msgtype):
+            is_clock = msgtype == "rosgraph_msgs/msg/Clock"
+            unpack = _STAMP.unpack_from
+
+            def callback(data: bytes) -> None:
+                # The hot path: two slices, one unpack, one write; no deserialization.
+                if data[:2] == _CDR_LE:
+                    sec, nanosec = unpack(data, 4)
+                    stamp = sec * 1_000_000_000 + nanosec
+                else:
+                    stamp = leading_stamp_ns(data, msgtype)
+                stamp = max(stamp, 0)  # rosbag2 log times are unsigned
+                if is_clock:
+                    self.clock_ns = stamp
+                write(conn, stamp, data)
+                counts[topic] += 1
+
+            qos = DATA_QOS
+        else:
+
+            def callback(data: bytes) -> None:
+                write(conn, self.clock_ns, data)
+                counts[topic] += 1
+
+            qos = DATA_QOS
+        self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+
+    def _on_report(self, conn: Any, data: bytes) -> None:
+        self._writer.write(conn, self.clock_ns, data)
+        self.counts[REPORT_TOPIC] += 1
+        msg = TYPESTORE.deserialize_cdr(data, REPORT_TYPE)
+        try:
+            name, counts = parse_report(msg)
+        except ReportError as err:
+            self.get_logger().warning(f"ignoring malformed publication report: {err}")
+            return
+        if unrecorded := sorted(set(counts) - set(self.counts)):
+            self.get_logger().info(f"report of {name!r} lists unrecorded topics {unrecorded}")
+        self.reports[name] = counts
+        self.get_logger().info(f"publication report of {name!r}: {counts}")
+        if self._deadline is None and self.wait_for <= self.reports.keys() and self.wait_for:
+            self._deadline = time.monotonic() + self.finish_timeout
+        self._check_finished()
+
+    def missing(self) -> dict[str, int]:
+        """Recorded topic -> messages reported but not (yet) received."""
+        expected = summed_counts(self.reports)
+        return {
+            topic: expected[topic] - self.counts[topic]
+            for topic in sorted(expected)
+            if topic in self.counts and expected[topic] > self.counts[topic]
+        }
+
+    def _check_finished(self) -> None:
+        if self._deadline is None or self.done.done():
+            return
+        if not self.missing():
+            self.done.set_result("complete")
+        elif time.monotonic() >= self._deadline:
+            self.done.set_result("timeout")
+
+    def _flush(self) -> None:
+        """Push what was recorded so far to the OS, so a SIGKILL loses at most FLUSH_PERIOD."""
+        storage = self._writer.storage
+        if isinstance(storage, McapWriter):
+            if storage.chunk.msgs:
+                storage.close_chunk()
+            storage.bio.flush()
+        elif isinstance(storage, Sqlite3Writer):
+            storage.conn.commit()
+
+    def close(self, reason: str) -> dict[str, Any]:
+        """Close the bag (idempotent) and return the summary that main prints."""
+        writer, self._writer = self._writer, None
+        if writer is not None and writer.storage is not None:
+            try:
+                writer.close()
+            except BaseException:
+                writer.abort()
+                raise
+        missing = self.missing()
+        missing_reports = sorted(self.wait_for - self.reports.keys())
+        return {
+            "event": "recorder_finished",
+            "reason": reason,
+            "complete": not missing and not missing_reports,
+            "counts": dict(self.counts),
+            "missing": missing,
+            "missing_reports": missing_reports,
+            "bag": str(self.output),
+        }
+
+
+def _describe(text: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Run the recorder; returns the process exit code (see the module docstring)."""
+    # ALL: rclpy's handlers turn SIGINT and SIGTERM into a context shutdown, which ends the spin
+    # with ExternalShutdownException; the finally block then closes the bag.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
+    recorder: Recorder | None = None
+    reason = "signal"
+    summary: dict[str, Any] | None = None
+    try:
+        try:
+            recorder = Recorder()
+        except (ValueError, ParameterException) as err:
+            print(f"recorder: {err}", file=sys.stderr)
+            return EXIT_BAD_PARAMETERS
+        # The EventsExecutor stops delivering raw keep-all samples here once about 5000 are
+        # queued (seen at lockstep rates), so the recorder keeps the SingleThreadedExecutor.
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder)
+        try:
+            executor.spin_until_future_complete(recorder.done)
+            if recorder.done.done():
+                reason = recorder.done.result()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            reason = "signal"
+    finally:
+        if recorder is not None:
+            summary = recorder.close(reason)
+            recorder.destroy_node()
+        rclpy.try_shutdown()
+    print(json.dumps(summary), flush=True)
+    return EXIT_INCOMPLETE if reason == "timeout" else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

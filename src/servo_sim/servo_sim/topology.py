@@ -1,0 +1,91 @@
+"""What a run consists of: its nodes, their parameters and the topics recorded.
+
+Shared by the ROS orchestration and the in-process loop, so both write the same bag.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from controllers.registry import DEFAULT_SIGNALS, SIGNAL_NAMES, law_kind
+from motor_sim import topics
+from motor_sim.topics import REFERENCE
+from servo_sim.experiment import ControllerSpec, Experiment, yaml_text
+
+RECORDER_NODE = "recorder"
+SCALAR = "geometry_msgs/msg/Vector3Stamped"
+REFERENCE_TYPE = "trajectory_msgs/msg/JointTrajectory"
+REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+
+#: Node -> ``python -m`` arguments that start it.
+MODULES = {
+    "motor_sim": ["motor_sim.ros.plant_node"],
+    "voltage_source": ["motor_sim.ros.voltage_source_node"],
+    "reference_generator": ["controllers.ros.reference_node"],
+    "pid_controller": ["controllers.ros.controller_node", "pid"],
+    "smc_controller": ["controllers.ros.controller_node", "smc"],
+    "arsmc_controller": ["controllers.ros.controller_node", "arsmc"],
+    RECORDER_NODE: ["servo_sim.recorder_node"],
+}
+
+
+def signal_topics(spec: ControllerSpec) -> dict[str, str]:
+    """Law signal -> ``/<node>/<name>`` for every signal the controller publishes."""
+    law_cls, _ = law_kind(spec.kind)
+    return {s: f"/{spec.node}/{SIGNAL_NAMES[s]}" for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
+
+
+def recorded_topics(exp: Experiment, plant_outputs: tuple[str, ...]) -> dict[str, str]:
+    """Topic -> message type of everything a run of ``exp`` records."""
+    names = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE, topics.VOLTAGE_COMMAND]
+    if "tach_voltage" in plant_outputs:
+        names.append(topics.TACH_VOLTAGE)
+    if "current" in plant_outputs:
+        names.append(topics.CURRENT)
+    if exp.plant_settings.load_torque_profile:
+        names.append(topics.APPLIED_LOAD_TORQUE)
+    types = {t: topics.MESSAGE_TYPES[t] for t in names}
+    if exp.closed_loop:
+        types[REFERENCE] = REFERENCE_TYPE
+        for spec in exp.controllers:
+            for topic in signal_topics(spec).values():
+                types[topic] = SCALAR
+    types[topics.PUBLICATION_REPORT] = REPORT_TYPE
+    return types
+
+
+def node_parameters(
+    exp: Experiment, bag: Path, plant_outputs: tuple[str, ...]
+) -> dict[str, dict[str, Any]]:
+    """Parameters of every node of the run (what ``DIR/params/<node>.yaml`` holds)."""
+    plant = dict(exp.plant_params)
+    plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
+    # /joint_states goes to the recorder and to the voltage source or every controller.
+    plant["wait_for_subscribers"] = 1 + (len(exp.controllers) if exp.closed_loop else 1)
+    nodes: dict[str, dict[str, Any]] = {"motor_sim": plant}
+    if exp.closed_loop:
+        assert exp.reference is not None
+        nodes["reference_generator"] = {
+            "profile": exp.reference.text,
+            "quantity": exp.reference.quantity,
+            "wait_for_subscribers": len(exp.controllers) + 1,
+        }
+        for spec in exp.controllers:
+            nodes[spec.node] = {**spec.gains, "wait_for_subscribers": 2}
+    else:
+        nodes["voltage_source"] = {
+            "profile": yaml_text(exp.voltage_spec),
+            "wait_for_subscribers": 2,
+        }
+    recorded = recorded_topics(exp, plant_outputs)
+    extra = [t for t in recorded if t not in topics.MESSAGE_TYPES]
+    nodes[RECORDER_NODE] = {
+        "output": str(bag),
+        "topics": list(recorded),
+        "wait_for": ["motor_sim", *exp.driver_nodes],
+    }
+    if extra:
+        nodes[RECORDER_NODE]["extra_topics"] = extra
+        nodes[RECORDER_NODE]["topic_types"] = [recorded[t] for t in extra]
+    return nodes

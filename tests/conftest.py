@@ -1,0 +1,134 @@
+"""Shared fixtures: an isolated ROS 2 graph per test process, private rclpy contexts, processes.
+
+Isolation: every pytest process claims one ROS_DOMAIN_ID in 110..230 (valid Fast DDS ids are
+0..232) with an exclusive lock file, so concurrent test runs on one machine never share a graph,
+and discovery is limited to this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). The variables are
+set in ``os.environ`` before any test runs, so they hold for the test process and, through
+``ros_env``, for the subprocesses it starts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+DOMAIN_IDS = range(110, 231)
+VENV_BIN = Path(sys.executable).parent
+LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_ros_domains"
+
+
+def _claim_domain_id() -> tuple[int, Any]:
+    """Lock and return a free domain id; the lock lives as long as the returned file object."""
+    LOCK_DIR.mkdir(exist_ok=True)
+    start = os.getpid() % len(DOMAIN_IDS)
+    for offset in range(len(DOMAIN_IDS)):
+        domain_id = DOMAIN_IDS[(start + offset) % len(DOMAIN_IDS)]
+        handle = (LOCK_DIR / f"{domain_id}.lock").open("a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        return domain_id, handle
+    raise RuntimeError(f"all ROS domain ids {DOMAIN_IDS} are in use by other test runs")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def ros_domain_id() -> Iterator[int]:
+    """This test process's ROS_DOMAIN_ID, exported to os.environ with LOCALHOST discovery."""
+    domain_id, lock = _claim_domain_id()
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ.pop("ROS_STATIC_PEERS", None)
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)  # deprecated; conflicts with the range setting
+    try:
+        yield domain_id
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+        lock.close()
+
+
+@pytest.fixture
+def ros_env(ros_domain_id: int) -> dict[str, str]:
+    """Environment for ROS subprocesses: this process's isolated domain, unbuffered output."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(ros_domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+@pytest.fixture
+def rclpy_context(ros_domain_id: int) -> Iterator[Any]:
+    """A private, initialized rclpy Context (create nodes with ``context=rclpy_context``)."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain_id)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def start_process(ros_env: dict[str, str]) -> Iterator[Callable[..., subprocess.Popen[str]]]:
+    """Factory: start a subprocess in the isolated ROS environment; leftovers are killed."""
+    started: list[subprocess.Popen[str]] = []
+
+    def start(args: list[str], **kwargs: Any) -> subprocess.Popen[str]:
+        kwargs.setdefault("env", ros_env)
+        kwargs.setdefault("stdout", subprocess.PIPE)
+        kwargs.setdefault("stderr", subprocess.PIPE)
+        proc = subprocess.Popen(args, text=True, **kwargs)
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait(timeout=5)
+        for stream in (proc.stdout, proc.stderr):
+            if stream is not None:
+                with contextlib.suppress(OSError):
+                    stream.close()
+
+
+def wait_until(condition: Callable[[], Any], timeout: float, what: str, poll: float = 0.02) -> Any:
+    """Poll ``condition`` until it returns a truthy value (returned) or fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(poll)
+
+
+@pytest.fixture(name="wait_until")
+def wait_until_fixture() -> Callable[..., Any]:
+    """:func:`wait_until` as a fixture (test modules do not import conftest)."""
+    return wait_until
