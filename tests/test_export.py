@@ -165,8 +165,13 @@ def test_export_all_columns_exact(tmp_path, storage):
     for k, row in enumerate(rows):
         values = dict(zip(header_row, row, strict=True))
         assert values["t"] == run.t_ns[k] / 1e9
-        for name in ("theta", "omega", "current", "tach_voltage", "voltage", "voltage_command"):
+        for name in ("theta", "omega", "current", "tach_voltage", "voltage_command"):
             assert values[name] == run.values[name][k], (name, k)  # exact: repr round-trip
+        # The voltage reported at t_k+1 is the one applied over [t_k, t_k+1): row k holds it.
+        if k + 1 < N:
+            assert values["voltage"] == run.values["voltage"][k + 1]
+        else:
+            assert math.isnan(values["voltage"])
         torque = expected_torque(run, k)
         if math.isnan(torque):
             assert math.isnan(values["load_torque"])

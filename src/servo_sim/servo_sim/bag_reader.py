@@ -35,6 +35,7 @@ VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
+JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
 # Message type -> names of the per-message values a Series of that type holds (besides stamp).
 SERIES_FIELDS: Mapping[str, tuple[str, ...]] = {
@@ -42,6 +43,7 @@ SERIES_FIELDS: Mapping[str, tuple[str, ...]] = {
     JOINT_STATE: ("position", "velocity", "effort"),
     WRENCH_STAMPED: ("torque_z",),
     CLOCK_TYPE: (),
+    JOINT_TRAJECTORY: ("positions", "velocities", "accelerations"),
 }
 SUPPORTED_TYPES = frozenset(SERIES_FIELDS) | {REPORT_TYPE}
 
@@ -76,6 +78,7 @@ class Series:
     stamp_ns: np.ndarray
     log_time_ns: np.ndarray
     fields: Mapping[str, np.ndarray]
+    frame_ids: tuple[str, ...] = ()
 
     @property
     def stamp(self) -> np.ndarray:
@@ -335,7 +338,19 @@ def _series(topic: str, msgtype: str, items: list[tuple[int, Any]]) -> Series:
     elif msgtype == JOINT_STATE:
         for name in SERIES_FIELDS[JOINT_STATE]:
             fields[name] = np.array([_joint_value(m, name) for m in msgs], dtype=np.float64)
-    return Series(topic, msgtype, stamp_ns, log_time, fields)
+    elif msgtype == JOINT_TRAJECTORY:
+        for name in SERIES_FIELDS[JOINT_TRAJECTORY]:
+            fields[name] = np.array([_first_point(m, name) for m in msgs], dtype=np.float64)
+    frame_ids = () if msgtype == CLOCK_TYPE else tuple(m.header.frame_id for m in msgs)
+    return Series(topic, msgtype, stamp_ns, log_time, fields, frame_ids)
+
+
+def _first_point(msg: Any, name: str) -> float:
+    """``name`` (positions, velocities, accelerations) of the first point's first joint."""
+    try:
+        return float(getattr(msg.points[0], name)[0])
+    except IndexError:
+        return float("nan")
 
 
 def _joint_value(msg: Any, name: str) -> float:

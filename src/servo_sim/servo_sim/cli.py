@@ -1,4 +1,4 @@
-"""The ``servo-sim`` command line: run, export, graph and demo (``servo-sim -h`` lists them).
+"""The ``servo-sim`` command line (``servo-sim -h`` lists the commands).
 
 User errors (a bad file, an existing output, a bad bag) print one line naming the problem and
 exit with code 2; a run that fails exits 1 and says which node failed.
@@ -7,35 +7,85 @@ exit with code 2; a run that fails exits 1 and says which node failed.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
 from motor_sim.bondgraph import BondGraphError
 from motor_sim.plant import PlantError
 from servo_sim import paths
+from servo_sim.bag_reader import BagError
 from servo_sim.run_files import OutputError
 from servo_sim.yaml_source import ConfigError
 
 USER_ERROR = 2
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from servo_sim.experiment import load_experiment
+def _run_all(
+    experiment: Path,
+    out: Path,
+    overwrite: bool,
+    in_process: bool,
+    progress: bool,
+    timeout: float | None,
+    domain_id: int | None = None,
+) -> list:
+    """Run every variant of an experiment file; a sweep writes one run directory per value."""
+    from servo_sim.experiment import load_experiments
     from servo_sim.inprocess import run_in_process
-    from servo_sim.run import describe_result, run_experiment
+    from servo_sim.run import run_experiment
 
-    exp = load_experiment(args.experiment)
-    if args.in_process:
-        result = run_in_process(exp, Path(args.out), args.overwrite, progress=not args.no_progress)
-    else:
-        result = run_experiment(
-            exp,
-            Path(args.out),
-            args.overwrite,
-            progress=not args.no_progress,
-            wall_timeout=args.timeout,
-        )
-    print(describe_result(result))
+    exps = load_experiments(experiment)
+    if len(exps) > 1:
+        out.mkdir(parents=True, exist_ok=True)
+    results = []
+    for exp in exps:
+        target = out / exp.variant if len(exps) > 1 else out
+        if in_process:
+            results.append(run_in_process(exp, target, overwrite, progress=progress))
+        else:
+            results.append(
+                run_experiment(
+                    exp,
+                    target,
+                    overwrite,
+                    progress=progress,
+                    wall_timeout=timeout,
+                    domain_id=domain_id,
+                )
+            )
+    return results
+
+
+def _summaries(results: list) -> str:
+    """Write each run's summary.json and return the metrics table of all of them."""
+    from servo_sim.metrics import format_table
+    from servo_sim.runs import load_run, run_metrics, write_summary
+
+    table = {}
+    for result in results:
+        run = load_run(result.out)
+        metrics = run_metrics(run)
+        write_summary(run, metrics)
+        table[run.name] = metrics
+    return format_table(table)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from servo_sim.run import describe_result
+
+    results = _run_all(
+        Path(args.experiment),
+        Path(args.out),
+        args.overwrite,
+        args.in_process,
+        not args.no_progress,
+        args.timeout,
+        args.domain_id,
+    )
+    for result in results:
+        print(describe_result(result))
+    print(_summaries(results))
     return 0
 
 
@@ -58,18 +108,48 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from servo_sim.plots import legend_labels, plot_all
+    from servo_sim.runs import load_run
+
+    runs = [load_run(p) for p in args.bags]
+    labels = legend_labels([r.info for r in runs]) if len(runs) > 1 else [runs[0].name]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = plot_all(
+        [(label, r.table, r.info) for label, r in zip(labels, runs, strict=True)], out
+    )
+    for result in results:
+        print(f"wrote {result.path}")
+    return 0
+
+
+def _cmd_metrics(args: argparse.Namespace) -> int:
+    from servo_sim.metrics import format_table
+    from servo_sim.runs import load_run, run_metrics
+
+    metrics = {}
+    for path in args.bags:
+        run = load_run(path)
+        metrics[run.name] = run_metrics(run)
+    print(json.dumps(metrics, indent=2) if args.json else format_table(metrics))
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from servo_sim.experiment import load_experiment
     from servo_sim.export import export_csv
-    from servo_sim.run import describe_result, run_experiment
+    from servo_sim.run import describe_result
 
     out = Path(args.out)
-    exp = load_experiment(paths.config_dir() / "experiments" / "open_loop_step.yaml")
-    result = run_experiment(exp, out / exp.name, args.overwrite, progress=not args.no_progress)
-    csv = out / exp.name / "open_loop_step.csv"
+    experiment = paths.config_dir() / "experiments" / "open_loop_step.yaml"
+    (result,) = _run_all(
+        experiment, out / "open_loop_step", args.overwrite, False, not args.no_progress, None
+    )
+    csv = result.out / "open_loop_step.csv"
     exported = export_csv(result.bag, csv)
     print(describe_result(result))
     print(f"  csv:      {csv} ({exported.rows} rows)")
+    print(_summaries([result]))
     return 0
 
 
@@ -78,13 +158,21 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="servo-sim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="run an experiment and record it to a bag")
+    run = sub.add_parser(
+        "run", help="run an experiment and record it to a bag (one per sweep value)"
+    )
     run.add_argument("experiment", help="experiment file (config/experiments/*.yaml)")
     run.add_argument("--out", required=True, help="run directory to create")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     run.add_argument("--in-process", action="store_true", help="run without ROS, same classes")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--timeout", type=float, default=None, help="wall-clock limit in s")
+    run.add_argument(
+        "--domain-id",
+        type=int,
+        default=None,
+        help="ROS domain of the run (default: a free one, reserved for the run)",
+    )
     run.set_defaults(func=_cmd_run)
 
     export = sub.add_parser("export", help="export a bag to CSV, one row per plant step")
@@ -97,6 +185,16 @@ def build_parser() -> argparse.ArgumentParser:
     graph.add_argument("--out", required=True, help="PNG file to write")
     graph.set_defaults(func=_cmd_graph)
 
+    plot = sub.add_parser("plot", help="plot one or more runs (several on one axis)")
+    plot.add_argument("bags", nargs="+", help="run directories or their bags")
+    plot.add_argument("--out", required=True, help="directory for the PNG files")
+    plot.set_defaults(func=_cmd_plot)
+
+    metrics = sub.add_parser("metrics", help="step and tracking metrics of one or more runs")
+    metrics.add_argument("bags", nargs="+", help="run directories or their bags")
+    metrics.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    metrics.set_defaults(func=_cmd_metrics)
+
     demo = sub.add_parser("demo", help="the built-in demonstration (what `make demo` runs)")
     demo.add_argument("--out", default="runs/demo", help="output directory")
     demo.add_argument("--overwrite", action="store_true", help="replace earlier demo outputs")
@@ -107,13 +205,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``servo-sim``."""
-    from servo_sim.bag_reader import BagError
     from servo_sim.run import RunError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, OutputError, BagError, PlantError, BondGraphError) as err:
+    except (ConfigError, OutputError, BagError, PlantError, BondGraphError, ValueError) as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return USER_ERROR
     except RunError as err:

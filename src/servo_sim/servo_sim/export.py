@@ -18,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from motor_sim.topics import (
+    APPLIED_LOAD_TORQUE,
     CURRENT,
     JOINT_STATES,
     LOAD_TORQUE,
+    REFERENCE,
     TACH_VOLTAGE,
     VOLTAGE,
     VOLTAGE_COMMAND,
@@ -57,6 +59,21 @@ COLUMNS: tuple[Column, ...] = (
     Column("voltage", VOLTAGE, "value", Join.EXACT, "V"),
     Column("voltage_command", VOLTAGE_COMMAND, "value", Join.EXACT, "V"),
     Column("load_torque", LOAD_TORQUE, "torque_z", Join.HOLD, "N m"),
+    Column("theta_ref", REFERENCE, "positions", Join.EXACT, "rad"),
+    Column("omega_ref", REFERENCE, "velocities", Join.EXACT, "rad/s"),
+    Column("accel_ref", REFERENCE, "accelerations", Join.EXACT, "rad/s^2"),
+)
+
+#: Signals of the active controller exported per step (topic ``/<controller>/<name>``), in order;
+#: the unit depends on the law (for PID: that of its feedback channel).
+CONTROLLER_SIGNALS = (
+    ("error", "rad | V"),
+    ("error_rate", "rad/s | V/s"),
+    ("sliding_surface", "rad/s"),
+    ("inertia_estimate", "V s^2/rad | kg m^2"),
+    ("u_a", "V"),
+    ("u_s1", "V"),
+    ("u_s2", "V"),
 )
 
 
@@ -93,9 +110,83 @@ def build_table(run: RunData, columns: tuple[Column, ...] = COLUMNS) -> dict[str
             if column.topic != JOINT_STATES:
                 raise ValueError(f"column {column.name!r}: only {JOINT_STATES} can be the key")
             table[column.name] = values
+        elif column.name == "voltage_command" and any(source.frame_ids):
+            continue
         else:
             table[column.name] = _join(key.stamp_ns, source.stamp_ns, values, column.join)
-    return table
+    if "load_torque" not in table and run.has_data(APPLIED_LOAD_TORQUE):
+        applied = run.series[APPLIED_LOAD_TORQUE]
+        table["load_torque"] = _join(key.stamp_ns, applied.stamp_ns, applied["torque_z"], Join.HOLD)
+    if "voltage" in table:
+        # /motor/voltage at t_k+1 reports the voltage held over [t_k, t_k+1): shift it so a row
+        # holds the state at t, the command answering it and the voltage applied from t on.
+        table["voltage"] = np.append(table["voltage"][1:], np.nan)
+    _add_controller_columns(run, key.stamp_ns, table)
+    return {name: table[name] for name in _ordered(table)}
+
+
+def _ordered(table: dict) -> list[str]:
+    names = [c.name for c in COLUMNS] + ["controller"] + [n for n, _ in CONTROLLER_SIGNALS]
+    return [n for n in names if n in table] + [n for n in table if n not in names]
+
+
+def active_sources(run: RunData, t_ns: np.ndarray) -> np.ndarray | None:
+    """Per step, the node whose command the plant applied from that step on.
+
+    The applied voltage of step k+1 carries (in ``header.frame_id``) the source of the command
+    held over [t_k, t_k+1); the last step repeats the one before.
+    """
+    if not run.has_data(VOLTAGE) or not any(run.series[VOLTAGE].frame_ids):
+        return None
+    voltage = run.series[VOLTAGE]
+    by_stamp = dict(zip(voltage.stamp_ns.tolist(), voltage.frame_ids, strict=True))
+    later = [by_stamp.get(int(t), "") for t in t_ns[1:]]
+    sources = np.array([*later, later[-1] if later else ""], dtype=object)
+    return sources
+
+
+def _select(
+    series,
+    t_ns: np.ndarray,
+    sources: np.ndarray,
+    field: str = "value",
+    by_frame: bool = False,
+    topic_of=None,
+    run: RunData | None = None,
+) -> np.ndarray:
+    out = np.full(len(t_ns), np.nan)
+    if by_frame:
+        for source in set(sources.tolist()):
+            mask = np.array([f == source for f in series.frame_ids])
+            rows = sources == source
+            if mask.any():
+                out[rows] = _join(
+                    t_ns[rows], series.stamp_ns[mask], series[field][mask], Join.EXACT
+                )
+        return out
+    for source in set(sources.tolist()):
+        topic = topic_of(source)
+        if run is not None and run.has_data(topic):
+            s = run.series[topic]
+            rows = sources == source
+            out[rows] = _join(t_ns[rows], s.stamp_ns, s["value"], Join.EXACT)
+    return out
+
+
+def _add_controller_columns(run: RunData, t_ns: np.ndarray, table: dict) -> None:
+    """``voltage_command`` of the active source, ``controller`` and the active law's signals."""
+    sources = active_sources(run, t_ns)
+    if sources is None:
+        return
+    if run.has_data(VOLTAGE_COMMAND) and any(run.series[VOLTAGE_COMMAND].frame_ids):
+        table["voltage_command"] = _select(
+            run.series[VOLTAGE_COMMAND], t_ns, sources, by_frame=True
+        )
+    table["controller"] = sources
+    for name, _ in CONTROLLER_SIGNALS:
+        values = _select(None, t_ns, sources, topic_of=lambda src, n=name: f"/{src}/{n}", run=run)
+        if np.isfinite(values).any():
+            table[name] = values
 
 
 def _join(t_ns: np.ndarray, stamp_ns: np.ndarray, values: np.ndarray, join: Join) -> np.ndarray:
@@ -130,6 +221,11 @@ def export_csv(
     return ExportResult(csv_path, tuple(table), rows, run.truncated)
 
 
+def _cell(value: object) -> str:
+    """A CSV cell: floats by repr (exact round trip), names as they are."""
+    return value if isinstance(value, str) else repr(value)
+
+
 def write_csv_atomic(csv_path: Path, table: dict[str, np.ndarray]) -> None:
     """Write ``table`` (equal-length columns) as CSV via a temporary file and a rename."""
     names = list(table)
@@ -139,7 +235,7 @@ def write_csv_atomic(csv_path: Path, table: dict[str, np.ndarray]) -> None:
         os.fchmod(fd, 0o644)  # mkstemp creates 0600; a CSV is for everyone to read
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as out:
             out.write(",".join(names) + "\n")
-            out.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns, strict=True))
+            out.writelines(",".join(map(_cell, row)) + "\n" for row in zip(*columns, strict=True))
             out.flush()
             os.fsync(out.fileno())
         os.replace(tmp, csv_path)

@@ -1,28 +1,84 @@
 """``servo-sim run --in-process``: the same experiment with the same classes, without ROS.
 
-The loop is the nodes' lockstep loop, step for step: the plant's sample of step k, the reference
-and every controller's answer to it (or the voltage source's), then the step with the active
-command. It writes the bag the recorder would have written, message for message, so the two
-kinds of run can be compared sample by sample.
+:func:`servo_sim.simulate.simulate` steps the loop as the nodes do; this module writes its trace
+to the bag the recorder would have written, message for message, so the two kinds of run can be
+compared sample by sample.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
-from controllers.base import Measurement
-from controllers.registry import make_law
 from motor_sim import topics
-from motor_sim.plant_settings import build_plant
-from motor_sim.profiles import parse_profile_text
 from servo_sim import bag_writer as bw
 from servo_sim import run_files
 from servo_sim.experiment import Experiment
 from servo_sim.progress import Progress
 from servo_sim.run import RunResult
+from servo_sim.simulate import Trace, simulate
 from servo_sim.topology import recorded_topics, signal_topics
+
+
+def write_trace(
+    exp: Experiment, trace: Trace, bag: Path, plant_outputs: tuple[str, ...]
+) -> dict[str, dict[str, int]]:
+    """Write ``trace`` as the run's bag; returns what each node would report as published."""
+    types = recorded_topics(exp, plant_outputs)
+    p = trace.plant
+    reported: dict[str, dict[str, int]] = {"motor_sim": {}}
+    with bw.SimBagWriter(bag, types) as writer:
+        for k, ns in enumerate(trace.stamp_ns.tolist()):
+            writer.write(topics.CLOCK, ns, bw.clock(ns))
+            writer.write(
+                topics.JOINT_STATES,
+                ns,
+                bw.joint_state(ns, p["theta"][k], p["omega"][k], p["torque"][k]),
+            )
+            if topics.TACH_VOLTAGE in types:
+                writer.write(topics.TACH_VOLTAGE, ns, bw.scalar(ns, p["tach_voltage"][k]))
+            writer.write(topics.VOLTAGE, ns, bw.scalar(ns, p["voltage"][k], trace.source[k]))
+            if topics.CURRENT in types:
+                writer.write(topics.CURRENT, ns, bw.scalar(ns, p["current"][k]))
+            if trace.reference:
+                r = trace.reference
+                writer.write(
+                    topics.REFERENCE,
+                    ns,
+                    bw.reference(ns, r["theta"][k], r["omega"][k], r["accel"][k]),
+                )
+            for node, command in trace.commands.items():
+                writer.write(topics.VOLTAGE_COMMAND, ns, bw.scalar(ns, command[k], node))
+            for spec in exp.controllers:
+                values = trace.signals[spec.node]
+                for signal, topic in signal_topics(spec).items():
+                    writer.write(topic, ns, bw.scalar(ns, values[signal][k]))
+            if trace.load_torque is not None and k < trace.steps:
+                writer.write(
+                    topics.APPLIED_LOAD_TORQUE, ns, bw.wrench_torque(ns, trace.load_torque[k])
+                )
+        counts = dict(writer.counts)
+        n = len(trace.stamp_ns)
+        plant_topics = [
+            topics.CLOCK,
+            topics.JOINT_STATES,
+            topics.VOLTAGE,
+            topics.TACH_VOLTAGE,
+            topics.CURRENT,
+            topics.APPLIED_LOAD_TORQUE,
+        ]
+        reported["motor_sim"] = {t: counts[t] for t in plant_topics if t in counts}
+        if trace.reference:
+            reported["reference_generator"] = {topics.REFERENCE: n}
+        for node in trace.commands:
+            reported[node] = {topics.VOLTAGE_COMMAND: n}
+        for spec in exp.controllers:
+            reported[spec.node].update({t: n for t in signal_topics(spec).values()})
+        last = int(trace.stamp_ns[-1])
+        for node, node_counts in reported.items():
+            writer.write(topics.PUBLICATION_REPORT, last, bw.report(node, node_counts))
+        reported["_recorded"] = dict(writer.counts)
+    return reported
 
 
 def run_in_process(
@@ -31,82 +87,13 @@ def run_in_process(
     """Run ``exp`` in this process into ``out`` (bag and run.json, as a ROS run)."""
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
-    plant = build_plant(exp.plant_settings)
-    types = recorded_topics(exp, plant.eqs.output_names)
-    load_profile = parse_profile_text("load_torque_profile", exp.plant_settings.load_torque_profile)
-    reference = exp.reference.generator() if exp.reference is not None else None
-    laws = [
-        (spec, make_law(spec.kind, spec.gains), signal_topics(spec)) for spec in exp.controllers
-    ]
-    steps = exp.steps
     bar = Progress(exp.duration, enabled=progress, label=exp.name)
+    every = max(1, exp.steps // 100)
     started = time.time()
-    every = max(1, steps // 100)
-    source = ""
-    driver_counts: dict[str, dict[str, int]] = {n: {} for n in exp.driver_nodes}
-
-    def count(node: str, topic: str) -> None:
-        driver_counts[node][topic] = driver_counts[node].get(topic, 0) + 1
-
-    with bw.SimBagWriter(bag, types) as writer:
-        for k in range(steps + 1):
-            s = plant.sample()
-            ns = s.stamp_ns
-            writer.write(topics.CLOCK, ns, bw.clock(ns))
-            writer.write(topics.JOINT_STATES, ns, bw.joint_state(ns, s.theta, s.omega, s.torque))
-            writer.write(topics.VOLTAGE, ns, bw.scalar(ns, s.voltage, source))
-            if topics.TACH_VOLTAGE in types:
-                writer.write(topics.TACH_VOLTAGE, ns, bw.scalar(ns, s.tach_voltage))
-            if topics.CURRENT in types:
-                writer.write(topics.CURRENT, ns, bw.scalar(ns, s.current))
-            if k % every == 0:
-                bar.update(s.t)
-            commands: dict[str, float] = {}
-            if reference is None:
-                commands["voltage_source"] = exp.voltage_profile(s.t).value
-                writer.write(
-                    topics.VOLTAGE_COMMAND,
-                    ns,
-                    bw.scalar(ns, commands["voltage_source"], "voltage_source"),
-                )
-                count("voltage_source", topics.VOLTAGE_COMMAND)
-            else:
-                ref = reference(s.t)
-                writer.write(
-                    topics.REFERENCE, ns, bw.reference(ns, ref.theta, ref.omega, ref.accel)
-                )
-                count("reference_generator", topics.REFERENCE)
-                for spec, law, signal_topic in laws:
-                    tach = (
-                        s.tach_voltage
-                        if getattr(law.gains, "feedback", "") == "tach_voltage"
-                        else math.nan
-                    )
-                    u = law.update(s.t, Measurement(s.theta, s.omega, tach), ref)
-                    commands[spec.node] = u
-                    writer.write(topics.VOLTAGE_COMMAND, ns, bw.scalar(ns, u, spec.node))
-                    count(spec.node, topics.VOLTAGE_COMMAND)
-                    values = law.signals
-                    for signal, topic in signal_topic.items():
-                        writer.write(topic, ns, bw.scalar(ns, values[signal]))
-                        count(spec.node, topic)
-            if k == steps:
-                break
-            source = exp.active or "voltage_source"
-            load = 0.0
-            if load_profile is not None:
-                load = load_profile(s.t).value
-                writer.write(topics.APPLIED_LOAD_TORQUE, ns, bw.wrench_torque(ns, load))
-            plant.step(commands[source], load)
-        reported = set().union(*driver_counts.values()) | {topics.PUBLICATION_REPORT}
-        plant_counts = {t: c for t, c in writer.counts.items() if t not in reported}
-        writer.write(
-            topics.PUBLICATION_REPORT, plant.stamp_ns, bw.report("motor_sim", plant_counts)
-        )
-        for node, counts in driver_counts.items():
-            writer.write(topics.PUBLICATION_REPORT, plant.stamp_ns, bw.report(node, counts))
-        message_counts = dict(writer.counts)
+    trace = simulate(exp, on_step=lambda k, t: bar.update(t) if k % every == 0 else None)
     bar.close()
+    reported = write_trace(exp, trace, bag, run_files.plant_outputs(exp))
+    recorded = reported.pop("_recorded")
     summary = run_files.summary(
         exp,
         mode="in-process",
@@ -115,14 +102,14 @@ def run_in_process(
         started=started,
         wall=time.time() - started,
         plant_end={
-            "steps": plant.step_index,
-            "t": plant.stamp_ns * 1e-9,
+            "steps": trace.steps,
+            "t": float(trace.stamp_ns[-1]) * 1e-9,
             "command_timeouts": 0,
-            "rejected_commands": plant.rejected_commands,
-            "clamped_commands": plant.clamped_commands,
-            "counts": plant_counts,
+            "rejected_commands": trace.rejected_commands,
+            "clamped_commands": trace.clamped_commands,
+            "counts": reported["motor_sim"],
         },
-        recorder_end={"counts": message_counts, "complete": True},
+        recorder_end={"counts": recorded, "complete": True},
     )
     run_files.write_run_json(out, summary)
     return RunResult(out=out, bag=bag, summary=summary)

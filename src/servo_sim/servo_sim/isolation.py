@@ -46,9 +46,16 @@ class DomainReservation:
         self.close()
 
 
-def reserve_domain(candidates: range = DOMAIN_RANGE) -> DomainReservation:
-    """Lock the first free domain id, starting from one derived from the process id."""
+def reserve_domain(
+    candidates: range = DOMAIN_RANGE, domain_id: int | None = None
+) -> DomainReservation:
+    """Lock a free domain id: ``domain_id`` if given, else the first free one from a start
+    derived from the process id."""
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    if domain_id is not None:
+        if not 0 <= domain_id <= 232:
+            raise ValueError(f"--domain-id: {domain_id} is outside 0..232")
+        candidates = range(domain_id, domain_id + 1)
     ids = list(candidates)
     start = os.getpid() % len(ids)
     for domain_id in ids[start:] + ids[:start]:
@@ -59,4 +66,6 @@ def reserve_domain(candidates: range = DOMAIN_RANGE) -> DomainReservation:
             handle.close()
             continue
         return DomainReservation(domain_id, handle)
+    if domain_id is not None:
+        raise ValueError(f"--domain-id: domain {domain_id} is in use by another servo-sim run")
     raise RuntimeError(f"no free ROS domain id in {candidates.start}..{candidates.stop - 1}")

@@ -9,6 +9,7 @@ recorder finishes once every publisher's final report is matched by what it rece
 from __future__ import annotations
 
 import signal
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +47,7 @@ def run_experiment(
     overwrite: bool = False,
     progress: bool = True,
     wall_timeout: float | None = None,
+    domain_id: int | None = None,
 ) -> RunResult:
     """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure."""
     out = run_files.prepare_output(out, overwrite)
@@ -63,7 +65,12 @@ def run_experiment(
         if event.get("event") == "progress":
             bar.update(float(event["t"]))
 
-    with reserve_domain() as domain:
+    with reserve_domain(domain_id=domain_id) as domain:
+        if progress:
+            print(
+                f"{exp.name} {exp.variant}: ROS domain {domain.domain_id}, logs in {out / 'logs'}",
+                file=sys.stderr,
+            )
         env = domain.environment()
         procs = {
             name: NodeProcess(

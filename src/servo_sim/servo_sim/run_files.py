@@ -154,10 +154,15 @@ def summarize(
     )
 
 
+def write_json_atomic(path: Path, content: Any) -> None:
+    """Write ``content`` as JSON to ``path`` through a temporary file and a rename."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".json")
+    with os.fdopen(fd, "w") as f:
+        json.dump(content, f, indent=2, default=str)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
 def write_run_json(out: Path, summary: dict[str, Any]) -> None:
     """Write ``run.json`` atomically."""
-    fd, tmp = tempfile.mkstemp(dir=out, prefix=".run.", suffix=".json")
-    with os.fdopen(fd, "w") as f:
-        json.dump(summary, f, indent=2, default=str)
-        f.write("\n")
-    os.replace(tmp, out / RUN_JSON)
+    write_json_atomic(out / RUN_JSON, summary)

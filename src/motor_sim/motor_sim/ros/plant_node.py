@@ -239,8 +239,13 @@ class MotorSimNode(Node):
         return self._last_step is not None and self.plant.step_index >= self._last_step
 
     def _wait_for_command(self, executor, stamp: int) -> tuple[str, float] | None:
-        """Spin until the command of ``stamp`` from the active source arrived."""
-        deadline = time.monotonic() + self.settings.command_timeout
+        """Spin until the command of ``stamp`` from the active source arrived.
+
+        The first command may wait up to ``startup_timeout``: the driving nodes hold their
+        answers until all their outputs (the recorder's subscriptions too) are matched.
+        """
+        timeout = self.settings.startup_timeout if stamp == 0 else self.settings.command_timeout
+        deadline = time.monotonic() + timeout
         while self._command_for(stamp) is None:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0 or not rclpy.ok(context=self.context):

@@ -1,0 +1,305 @@
+"""``servo-sim param list|get|set``: read and change the parameters of a running node.
+
+A small stand-in for ``ros2 param`` (there is no ``ros2`` CLI in the venv) built on rclpy's
+:class:`rclpy.parameter_client.AsyncParameterClient`, i.e. the node's ``~/list_parameters``,
+``~/get_parameters``, ``~/set_parameters`` and ``~/describe_parameters`` services. It joins the
+ROS graph of the current environment (``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE``);
+``--domain-id`` overrides the domain.
+
+Exit codes: 0 success; 1 the node rejected a ``set`` (its reason is printed verbatim); 2 a user
+error (no such node on the domain, unknown parameter, unparsable value), one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import yaml
+
+USER_ERROR = 2
+REJECTED = 1
+MAX_DOMAIN_ID = 232  # Fast DDS: ports of higher ids overflow
+
+
+class ParamToolError(Exception):
+    """A user error: the message is printed as one line and the exit code is 2."""
+
+
+def add_subparser(subparsers: Any) -> None:
+    """Add ``param`` (with ``list``, ``get``, ``set``) to an argparse subparsers object."""
+    param = subparsers.add_parser(
+        "param",
+        help="list, get or set the parameters of a running node",
+        description=__doc__.splitlines()[0],
+    )
+    actions = param.add_subparsers(dest="param_action", required=True)
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("node", help="node name, e.g. smc_controller or /ns/node")
+        p.add_argument(
+            "--timeout",
+            type=float,
+            default=5.0,
+            help="seconds to wait for the node to answer (default 5)",
+        )
+        p.add_argument(
+            "--domain-id",
+            type=int,
+            default=None,
+            help="ROS domain id (default: ROS_DOMAIN_ID of the environment, else 0)",
+        )
+        p.set_defaults(func=run)
+
+    lister = actions.add_parser("list", help="print the node's parameter names")
+    common(lister)
+    lister.add_argument(
+        "--describe", action="store_true", help="also print type, description and ranges"
+    )
+    getter = actions.add_parser("get", help="print a parameter's value (as YAML)")
+    common(getter)
+    getter.add_argument("name", help="parameter name")
+    setter = actions.add_parser("set", help="set a parameter; VALUE is parsed as YAML")
+    common(setter)
+    setter.add_argument("name", help="parameter name")
+    setter.add_argument(
+        "value", help="YAML value: 1.0 double, 5 int, true bool, [a, b] list, .inf, '\"5\"' string"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Entry point of ``servo-sim param``: returns the exit code, never raises a user error."""
+    try:
+        if args.timeout <= 0 or not math.isfinite(args.timeout):
+            raise ParamToolError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+        if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
+            raise ParamToolError(f"--domain-id must be in 0..{MAX_DOMAIN_ID}, got {args.domain_id}")
+        value = parse_value(args.value) if args.param_action == "set" else None
+        with _Session(args.node, args.timeout, args.domain_id) as session:
+            if args.param_action == "list":
+                return _list(session, args.describe)
+            if args.param_action == "get":
+                print(format_value(session.get(args.name)))
+                return 0
+            return _set(session, args.name, value)
+    except ParamToolError as err:
+        print(f"servo-sim param: {err}", file=sys.stderr)
+        return USER_ERROR
+
+
+def parse_value(text: str) -> Any:
+    """Parse a command-line VALUE as YAML (``1.0`` float, ``5`` int, ``true``, ``[a, b]``, .inf)."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        problem = " ".join(str(err).split())
+        raise ParamToolError(f"value {text!r} is not valid YAML ({problem})") from err
+    if value is None:
+        raise ParamToolError(f"value {text!r} is empty/null; a parameter needs a value")
+    if isinstance(value, dict):
+        raise ParamToolError(f"value {text!r} is a mapping; parameters hold scalars or lists")
+    if isinstance(value, list):
+        if any(isinstance(v, (list, dict)) or v is None for v in value):
+            raise ParamToolError(f"value {text!r}: list items must be scalars")
+        kinds = {_kind(v) for v in value}
+        if kinds == {"int", "float"}:
+            value = [float(v) for v in value]
+        elif len(kinds) > 1:
+            raise ParamToolError(f"value {text!r}: list items must all have one type")
+    return value
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "float"
+    return type(value).__name__
+
+
+def format_value(value: Any) -> str:
+    """A parameter value as one line of YAML (what ``set`` accepts back)."""
+    if isinstance(value, float):
+        return _float(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
+    if isinstance(value, (bytes, bytearray)):
+        return "[" + ", ".join(str(b) for b in value) + "]"
+    text = yaml.safe_dump(value, default_flow_style=True, width=math.inf).strip()
+    return text.removesuffix("...").strip()
+
+
+def _float(value: float) -> str:
+    if math.isnan(value):
+        return ".nan"
+    if math.isinf(value):
+        return ".inf" if value > 0 else "-.inf"
+    return repr(value)
+
+
+class _Session:
+    """A private rclpy context with one node and a parameter client of the remote node."""
+
+    def __init__(self, node_name: str, timeout: float, domain_id: int | None) -> None:
+        self.node_name = node_name
+        self.timeout = timeout
+        self.domain_id = domain_id
+        self._names: list[str] | None = None
+
+    def __enter__(self) -> _Session:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.signals import SignalHandlerOptions
+
+        remote = self.node_name if self.node_name.startswith("/") else f"/{self.node_name}"
+        self.context = Context()
+        kwargs: dict[str, Any] = {"context": self.context}
+        if self.domain_id is not None:
+            kwargs["domain_id"] = self.domain_id
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO, **kwargs)
+        try:
+            self.node = rclpy.create_node(
+                "servo_sim_param", context=self.context, start_parameter_services=False
+            )
+            self.executor = SingleThreadedExecutor(context=self.context)
+            self.executor.add_node(self.node)
+            self.client = AsyncParameterClient(self.node, remote)
+            self._deadline = time.monotonic() + self.timeout
+            if not self.client.wait_for_services(timeout_sec=self.timeout):
+                raise self._no_answer()
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import rclpy
+
+        node = getattr(self, "node", None)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def _no_answer(self) -> ParamToolError:
+        domain = self.context.get_domain_id()
+        return ParamToolError(
+            f"no node {self.node_name!r} answered on domain {domain} within {self.timeout:g} s"
+        )
+
+    def call(self, request: Callable[[], Any]) -> Any:
+        """Send one request and wait for its response (within the session's timeout)."""
+        future = request()
+        remaining = max(self._deadline - time.monotonic(), 0.0) + 1.0
+        self.executor.spin_until_future_complete(future, timeout_sec=remaining)
+        if not future.done():
+            raise self._no_answer()
+        result = future.result()
+        if result is None:
+            raise self._no_answer()
+        return result
+
+    def names(self) -> list[str]:
+        if self._names is None:
+            self._names = sorted(self.call(self.client.list_parameters).result.names)
+        return self._names
+
+    def check(self, name: str) -> None:
+        if name not in self.names():
+            raise ParamToolError(
+                f"node {self.node_name!r} has no parameter {name!r} "
+                f"(parameters: {', '.join(self.names())})"
+            )
+
+    def get_msg(self, name: str) -> Any:
+        self.check(name)
+        values = self.call(lambda: self.client.get_parameters([name])).values
+        if len(values) != 1:
+            raise ParamToolError(f"node {self.node_name!r} returned no value for {name!r}")
+        return values[0]
+
+    def get(self, name: str) -> Any:
+        from rclpy.parameter import parameter_value_to_python
+
+        return parameter_value_to_python(self.get_msg(name))
+
+    def describe(self, names: list[str]) -> list[Any]:
+        return list(self.call(lambda: self.client.describe_parameters(names)).descriptors)
+
+    def set(self, name: str, value: Any) -> Any:
+        from rclpy.parameter import Parameter
+
+        param = Parameter(name, value=value)
+        return self.call(lambda: self.client.set_parameters([param])).results[0]
+
+
+def _list(session: _Session, describe: bool) -> int:
+    names = session.names()
+    if not describe:
+        for name in names:
+            print(name)
+        return 0
+    for d in session.describe(names):
+        print(describe_line(d))
+    return 0
+
+
+_TYPE_NAMES = {
+    0: "not set",
+    1: "bool",
+    2: "integer",
+    3: "double",
+    4: "string",
+    5: "byte[]",
+    6: "bool[]",
+    7: "integer[]",
+    8: "double[]",
+    9: "string[]",
+}
+
+
+def describe_line(d: Any) -> str:
+    """``name (type): description [range] [read-only]`` of a ParameterDescriptor."""
+    parts = [f"{d.name} ({_TYPE_NAMES.get(d.type, str(d.type))})"]
+    if d.description:
+        parts[0] += ":"
+        parts.append(" ".join(d.description.split()))
+    for r in list(d.floating_point_range) + list(d.integer_range):
+        step = f" step {format_value(r.step)}" if r.step else ""
+        parts.append(f"[{format_value(r.from_value)} .. {format_value(r.to_value)}{step}]")
+    if d.additional_constraints:
+        parts.append(f"({d.additional_constraints})")
+    if d.read_only:
+        parts.append("(read-only)")
+    return " ".join(parts)
+
+
+def _set(session: _Session, name: str, value: Any) -> int:
+    from rcl_interfaces.msg import ParameterType
+
+    current = session.get_msg(name)
+    if current.type == ParameterType.PARAMETER_DOUBLE and _kind(value) == "int":
+        value = float(value)
+    elif current.type == ParameterType.PARAMETER_DOUBLE_ARRAY and isinstance(value, list):
+        if all(_kind(v) in ("int", "float") for v in value):
+            value = [float(v) for v in value]
+    elif isinstance(value, list) and not value:
+        # An empty YAML list has no item type: take the parameter's own array type.
+        from rclpy.parameter import parameter_value_to_python
+
+        value = type(parameter_value_to_python(current))()
+        value = list(value) if not isinstance(value, list) else value
+    result = session.set(name, value)
+    shown = format_value(value)
+    if result.successful:
+        print(f"set {session.node_name} {name} = {shown}")
+        return 0
+    print(f"{session.node_name} rejected {name} = {shown}: {result.reason}", file=sys.stderr)
+    return REJECTED

@@ -1,0 +1,101 @@
+"""The in-process lockstep loop: plant, reference and controllers stepped exactly as the nodes do.
+
+Step k: the plant's sample of step k, the reference of step k, every controller's answer to it
+(or the voltage source's), then the plant advances with the active command. The controllers
+also answer the final sample, as the nodes do. The result holds every value the nodes would
+publish, per step, so a bag written from it equals the recorder's bag of a ROS run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers.base import Measurement
+from controllers.registry import make_law
+from motor_sim.plant_settings import build_plant
+from motor_sim.profiles import parse_profile_text
+from servo_sim.experiment import Experiment
+
+PLANT_FIELDS = ("theta", "omega", "current", "tach_voltage", "torque", "voltage")
+
+
+@dataclass
+class Trace:
+    """Per-step arrays of one run (length steps + 1) plus what the drive counted."""
+
+    stamp_ns: np.ndarray
+    plant: dict[str, np.ndarray]
+    source: list[str]
+    reference: dict[str, np.ndarray] = field(default_factory=dict)
+    commands: dict[str, np.ndarray] = field(default_factory=dict)
+    signals: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    load_torque: np.ndarray | None = None
+    rejected_commands: int = 0
+    clamped_commands: int = 0
+
+    @property
+    def steps(self) -> int:
+        """Number of plant steps (periods) simulated."""
+        return len(self.stamp_ns) - 1
+
+
+def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = None) -> Trace:
+    """Run ``exp`` in this process and return its trace."""
+    plant = build_plant(exp.plant_settings)
+    steps = exp.steps
+    n = steps + 1
+    load_profile = parse_profile_text("load_torque_profile", exp.plant_settings.load_torque_profile)
+    reference = exp.reference.generator() if exp.reference is not None else None
+    laws = [(spec.node, make_law(spec.kind, spec.gains)) for spec in exp.controllers]
+    tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
+    active = exp.active or "voltage_source"
+    trace = Trace(
+        stamp_ns=np.arange(n, dtype=np.int64) * plant.period_ns,
+        plant={f: np.empty(n) for f in PLANT_FIELDS},
+        source=[""] * n,
+        load_torque=np.empty(steps) if load_profile is not None else None,
+    )
+    if reference is not None:
+        trace.reference = {q: np.empty(n) for q in ("theta", "omega", "accel")}
+    for node, law in laws:
+        trace.commands[node] = np.empty(n)
+        trace.signals[node] = {s: np.empty(n) for s in law.SIGNALS}
+    if reference is None:
+        trace.commands["voltage_source"] = np.empty(n)
+    source = ""
+    for k in range(n):
+        s = plant.sample()
+        t = s.t
+        for f in PLANT_FIELDS:
+            trace.plant[f][k] = getattr(s, f)
+        trace.source[k] = source
+        if reference is None:
+            trace.commands["voltage_source"][k] = exp.voltage_profile(t).value
+        else:
+            ref = reference(t)
+            trace.reference["theta"][k] = ref.theta
+            trace.reference["omega"][k] = ref.omega
+            trace.reference["accel"][k] = ref.accel
+            for node, law in laws:
+                tach = s.tach_voltage if tach_fed[node] else math.nan
+                trace.commands[node][k] = law.update(t, Measurement(s.theta, s.omega, tach), ref)
+                values = law.signals
+                for name, column in trace.signals[node].items():
+                    column[k] = values[name]
+        if on_step is not None:
+            on_step(k, t)
+        if k == steps:
+            break
+        load = 0.0
+        if load_profile is not None:
+            load = load_profile(t).value
+            trace.load_torque[k] = load
+        source = active
+        plant.step(trace.commands[active][k], load)
+    trace.rejected_commands = plant.rejected_commands
+    trace.clamped_commands = plant.clamped_commands
+    return trace
