@@ -91,6 +91,12 @@ SETTINGS: tuple[Setting, ...] = (
         "any external /motor/load_torque; empty for none. Deterministic in lockstep.",
     ),
     Setting(
+        "events",
+        "",
+        "Scheduled changes of the plant (YAML list, see motor_sim.events): controller swaps, "
+        "parameter changes, load-torque events (recorded; their load is in load_torque_profile).",
+    ),
+    Setting(
         "command_source",
         "",
         "Node whose voltage commands drive the plant (the command's header.frame_id); empty "
@@ -183,3 +189,13 @@ def build_plant(settings: PlantSettings) -> Plant:
         raise PlantError("initial_current: the model has no armature current")
     voltage_max = settings.voltage_max if settings.saturation_enabled else math.inf
     return Plant(eqs, settings.period, settings.substeps, voltage_max, initial)
+
+
+_PLANT_SHAPING = ("substeps", "voltage_max", "saturation_enabled", "plant_equations")
+
+
+def same_plant(old: PlantSettings, new: PlantSettings) -> bool:
+    """Whether two settings build the same plant (a controller swap needs no rebuild)."""
+    return dict(old.model_values) == dict(new.model_values) and all(
+        old.values[k] == new.values[k] for k in _PLANT_SHAPING
+    )

@@ -17,6 +17,7 @@ APPLIED_LOAD_TORQUE = "/motor/applied_load_torque"
 REFERENCE = "/reference"
 DIAGNOSTICS = "/diagnostics"
 PUBLICATION_REPORT = "/servo_sim/publication_report"
+EVENTS = "/servo_sim/events"
 
 OUTPUT_JOINT = "output_shaft"
 
@@ -31,4 +32,5 @@ MESSAGE_TYPES = {
     LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
     APPLIED_LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
     REFERENCE: "trajectory_msgs/msg/JointTrajectory",
+    EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
 }

@@ -78,6 +78,25 @@ def wrench_torque(ns: int, torque_z: float) -> Any:
     )
 
 
+def event_record(ns: int, node: str, event: Any, result: str) -> Any:
+    """The DiagnosticArray a node publishes when it applies a scheduled event."""
+    kv = _T["diagnostic_msgs/msg/KeyValue"]
+    status = _T[REPORT_TYPE](
+        level=0 if result == "applied" else 1,
+        name=node,
+        message=event.label,
+        hardware_id="",
+        values=[
+            kv(key="kind", value=event.kind),
+            kv(key="name", value=event.name),
+            kv(key="value", value=str(event.value)),
+            kv(key="t", value=repr(event.t)),
+            kv(key="result", value=result),
+        ],
+    )
+    return _T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns), status=[status])
+
+
 def report(node_name: str, counts: dict[str, int]) -> Any:
     """The publication report a node publishes when it finishes (see the recorder)."""
     kv = _T["diagnostic_msgs/msg/KeyValue"]

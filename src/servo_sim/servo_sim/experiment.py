@@ -21,6 +21,7 @@ from controllers.base import GainError
 from controllers.motor_design import MotorParameterError, voltage_referred_model
 from controllers.reference import QUANTITIES, ReferenceGenerator
 from controllers.registry import LAWS, default_gains, gains_from_parameters
+from motor_sim.events import Event, EventError, load_profile_terms, parse_events, to_parameter
 from motor_sim.plant import PlantError
 from motor_sim.plant_settings import PlantSettings, resolve_settings
 from motor_sim.profiles import ProfileError, parse_profile
@@ -40,6 +41,7 @@ TOP_LEVEL_KEYS = (
     "controllers",
     "active",
     "sweep",
+    "events",
 )
 PLANT_NODE = "motor_sim"
 CONTROLLER_KEYS = ("type", "gains", "design")
@@ -94,6 +96,7 @@ class Experiment:
     active: str | None
     variant: str = ""
     sweep_value: Any = None
+    events: tuple[Event, ...] = ()
     raw: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
@@ -112,6 +115,10 @@ class Experiment:
         if not self.closed_loop:
             return ["voltage_source"]
         return ["reference_generator", *[c.node for c in self.controllers]]
+
+    def events_for(self, node: str) -> list[Event]:
+        """The scheduled events ``node`` applies."""
+        return [e for e in self.events if e.node == node]
 
     def controller_info(self) -> dict[str, Any] | None:
         """What run.json records about the active controller."""
@@ -243,6 +250,32 @@ def _plant_params(doc: LocatedYaml, data: dict) -> dict[str, Any]:
     return params
 
 
+def _events(doc: LocatedYaml, data: dict, params: dict[str, Any]) -> list[Event]:
+    """Parse ``events``; load-torque events join the plant's load profile, plant events its
+    ``events`` parameter."""
+    if "events" not in data:
+        return []
+    try:
+        events = parse_events(data["events"])
+    except EventError as err:
+        key, _, message = str(err).partition(": ")
+        parts = tuple(
+            int(p) if p.isdigit() else p
+            for p in key.replace("[", ".").replace("]", "").split(".")
+            if p
+        )
+        raise doc.error(parts, message) from err
+    terms = load_profile_terms(events)
+    if terms:
+        text = params.get("load_torque_profile")
+        base = [yaml.safe_load(text)] if text else []
+        params["load_torque_profile"] = yaml_text(base + terms)
+    plant_events = [e for e in events if e.node == PLANT_NODE]
+    if plant_events:
+        params["events"] = to_parameter(plant_events)
+    return events
+
+
 def _settings(doc: LocatedYaml, params: dict[str, Any]) -> PlantSettings:
     try:
         return resolve_settings(params)
@@ -310,6 +343,7 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
     if not isinstance(name, str) or not name:
         raise doc.error(("name",), "expected a non-empty string")
     params = _plant_params(doc, data)
+    events = _events(doc, data, params)
     settings = _settings(doc, params)
 
     voltage = voltage_spec = reference = None
@@ -356,6 +390,20 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
     else:
         raise doc.error((), "missing 'source' (open loop) or 'controllers' (closed loop)")
 
+    nodes = {
+        "motor_sim",
+        *(["reference_generator"] if controllers else ["voltage_source"]),
+        *(c.node for c in controllers),
+    }
+    for i, e in enumerate(events):
+        if e.node not in nodes:
+            raise doc.error(
+                ("events", i), f"node {e.node!r} is not part of this run (nodes: {sorted(nodes)})"
+            )
+        if e.kind == "swap" and e.value not in {c.node for c in controllers}:
+            raise doc.error(
+                ("events", i, "controller"), f"{e.value!r} is not a controller of this run"
+            )
     return Experiment(
         path=doc.path,
         name=name,
@@ -370,5 +418,6 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
         active=active,
         variant=variant,
         sweep_value=sweep_value,
+        events=tuple(events),
         raw=data,
     )

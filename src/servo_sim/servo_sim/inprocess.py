@@ -53,6 +53,9 @@ def write_trace(
                 values = trace.signals[spec.node]
                 for signal, topic in signal_topics(spec).items():
                     writer.write(topic, ns, bw.scalar(ns, values[signal][k]))
+            for ens, node, event, result in trace.events:
+                if ens == ns:
+                    writer.write(topics.EVENTS, ns, bw.event_record(ns, node, event, result))
             if trace.load_torque is not None and k < trace.steps:
                 writer.write(
                     topics.APPLIED_LOAD_TORQUE, ns, bw.wrench_torque(ns, trace.load_torque[k])
@@ -74,6 +77,9 @@ def write_trace(
             reported[node] = {topics.VOLTAGE_COMMAND: n}
         for spec in exp.controllers:
             reported[spec.node].update({t: n for t in signal_topics(spec).values()})
+        for _, node, _, _ in trace.events:
+            node_counts = reported.setdefault(node, {})
+            node_counts[topics.EVENTS] = node_counts.get(topics.EVENTS, 0) + 1
         last = int(trace.stamp_ns[-1])
         for node, node_counts in reported.items():
             writer.write(topics.PUBLICATION_REPORT, last, bw.report(node, node_counts))

@@ -35,7 +35,7 @@ def add_subparser(subparsers: Any) -> None:
     param = subparsers.add_parser(
         "param",
         help="list, get or set the parameters of a running node",
-        description=__doc__.splitlines()[0],
+        description="Read and change the parameters of a running node (like ros2 param).",
     )
     actions = param.add_subparsers(dest="param_action", required=True)
 
@@ -75,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``servo-sim param``: returns the exit code, never raises a user error."""
     try:
         if args.timeout <= 0 or not math.isfinite(args.timeout):
-            raise ParamToolError(f"--timeout must be a positive number of seconds, got {args.timeout}")
+            raise ParamToolError(
+                f"--timeout must be a positive number of seconds, got {args.timeout}"
+            )
         if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
             raise ParamToolError(f"--domain-id must be in 0..{MAX_DOMAIN_ID}, got {args.domain_id}")
         value = parse_value(args.value) if args.param_action == "set" else None
@@ -173,8 +175,11 @@ class _Session:
             self.executor.add_node(self.node)
             self.client = AsyncParameterClient(self.node, remote)
             self._deadline = time.monotonic() + self.timeout
-            if not self.client.wait_for_services(timeout_sec=self.timeout):
-                raise self._no_answer()
+            # AsyncParameterClient.wait_for_services polls every 0.25 s; discovery is faster.
+            while not self.client.services_are_ready():
+                if time.monotonic() > self._deadline:
+                    raise self._no_answer()
+                time.sleep(0.01)
         except BaseException:
             self.__exit__()
             raise
@@ -233,10 +238,14 @@ class _Session:
     def describe(self, names: list[str]) -> list[Any]:
         return list(self.call(lambda: self.client.describe_parameters(names)).descriptors)
 
-    def set(self, name: str, value: Any) -> Any:
+    def set(self, name: str, value: Any, type_code: int | None = None) -> Any:
         from rclpy.parameter import Parameter
 
-        param = Parameter(name, value=value)
+        try:
+            kind = None if type_code is None else Parameter.Type(type_code)
+            param = Parameter(name, kind, value)
+        except (TypeError, ValueError) as err:
+            raise ParamToolError(f"value {value!r} cannot be a parameter value ({err})") from err
         return self.call(lambda: self.client.set_parameters([param])).results[0]
 
 
@@ -287,16 +296,16 @@ def _set(session: _Session, name: str, value: Any) -> int:
     current = session.get_msg(name)
     if current.type == ParameterType.PARAMETER_DOUBLE and _kind(value) == "int":
         value = float(value)
-    elif current.type == ParameterType.PARAMETER_DOUBLE_ARRAY and isinstance(value, list):
-        if all(_kind(v) in ("int", "float") for v in value):
-            value = [float(v) for v in value]
-    elif isinstance(value, list) and not value:
-        # An empty YAML list has no item type: take the parameter's own array type.
-        from rclpy.parameter import parameter_value_to_python
-
-        value = type(parameter_value_to_python(current))()
-        value = list(value) if not isinstance(value, list) else value
-    result = session.set(name, value)
+    elif (
+        current.type == ParameterType.PARAMETER_DOUBLE_ARRAY
+        and isinstance(value, list)
+        and all(_kind(v) in ("int", "float") for v in value)
+    ):
+        value = [float(v) for v in value]
+    type_code = None
+    if isinstance(value, list) and not value and current.type >= ParameterType.PARAMETER_BYTE_ARRAY:
+        type_code = current.type  # an empty YAML list has no item type: keep the parameter's
+    result = session.set(name, value, type_code)
     shown = format_value(value)
     if result.successful:
         print(f"set {session.node_name} {name} = {shown}")

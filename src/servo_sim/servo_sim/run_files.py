@@ -104,6 +104,7 @@ def summary(
         "model_values": dict(exp.plant_settings.model_values),
         "controller": exp.controller_info(),
         "controllers": [c.node for c in exp.controllers],
+        "events": [e.as_dict() for e in exp.events],
         "versions": versions(),
         "ros_domain_id": domain_id,
         "started_unix": started,

@@ -14,10 +14,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.base import Measurement
-from controllers.registry import make_law
-from motor_sim.plant_settings import build_plant
-from motor_sim.profiles import parse_profile_text
+from controllers.base import GainError, Measurement
+from controllers.reference import ReferenceGenerator
+from controllers.registry import gains_from_parameters, make_law
+from motor_sim.events import Event, Schedule
+from motor_sim.plant import PlantError
+from motor_sim.plant_settings import build_plant, resolve_settings, same_plant
+from motor_sim.profiles import ProfileError, parse_profile_text
 from servo_sim.experiment import Experiment
 
 PLANT_FIELDS = ("theta", "omega", "current", "tach_voltage", "torque", "voltage")
@@ -34,6 +37,7 @@ class Trace:
     commands: dict[str, np.ndarray] = field(default_factory=dict)
     signals: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     load_torque: np.ndarray | None = None
+    events: list[tuple[int, str, Event, str]] = field(default_factory=list)
     rejected_commands: int = 0
     clamped_commands: int = 0
 
@@ -51,6 +55,11 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
     load_profile = parse_profile_text("load_torque_profile", exp.plant_settings.load_torque_profile)
     reference = exp.reference.generator() if exp.reference is not None else None
     laws = [(spec.node, make_law(spec.kind, spec.gains)) for spec in exp.controllers]
+    gains = {spec.node: dict(spec.gains) for spec in exp.controllers}
+    kinds = {spec.node: spec.kind for spec in exp.controllers}
+    plant_params = dict(exp.plant_params)
+    current_settings = exp.plant_settings
+    schedules = {node: Schedule(exp.events_for(node)) for node in ("motor_sim", *exp.driver_nodes)}
     tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
     active = exp.active or "voltage_source"
     trace = Trace(
@@ -70,9 +79,22 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
     for k in range(n):
         s = plant.sample()
         t = s.t
+        ns = int(trace.stamp_ns[k])
         for f in PLANT_FIELDS:
             trace.plant[f][k] = getattr(s, f)
         trace.source[k] = source
+        # The drivers apply their events before answering step k, the plant before stepping.
+        for node in exp.driver_nodes:
+            for event in schedules[node].due(ns):
+                if event.kind == "reference":
+                    try:
+                        reference = ReferenceGenerator(event.value, exp.reference.quantity)
+                        result = "applied"
+                    except (ProfileError, ValueError) as err:
+                        result = f"rejected: {err}"
+                else:
+                    result = _set_gain(dict(laws)[node], kinds[node], gains[node], event)
+                trace.events.append((ns, node, event, result))
         if reference is None:
             trace.commands["voltage_source"][k] = exp.voltage_profile(t).value
         else:
@@ -90,6 +112,25 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
             on_step(k, t)
         if k == steps:
             break
+        for event in schedules["motor_sim"].due(ns):
+            result = "applied"
+            if event.kind == "swap":
+                active = event.value
+            elif event.kind == "parameter":
+                try:
+                    settings = resolve_settings({**plant_params, event.name: event.value})
+                except (PlantError, ValueError) as err:
+                    result = f"rejected: {err}"
+                else:
+                    plant_params[event.name] = event.value
+                    if event.name == "command_source":
+                        active = event.value
+                    if not same_plant(current_settings, settings):
+                        rebuilt = build_plant(settings)
+                        rebuilt.take_state_from(plant)
+                        plant = rebuilt
+                    current_settings = settings
+            trace.events.append((ns, "motor_sim", event, result))
         load = 0.0
         if load_profile is not None:
             load = load_profile(t).value
@@ -99,3 +140,16 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
     trace.rejected_commands = plant.rejected_commands
     trace.clamped_commands = plant.clamped_commands
     return trace
+
+
+def _set_gain(law, kind: str, gains: dict, event: Event) -> str:
+    """A controller's parameter event, validated as the node validates it."""
+    if event.name not in gains:
+        return f"rejected: {kind}_controller has no parameter {event.name!r}"
+    proposed = {**gains, event.name: event.value}
+    try:
+        law.set_gains(gains_from_parameters(kind, proposed))
+    except (GainError, TypeError, ValueError) as err:
+        return f"rejected: {err}"
+    gains[event.name] = event.value
+    return "applied"

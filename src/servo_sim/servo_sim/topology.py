@@ -10,6 +10,7 @@ from typing import Any
 
 from controllers.registry import DEFAULT_SIGNALS, SIGNAL_NAMES, law_kind
 from motor_sim import topics
+from motor_sim.events import to_parameter
 from motor_sim.topics import REFERENCE
 from servo_sim.experiment import ControllerSpec, Experiment, yaml_text
 
@@ -51,6 +52,8 @@ def recorded_topics(exp: Experiment, plant_outputs: tuple[str, ...]) -> dict[str
         for spec in exp.controllers:
             for topic in signal_topics(spec).values():
                 types[topic] = SCALAR
+    if exp.events:
+        types[topics.EVENTS] = topics.MESSAGE_TYPES[topics.EVENTS]
     types[topics.PUBLICATION_REPORT] = REPORT_TYPE
     return types
 
@@ -78,6 +81,9 @@ def node_parameters(
             "profile": yaml_text(exp.voltage_spec),
             "wait_for_subscribers": 2,
         }
+    for node, params in nodes.items():
+        if exp.events_for(node) and node != "motor_sim":
+            params["events"] = to_parameter(exp.events_for(node))
     recorded = recorded_topics(exp, plant_outputs)
     extra = [t for t in recorded if t not in topics.MESSAGE_TYPES]
     nodes[RECORDER_NODE] = {

@@ -16,8 +16,11 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 
+from motor_sim import topics
+from motor_sim.events import Schedule, from_parameter
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.executors import make_executor
+from motor_sim.ros.parameters import apply_event
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
 
 
@@ -39,6 +42,16 @@ class LockstepNode(Node):
                 "(for example the plant and the recorder)."
             ),
         )
+        self.declare_parameter(
+            "events",
+            "",
+            ParameterDescriptor(
+                description="Scheduled changes of this node (YAML list, see motor_sim.events), "
+                "applied at the first step at or after their time.",
+                read_only=True,
+            ),
+        )
+        self._schedule = Schedule(from_parameter(self.get_parameter("events").value))
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
         self.counts: dict[str, int] = {}
@@ -57,6 +70,8 @@ class LockstepNode(Node):
             messages.DiagnosticStatus, REPORT_TOPIC, self._on_report, REPORT_QOS
         )
         self.finished = False
+        if len(self._schedule):
+            self.add_output(messages.DiagnosticArray, topics.EVENTS)
 
     # -- wiring -----------------------------------------------------------------------------------
     def add_input(
@@ -112,11 +127,20 @@ class LockstepNode(Node):
     def flush(self) -> None:
         """Answer every complete step, in stamp order."""
         for ns in sorted(self._complete):
+            self._apply_events(ns)
             self.answer(ns, self._slots.pop(ns))
             self._answered += 1
         self._complete.clear()
         if self._expected is not None and self._answered >= self._expected:
             self.finish()
+
+    def _apply_events(self, stamp_ns: int) -> None:
+        """Apply this node's events due at this step as parameter changes, and record them."""
+        for event in self._schedule.due(stamp_ns):
+            result = apply_event(self, event)
+            self.publish(
+                topics.EVENTS, messages.event_record(stamp_ns, self.get_name(), event, result)
+            )
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         """Answer the step stamped ``stamp_ns`` given its ``inputs`` (override)."""

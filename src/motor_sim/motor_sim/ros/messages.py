@@ -63,3 +63,24 @@ class PlantMessages:
         self.tach.vector.x = s.tach_voltage
         self.current.vector.x = s.current
         self.voltage.vector.x = s.voltage
+
+
+def event_record(stamp_ns: int, node: str, event, result: str) -> DiagnosticArray:
+    """The record of an applied (or rejected) scheduled event, stamped with its step."""
+    from diagnostic_msgs.msg import KeyValue
+
+    msg = DiagnosticArray()
+    set_stamp(msg.header.stamp, stamp_ns)
+    status = DiagnosticStatus()
+    status.level = DiagnosticStatus.OK if result == "applied" else DiagnosticStatus.WARN
+    status.name = node
+    status.message = event.label
+    status.values = [
+        KeyValue(key="kind", value=event.kind),
+        KeyValue(key="name", value=event.name),
+        KeyValue(key="value", value=str(event.value)),
+        KeyValue(key="t", value=repr(event.t)),
+        KeyValue(key="result", value=result),
+    ]
+    msg.status = [status]
+    return msg

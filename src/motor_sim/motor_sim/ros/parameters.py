@@ -63,3 +63,27 @@ def parameter_values(node: Node) -> dict[str, Any]:
     """All declared parameters of ``node`` as a flat name -> value mapping (no use_sim_time)."""
     names = [n for n in node.list_parameters([], 0).names if n != "use_sim_time"]
     return {p.name: p.value for p in node.get_parameters(names)}
+
+
+def apply_event(node: Node, event: Any) -> str:
+    """Apply a scheduled event to ``node`` as a parameter change: "applied" or the rejection."""
+    from rclpy.exceptions import ParameterException
+    from rclpy.parameter import Parameter
+
+    from motor_sim.events import EventError
+
+    name, value = event.name, event.value
+    if event.kind == "reference":
+        import yaml
+
+        value = yaml.safe_dump(value, default_flow_style=True).strip()
+    if not node.has_parameter(name):
+        return f"rejected: {node.get_name()} has no parameter {name!r}"
+    current = node.get_parameter(name).value
+    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    try:
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+    except (EventError, ValueError, TypeError, ParameterException) as err:
+        return f"rejected: {err}"
+    return "applied" if result.successful else f"rejected: {result.reason}"

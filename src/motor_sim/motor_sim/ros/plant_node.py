@@ -17,6 +17,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from motor_sim import topics
+from motor_sim.events import Schedule, from_parameter
 from motor_sim.plant import PlantError, PlantSample
 from motor_sim.plant_settings import (
     MODEL_PREFIX,
@@ -24,16 +25,22 @@ from motor_sim.plant_settings import (
     SETTINGS_BY_NAME,
     build_plant,
     resolve_settings,
+    same_plant,
 )
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.executors import make_executor
 from motor_sim.ros.node_main import run_node
-from motor_sim.ros.parameters import declare_model_parameters, declare_settings, parameter_values
+from motor_sim.ros.parameters import (
+    apply_event,
+    declare_model_parameters,
+    declare_settings,
+    parameter_values,
+)
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
 
 # Settings that shape the run; changing them mid-run would break the step/stamp contract.
-_STRUCTURAL = ("model_file", "plant_equations", "period", "timing_mode")
+_STRUCTURAL = ("model_file", "plant_equations", "period", "timing_mode", "events")
 
 
 def emit_event(event: str, **fields) -> None:
@@ -72,8 +79,9 @@ class MotorSimNode(Node):
         self._commands: dict[str, dict[int, float]] = {}
         self._latest_command = 0.0
         self._external_load = 0.0
-        self._load_profile = parse_profile_text("load_torque_profile",
-                                                self.settings.load_torque_profile)
+        self._load_profile = parse_profile_text(
+            "load_torque_profile", self.settings.load_torque_profile
+        )
         self._pub_load = None
         if self._load_profile is not None:
             self._pub_load = self._publisher(messages.WrenchStamped, topics.APPLIED_LOAD_TORQUE)
@@ -84,6 +92,10 @@ class MotorSimNode(Node):
             messages.WrenchStamped, topics.LOAD_TORQUE, self._on_load_torque, qos.LOCKSTEP
         )
         self._msgs = messages.PlantMessages(topics.OUTPUT_JOINT)
+        self._schedule = Schedule(from_parameter(self.settings.events))
+        self._pub_events = None
+        if len(self._schedule):
+            self._pub_events = self._publisher(messages.DiagnosticArray, topics.EVENTS)
         self.timeouts = 0
         self.finished = False
         steps = round(self.settings.duration / self.plant.period)
@@ -138,7 +150,9 @@ class MotorSimNode(Node):
         if not self._rebuild_pending:
             return
         self._rebuild_pending = False
-        self.settings = resolve_settings(self._all_values())
+        old, self.settings = self.settings, resolve_settings(self._all_values())
+        if same_plant(old, self.settings):
+            return
         plant = build_plant(self.settings)
         plant.take_state_from(self.plant)
         self.plant = plant
@@ -223,6 +237,8 @@ class MotorSimNode(Node):
                 missing.append(f"{topic} subscriber")
         if self.settings.timing_mode == "lockstep" and self._sub_command.get_publisher_count() < 1:
             missing.append(f"{topics.VOLTAGE_COMMAND} publisher")
+        if self._pub_events is not None and self._pub_events.get_subscription_count() < 1:
+            missing.append(f"{topics.EVENTS} subscriber")
         if self._pub_load is not None and self._pub_load.get_subscription_count() < 1:
             missing.append(f"{topics.APPLIED_LOAD_TORQUE} subscriber")
         return missing
@@ -260,6 +276,8 @@ class MotorSimNode(Node):
             if self._done():
                 break
             stamp = self.plant.stamp_ns
+            self._apply_events(stamp)
+            self._apply_pending_changes()
             answer = self._wait_for_command(executor, stamp)
             if answer is None:
                 self.timeouts += 1
@@ -275,8 +293,16 @@ class MotorSimNode(Node):
                     del pending[old]
             self._msgs.voltage.header.frame_id = answer[0]
             self.plant.step(answer[1], self._load_torque())
-            self._apply_pending_changes()
         self.finish()
+
+    def _apply_events(self, stamp: int) -> None:
+        """Apply the plant's events due at this step (swaps, parameters) and record them."""
+        for event in self._schedule.due(stamp):
+            result = "applied" if event.kind == "load_torque" else apply_event(self, event)
+            backpressure.publish(
+                self._pub_events, messages.event_record(stamp, self.get_name(), event, result)
+            )
+            self._counts[topics.EVENTS] += 1
 
     def run_realtime(self, executor) -> None:
         """Advance one step per wall-clock period with the latest command held."""
@@ -287,8 +313,9 @@ class MotorSimNode(Node):
                 timer.cancel()
                 self.finished = True
                 return
-            self.plant.step(self._latest_command, self._load_torque())
+            self._apply_events(self.plant.stamp_ns)
             self._apply_pending_changes()
+            self.plant.step(self._latest_command, self._load_torque())
             self.publish_sample(self.plant.sample())
 
         timer = self.create_timer(self.plant.period, tick)
@@ -307,6 +334,7 @@ class MotorSimNode(Node):
             self._pub_voltage,
             self._pub_current,
             self._pub_load,
+            self._pub_events,
             self._pub_report,
         ):
             if pub is not None:

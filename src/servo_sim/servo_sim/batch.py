@@ -1,0 +1,396 @@
+"""Vectorised in-process runs: N parameter sets of one experiment stepped in lockstep at once.
+
+:func:`simulate_batch` is :func:`servo_sim.simulate.simulate` for many variants of one closed-loop
+experiment (a gain sweep, a Monte-Carlo over the plant's parameters) with every per-step
+operation done on arrays of length N: the plant's exact zero-order-hold step as a stack of
+``(N, n, n)`` transition matrices, the voltage saturation, and the PID or ARSMC law with the
+same discretisation and the same order of floating-point operations as
+:mod:`controllers.pid` and :mod:`controllers.arsmc`. The result of set ``i`` equals the single
+run of that set up to round-off of the summation order in the matrix-vector products (numpy's
+``matmul`` of one 3x3 matrix against ``einsum`` over the stack, about 1e-16 relative per step).
+
+What may differ between the sets: numeric gains, the model's parameter values, the initial state
+and the voltage limit. What must be the same: period, duration, substeps, reference, load profile,
+the law and its string options (``antiwindup``, ``feedback``, ...). Only models without Coulomb
+friction (or with level zero) and without other static nonlinearities are supported, because
+stick/slip events make each set's step a different piecewise computation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controllers.arsmc import ArsmcGains
+from controllers.pid import PidGains
+from controllers.registry import gains_from_parameters
+from motor_sim.integrator import zoh_matrices
+from motor_sim.plant_settings import MODEL_PREFIX, build_plant, resolve_settings
+from motor_sim.profiles import parse_profile_text
+from servo_sim.experiment import Experiment
+from servo_sim.simulate import PLANT_FIELDS, Trace
+
+SUPPORTED_LAWS = ("pid", "arsmc")
+
+
+class BatchError(ValueError):
+    """The experiments cannot be run as one batch; the message says which setting differs."""
+
+
+@dataclass
+class BatchTrace:
+    """Per-set, per-step arrays of a batch run: ``(N, steps + 1)`` unless noted."""
+
+    stamp_ns: np.ndarray
+    plant: dict[str, np.ndarray]
+    reference: dict[str, np.ndarray]
+    command: np.ndarray
+    signals: dict[str, np.ndarray]
+    node: str
+    load_torque: np.ndarray | None = None
+    rejected_commands: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    clamped_commands: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def size(self) -> int:
+        """Number of parameter sets N."""
+        return self.command.shape[0]
+
+    @property
+    def steps(self) -> int:
+        """Number of plant steps per set."""
+        return len(self.stamp_ns) - 1
+
+    def run(self, i: int) -> Trace:
+        """Set ``i`` as the :class:`~servo_sim.simulate.Trace` its single run returns."""
+        return Trace(
+            stamp_ns=self.stamp_ns.copy(),
+            plant={f: a[i].copy() for f, a in self.plant.items()},
+            source=["", *[self.node] * self.steps],
+            reference={q: a.copy() for q, a in self.reference.items()},
+            commands={self.node: self.command[i].copy()},
+            signals={self.node: {s: a[i].copy() for s, a in self.signals.items()}},
+            load_torque=None if self.load_torque is None else self.load_torque.copy(),
+            rejected_commands=int(self.rejected_commands[i]),
+            clamped_commands=int(self.clamped_commands[i]),
+        )
+
+
+def variant(
+    exp: Experiment,
+    gains: Mapping[str, Any] | None = None,
+    model: Mapping[str, float] | None = None,
+    plant: Mapping[str, Any] | None = None,
+) -> Experiment:
+    """``exp`` with the first controller's ``gains``, ``model`` values or ``plant`` settings
+    replaced, validated as the experiment loader validates them (raises GainError/PlantError)."""
+    params = dict(exp.plant_params)
+    params.update(plant or {})
+    params.update({f"{MODEL_PREFIX}{k}": v for k, v in (model or {}).items()})
+    settings = resolve_settings(params) if (model or plant) else exp.plant_settings
+    controllers = exp.controllers
+    if gains:
+        first = controllers[0]
+        merged = {**first.gains, **gains}
+        gains_from_parameters(first.kind, merged)
+        controllers = (dataclasses.replace(first, gains=merged), *controllers[1:])
+    return dataclasses.replace(
+        exp, plant_params=params, plant_settings=settings, controllers=controllers
+    )
+
+
+# -- checks -----------------------------------------------------------------------------------------
+
+
+def _same(exps: Sequence[Experiment], what: str, get) -> Any:
+    first = get(exps[0])
+    for i, e in enumerate(exps[1:], start=1):
+        if get(e) != first:
+            raise BatchError(f"set {i}: {what} differs from set 0 ({get(e)!r} != {first!r})")
+    return first
+
+
+def _check(exps: Sequence[Experiment]) -> str:
+    if not exps:
+        raise BatchError("no experiments given")
+    for i, e in enumerate(exps):
+        if not e.closed_loop or e.reference is None:
+            raise BatchError(f"set {i}: batch runs need a closed-loop experiment (reference)")
+        if len(e.controllers) != 1:
+            raise BatchError(f"set {i}: batch runs support exactly one controller")
+    kind = _same(exps, "controller type", lambda e: e.controllers[0].kind)
+    if kind not in SUPPORTED_LAWS:
+        raise BatchError(f"controller type {kind!r}: batch supports {list(SUPPORTED_LAWS)}")
+    _same(exps, "steps", lambda e: e.steps)
+    _same(exps, "period", lambda e: e.plant_settings.period)
+    _same(exps, "substeps", lambda e: e.plant_settings.substeps)
+    _same(exps, "reference", lambda e: (e.reference.quantity, e.reference.text))
+    _same(exps, "load_torque_profile", lambda e: e.plant_settings.load_torque_profile)
+    return kind
+
+
+def _check_linear(eqs, i: int) -> None:
+    for r in eqs.nonlinear:
+        if r.coulomb_level is None:
+            raise BatchError(
+                f"set {i}: nonlinear element '{r.name}' (a static law) is not supported in batch"
+            )
+        if r.coulomb_level > 0.0:
+            raise BatchError(
+                f"set {i}: Coulomb friction '{r.name}' = {r.coulomb_level} is not supported in "
+                "batch (stick/slip events); run these sets with servo_sim.simulate.simulate"
+            )
+
+
+# -- the vectorised laws ----------------------------------------------------------------------------
+
+
+def _clamp(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    return np.minimum(np.maximum(value, low), high)
+
+
+def _gain_arrays(gains: Sequence[Any], options: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(gains[0]):
+        values = [getattr(g, f.name) for g in gains]
+        if f.name in options:
+            if any(v != values[0] for v in values):
+                raise BatchError(f"gain {f.name} differs between sets ({sorted(set(values))})")
+            out[f.name] = values[0]
+        elif all(v is not None for v in values):
+            out[f.name] = np.array(values, dtype=float)
+    return out
+
+
+class _BatchPid:
+    """:class:`controllers.pid.Pid` on arrays (same operations, same order)."""
+
+    SIGNALS = ("r", "y", "e", "e_dot", "p", "i", "d", "u_unsat", "u")
+
+    def __init__(self, gains: Sequence[PidGains]) -> None:
+        self.g = _gain_arrays(gains, ("derivative_on", "antiwindup", "feedback"))
+        self.g["tt"] = np.array([g.effective_tracking_time_constant for g in gains])
+        n = len(gains)
+        self.i = _clamp(np.zeros(n), self.g["i_min"], self.g["i_max"])
+        self.e_prev = np.full(n, np.nan)
+        self.y_prev = np.full(n, np.nan)
+        self.e_dot = np.zeros(n)
+        self.y_dot = np.zeros(n)
+        self.excess = np.zeros(n)
+
+    def inputs(self, theta, omega, tach, ref) -> tuple[np.ndarray, np.ndarray]:
+        g = self.g
+        if g["feedback"] == "tach_voltage":
+            return g["tach_constant"] * ref[1], tach
+        if g["feedback"] == "omega":
+            return np.full_like(omega, ref[1]), omega
+        return np.full_like(theta, ref[0]), theta
+
+    def _filter(self, state, delta, dt):
+        tau = self.g["derivative_time_constant"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.where(tau > 0.0, np.exp(-dt / np.where(tau > 0.0, tau, 1.0)), 0.0)
+            return a * state + (1.0 - a) * delta / dt
+
+    def step(self, dt, ok, theta, omega, tach, ref) -> dict[str, np.ndarray]:
+        g = self.g
+        r, y = self.inputs(theta, omega, tach, ref)
+        e = r - y
+        pos = ok & (dt > 0.0)
+        safe_dt = np.where(pos, dt, 1.0)
+        self.e_dot = np.where(pos, self._filter(self.e_dot, e - self.e_prev, safe_dt), self.e_dot)
+        self.y_dot = np.where(pos, self._filter(self.y_dot, y - self.y_prev, safe_dt), self.y_dot)
+        p = g["kp"] * e
+        d = g["kd"] * (self.e_dot if g["derivative_on"] == "error" else -self.y_dot)
+        candidate = self.i + g["ki"] * dt * e
+        if g["antiwindup"] == "back_calculation":
+            i_new = candidate + (1.0 - np.exp(-dt / g["tt"])) * self.excess
+        elif g["antiwindup"] == "conditional":
+            u_try = p + candidate + d
+            pushing = ((u_try > g["u_max"]) & (e > 0.0)) | ((u_try < g["u_min"]) & (e < 0.0))
+            i_new = np.where(pushing, self.i, candidate)
+        else:
+            i_new = candidate
+        i = np.where(pos, _clamp(i_new, g["i_min"], g["i_max"]), self.i)
+        u_unsat = p + i + d
+        u = _clamp(u_unsat, g["u_min"], g["u_max"])
+        self.i = np.where(ok, i, self.i)
+        self.e_prev = np.where(ok, e, self.e_prev)
+        self.y_prev = np.where(ok, y, self.y_prev)
+        self.excess = np.where(ok, u - u_unsat, self.excess)
+        return {
+            "r": r, "y": y, "e": e, "e_dot": self.e_dot, "p": p, "i": i, "d": d,
+            "u_unsat": u_unsat, "u": u,
+        }  # fmt: skip
+
+    def required(self, theta, omega, tach, ref) -> list[np.ndarray]:
+        return list(self.inputs(theta, omega, tach, ref))
+
+
+class _BatchArsmc:
+    """:class:`controllers.arsmc.Arsmc` on arrays (same operations, same order)."""
+
+    SIGNALS = ("e", "e_dot", "s", "J_hat", "J_hat_dot", "u_a", "u_s1", "u_s2", "u_unsat", "u")
+
+    def __init__(self, gains: Sequence[ArsmcGains]) -> None:
+        self.g = _gain_arrays(gains, ("boundary_layer",))
+        self.j_hat = np.array([g.initial_estimate for g in gains])
+
+    def _switching(self, s: np.ndarray) -> np.ndarray:
+        layer = self.g["boundary_layer"]
+        if layer == "sign":
+            return np.where(s == 0.0, 0.0, np.copysign(1.0, s))
+        if layer == "sat":
+            return _clamp(s / self.g["boundary_width"], -1.0, 1.0)
+        return np.tanh(s / self.g["boundary_width"])
+
+    def step(self, dt, ok, theta, omega, tach, ref) -> dict[str, np.ndarray]:
+        g = self.g
+        e = theta - ref[0]
+        e_dot = omega - ref[1]
+        s = g["c"] * e + e_dot
+        w = ref[2] - g["c"] * e_dot
+        j_hat = self.j_hat
+        u_a = j_hat * w
+        u_s1 = -g["k_s"] * s
+        u_s2 = -g["k"] * self._switching(s)
+        u_unsat = u_a + u_s1 + u_s2
+        u = _clamp(u_unsat, g["u_min"], g["u_max"])
+        rate = -g["gamma"] * s * w
+        lo, hi = g["inertia_min"], g["inertia_max"]
+        rate = np.where(((j_hat >= hi) & (rate > 0.0)) | ((j_hat <= lo) & (rate < 0.0)), 0.0, rate)
+        advanced = j_hat + dt * rate
+        keep = ~ok | np.isnan(advanced)
+        self.j_hat = np.where(keep, j_hat, _clamp(advanced, lo, hi))
+        return {
+            "e": e, "e_dot": e_dot, "s": s, "J_hat": j_hat, "J_hat_dot": rate, "u_a": u_a,
+            "u_s1": u_s1, "u_s2": u_s2, "u_unsat": u_unsat, "u": u,
+        }  # fmt: skip
+
+    def required(self, theta, omega, tach, ref) -> list[np.ndarray]:
+        n = len(theta)
+        return [theta, omega, *[np.full(n, v) for v in ref]]
+
+
+# -- the loop ---------------------------------------------------------------------------------------
+
+
+def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
+    """Run every experiment of ``exps`` at once; set ``i`` equals ``simulate(exps[i])``.
+
+    Raises :class:`BatchError` when the experiments differ in more than numeric gains, model
+    values, initial state and voltage limit, or when a model has Coulomb friction.
+    """
+    kind = _check(exps)
+    plants = [build_plant(e.plant_settings) for e in exps]
+    for i, p in enumerate(plants):
+        _check_linear(p.eqs, i)
+    _same(plants, "input names", lambda p: p.eqs.input_names)
+    _same(plants, "output names", lambda p: p.eqs.output_names)
+    _same(plants, "states", lambda p: p.eqs.state_names)
+    _same(plants, "nonlinear elements", lambda p: len(p.eqs.nonlinear))
+    first = plants[0]
+    eqs0 = first.eqs
+    n_sets, steps = len(exps), exps[0].steps
+    n = steps + 1
+    substeps = first.stepper.substeps
+    h_sub = first.stepper.h_sub
+    # As ExactStepper: the extended input is [u, nonlinear efforts]; the efforts are zero here.
+    mats = []
+    for p in plants:
+        gain_cols = [r.effort_gain for r in p.eqs.nonlinear]
+        b_all = np.column_stack([p.eqs.B, *gain_cols]) if gain_cols else p.eqs.B
+        mats.append(zoh_matrices(p.eqs.A, b_all, h_sub))
+    phi = np.stack([m[0] for m in mats])
+    gamma = np.stack([m[1] for m in mats])
+    n_nl = len(eqs0.nonlinear)
+    C = np.stack([p.eqs.C for p in plants])
+    D = np.stack([p.eqs.D for p in plants])
+    x = np.stack([p.x for p in plants]).astype(float)
+    n_in = len(eqs0.input_names)
+    v = np.zeros((n_sets, n_in + n_nl))
+    v[:, :n_in] = [eqs0.input_defaults.get(name, 0.0) for name in eqs0.input_names]
+    i_volt, i_load = eqs0.input_index("voltage"), eqs0.input_index("load_torque")
+    vmax = np.array([p.voltage_max for p in plants])
+    rows = {q: eqs0.output_index(q) for q in PLANT_FIELDS if q in eqs0.output_names}
+
+    spec = exps[0].controllers[0]
+    gains = [gains_from_parameters(e.controllers[0].kind, e.controllers[0].gains) for e in exps]
+    law = _BatchPid(gains) if kind == "pid" else _BatchArsmc(gains)
+    tach_fed = kind == "pid" and law.g["feedback"] == "tach_voltage"
+    reference = exps[0].reference.generator()
+    load_profile = parse_profile_text(
+        "load_torque_profile", exps[0].plant_settings.load_torque_profile
+    )
+
+    plant_out = {f: np.empty((n_sets, n)) for f in PLANT_FIELDS}
+    refs = {q: np.empty(n) for q in ("theta", "omega", "accel")}
+    command = np.empty((n_sets, n))
+    signals = {s: np.empty((n_sets, n)) for s in law.SIGNALS}
+    load_trace = np.empty(steps) if load_profile is not None else None
+    rejected = np.zeros(n_sets, dtype=int)
+    clamped = np.zeros(n_sets, dtype=int)
+    t_prev = np.zeros(n_sets)
+    started = np.zeros(n_sets, dtype=bool)
+    nan_row = np.full(n_sets, np.nan)
+    period_ns = first.period_ns
+    u_in = v[:, :n_in]
+    for k in range(n):
+        y = np.einsum("kij,kj->ki", C, x) + np.einsum("kij,kj->ki", D, u_in)
+        for f in PLANT_FIELDS:
+            if f == "voltage":
+                plant_out[f][:, k] = u_in[:, i_volt]
+            elif f in rows:
+                plant_out[f][:, k] = y[:, rows[f]]
+            else:
+                plant_out[f][:, k] = nan_row
+        t = (k * period_ns) * 1e-9
+        ref = reference(t)
+        ref_t = (ref.theta, ref.omega, ref.accel)
+        refs["theta"][k], refs["omega"][k], refs["accel"][k] = ref_t
+        theta = plant_out["theta"][:, k]
+        omega = plant_out["omega"][:, k]
+        tach = plant_out["tach_voltage"][:, k] if tach_fed else nan_row
+        ok = np.logical_and.reduce(
+            [np.isfinite(a) for a in law.required(theta, omega, tach, ref_t)]
+        )
+        dt = np.where(started, t - t_prev, 0.0)
+        values = law.step(dt, ok, theta, omega, tach, ref_t)
+        for name, column in signals.items():
+            column[:, k] = np.where(ok, values[name], np.nan)
+        u_cmd = np.where(ok, values["u"], np.nan)
+        command[:, k] = u_cmd
+        t_prev = np.where(ok, t, t_prev)
+        started |= ok
+        if k == steps:
+            break
+        load = 0.0
+        if load_profile is not None:
+            load = load_profile(t).value
+            load_trace[k] = load
+        finite = np.isfinite(u_cmd)
+        rejected += ~finite
+        applied = np.where(finite, _clamp(u_cmd, -vmax, vmax), u_in[:, i_volt])
+        clamped += finite & (applied != u_cmd)
+        v[:, i_volt] = applied
+        v[:, i_load] = float(load)
+        for _ in range(substeps):
+            x = np.einsum("kij,kj->ki", phi, x) + np.einsum("kij,kj->ki", gamma, v)
+    return BatchTrace(
+        stamp_ns=np.arange(n, dtype=np.int64) * period_ns,
+        plant=plant_out,
+        reference=refs,
+        command=command,
+        signals=signals,
+        node=spec.node,
+        load_torque=load_trace,
+        rejected_commands=rejected,
+        clamped_commands=clamped,
+    )
+
+
+__all__ = ["SUPPORTED_LAWS", "BatchError", "BatchTrace", "simulate_batch", "variant"]

@@ -1,0 +1,220 @@
+"""`servo-sim run` through real ROS processes: the bag equals the in-process run, sample for
+sample, holds every published message, and the run directory is laid out as documented.
+
+Each ROS run uses a domain in 1..100 (``--domain-id``), apart from this test process's own
+domain (110..230, see conftest). Experiments are trimmed copies of the shipped files (0.2-0.5 s
+of simulated time) so the module stays within a minute on a small machine.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+
+from servo_sim import cli
+from servo_sim.bag_reader import read_bag
+from servo_sim.export import build_table
+from servo_sim.isolation import reserve_domain
+from servo_sim.paths import config_dir
+from servo_sim.runs import SUMMARY_JSON
+
+EXPERIMENTS = config_dir() / "experiments"
+
+
+def trimmed_experiment(
+    name: str, directory: Path, duration: float, **changes: Any
+) -> Path:
+    """A copy of a shipped experiment with absolute paths, ``duration`` and top-level changes
+    (a change to ``None`` removes the key)."""
+    source = EXPERIMENTS / f"{name}.yaml"
+    data = yaml.safe_load(source.read_text())
+    for key in ("model", "parameters"):
+        if key in data:
+            data[key] = str((source.parent / data[key]).resolve())
+    data["duration"] = duration
+    for key, value in changes.items():
+        if value is None:
+            data.pop(key, None)
+        else:
+            data[key] = value
+    path = directory / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def run_domain(test_domain: int) -> int:
+    """A free domain id in 1..100 for a run: the test's domain - 100 if free, else any free one."""
+    for candidate in (min(max(test_domain - 100, 1), 100), None):
+        try:
+            with reserve_domain(domain_id=candidate) as reservation:
+                return reservation.domain_id
+        except (ValueError, RuntimeError):
+            continue
+    pytest.fail("no free ROS domain id in 1..100 for the run")
+
+
+def servo_sim_run(experiment: Path, out: Path, *extra: str) -> int:
+    """``servo-sim run`` in this process (the orchestrator starts the nodes as subprocesses)."""
+    return cli.main(["run", str(experiment), "--out", str(out), "--no-progress", *extra])
+
+
+# name, shipped experiment, duration in s, changes
+CASES = {
+    "open_loop_step": ("open_loop_step", 0.2, {}),
+    "smc_general": ("smc_general", 0.5, {}),
+    "pid_tach_speed": ("pid_speed_ki_sweep", 0.2, {"sweep": None}),
+}
+
+
+@pytest.fixture(scope="module", params=list(CASES))
+def run_pair(request, tmp_path_factory, ros_domain_id: int) -> dict[str, Any]:
+    """One experiment run through ROS lockstep and in-process, into two run directories."""
+    name, duration, changes = CASES[request.param]
+    directory = tmp_path_factory.mktemp(request.param)
+    experiment = trimmed_experiment(name, directory, duration, **changes)
+    domain = run_domain(ros_domain_id)
+    ros = directory / "ros"
+    local = directory / "inprocess"
+    assert servo_sim_run(experiment, ros, "--domain-id", str(domain), "--timeout", "60") == 0
+    assert servo_sim_run(experiment, local, "--in-process") == 0
+    return {"case": request.param, "ros": ros, "local": local, "domain": domain}
+
+
+def test_ros_lockstep_equals_in_process_sample_for_sample(run_pair) -> None:
+    ros = build_table(read_bag(run_pair["ros"] / "bag"))
+    local = build_table(read_bag(run_pair["local"] / "bag"))
+    assert list(ros) == list(local)
+    assert len(ros["t"]) == len(local["t"]) > 100
+    for column, values in local.items():
+        if values.dtype == object:  # the `controller` column: node names
+            assert ros[column].tolist() == values.tolist(), column
+        else:
+            np.testing.assert_allclose(ros[column], values, rtol=1e-12, atol=0, err_msg=column)
+    if run_pair["case"] != "open_loop_step":
+        assert set(ros["controller"].tolist()) == {
+            json.loads((run_pair["ros"] / "run.json").read_text())["controller"]["node"]
+        }
+        # the loop was really closed: the command moved and the law's signals were recorded
+        assert np.ptp(ros["voltage_command"]) > 0.1
+        assert "error" in ros
+
+
+def _rosbags_counts(bag: Path) -> tuple[Counter, list[int]]:
+    """Messages per topic read with rosbags' AnyReader, and the /joint_states header stamps."""
+    counts: Counter = Counter()
+    stamps: list[int] = []
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            counts[connection.topic] += 1
+            if connection.topic == "/joint_states":
+                msg = reader.deserialize(raw, connection.msgtype)
+                stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+    return counts, stamps
+
+
+def test_bag_holds_every_reported_message(run_pair) -> None:
+    out = run_pair["ros"]
+    info = json.loads((out / "run.json").read_text())
+    counts, stamps = _rosbags_counts(out / "bag")
+    reports = read_bag(out / "bag").reports
+
+    expected_nodes = {"motor_sim", "voltage_source"}
+    if run_pair["case"] != "open_loop_step":
+        expected_nodes = {"motor_sim", "reference_generator", *info["controllers"]}
+    assert set(reports) == expected_nodes
+    reported: Counter = Counter()
+    for node_counts in reports.values():
+        reported.update(node_counts)
+    for topic, count in reported.items():
+        assert counts[topic] == count, topic
+    # every recorded topic is a reported one, plus one report per node
+    assert set(counts) == {*reported, "/servo_sim/publication_report"}
+    assert counts["/servo_sim/publication_report"] == len(expected_nodes)
+
+    assert info["message_counts"] == dict(counts)
+    assert info["recording_complete"] is True
+    assert info["command_timeouts"] == 0
+    assert info["published_counts"] == reports["motor_sim"]
+    assert set(info["exit_codes"].values()) == {0}
+    assert info["ros_domain_id"] == run_pair["domain"]
+
+    steps = info["steps"]
+    period_ns = round(info["parameters"]["motor_sim"]["period"] * 1e9)
+    assert steps == round(info["experiment"]["content"]["duration"] * 1e9 / period_ns)
+    assert counts["/joint_states"] == steps + 1
+    np.testing.assert_array_equal(np.sort(stamps), np.arange(steps + 1) * period_ns)
+
+
+def test_run_directory_layout(run_pair) -> None:
+    out = run_pair["ros"]
+    info = json.loads((out / "run.json").read_text())
+    nodes = set(info["exit_codes"])
+    assert {p.stem for p in (out / "params").glob("*.yaml")} == nodes
+    assert {p.stem for p in (out / "logs").glob("*.log")} == nodes
+    assert (out / "bag" / "metadata.yaml").is_file()
+    summary = json.loads((out / SUMMARY_JSON).read_text())
+    assert summary["run"] == info["experiment"]["name"]
+    assert summary["metrics"]
+
+
+def test_sweep_writes_one_run_per_value(tmp_path: Path) -> None:
+    experiment = trimmed_experiment(
+        "pid_speed_ki_sweep", tmp_path, 0.1, sweep={"controllers.0.gains.ki": [100.0, 800.0]}
+    )
+    out = tmp_path / "sweep"
+    assert servo_sim_run(experiment, out, "--in-process") == 0
+    variants = sorted(p.name for p in out.iterdir())
+    assert variants == ["ki_100.0", "ki_800.0"]
+    omega = {}
+    for variant, ki in zip(variants, (100.0, 800.0), strict=True):
+        run = out / variant
+        info = json.loads((run / "run.json").read_text())
+        assert info["experiment"]["variant"] == variant
+        assert info["controller"]["gains"]["ki"] == ki
+        summary = json.loads((run / SUMMARY_JSON).read_text())
+        assert summary["run"] == f"{info['experiment']['name']} {variant}"
+        data = read_bag(run / "bag")
+        assert len(data.joint_states) == 101
+        omega[variant] = data.joint_states["velocity"]
+    # the swept gain really reached the law: the speed responses differ
+    assert np.max(np.abs(omega["ki_100.0"] - omega["ki_800.0"])) > 1e-2
+
+
+@pytest.mark.parametrize("mode", [["--in-process"], ["--domain-id", "1"]], ids=["in-process", "ros"])
+def test_existing_run_is_refused_unless_overwrite(tmp_path: Path, capsys, mode) -> None:
+    experiment = trimmed_experiment("open_loop_step", tmp_path, 0.02)
+    out = tmp_path / "run"
+    assert servo_sim_run(experiment, out, "--in-process") == 0
+    before = (out / "run.json").read_bytes()
+    capsys.readouterr()
+
+    assert servo_sim_run(experiment, out, *mode) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert str(out) in err and "--overwrite" in err
+    assert (out / "run.json").read_bytes() == before  # untouched
+
+    if mode == ["--in-process"]:
+        assert servo_sim_run(experiment, out, "--in-process", "--overwrite") == 0
+        assert json.loads((out / "run.json").read_text())["started_unix"] != json.loads(before)[
+            "started_unix"
+        ]
+
+
+def test_overwrite_refuses_a_directory_that_is_not_a_run(tmp_path: Path, capsys) -> None:
+    experiment = trimmed_experiment("open_loop_step", tmp_path, 0.02)
+    out = tmp_path / "precious"
+    out.mkdir()
+    keep = out / "notes.txt"
+    keep.write_text("not a run")
+    assert servo_sim_run(experiment, out, "--in-process", "--overwrite") == 2
+    err = capsys.readouterr().err
+    assert str(out) in err and "not a servo-sim run" in err
+    assert keep.read_text() == "not a run"
