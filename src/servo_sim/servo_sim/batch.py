@@ -19,17 +19,20 @@ stick/slip events make each set's step a different piecewise computation.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.linalg import expm
 
 from controllers.arsmc import ArsmcGains
 from controllers.pid import PidGains
 from controllers.registry import gains_from_parameters
-from motor_sim.integrator import zoh_matrices
-from motor_sim.plant_settings import MODEL_PREFIX, build_plant, resolve_settings
+from motor_sim import models
+from motor_sim.plant import INITIAL_QUANTITIES, PlantError, period_to_ns
+from motor_sim.plant_settings import MODEL_PREFIX, PlantSettings, resolve_settings
 from motor_sim.profiles import parse_profile_text
 from servo_sim.experiment import Experiment
 from servo_sim.simulate import PLANT_FIELDS, Trace
@@ -103,7 +106,7 @@ def variant(
     )
 
 
-# -- checks -----------------------------------------------------------------------------------------
+# -- checks --
 
 
 def _same(exps: Sequence[Experiment], what: str, get) -> Any:
@@ -146,7 +149,30 @@ def _check_linear(eqs, i: int) -> None:
             )
 
 
-# -- the vectorised laws ----------------------------------------------------------------------------
+def _plant_set(settings: PlantSettings) -> tuple[Any, np.ndarray, float]:
+    """State equations, initial state and voltage limit as :func:`build_plant` sets them up.
+
+    The initial state is the least-squares solution of the outputs theta, omega (and current),
+    as :meth:`motor_sim.plant.Plant.set_initial`; the exponentials are taken for the whole batch
+    at once instead of one ExactStepper per set.
+    """
+    eqs = models.equations(settings.model_file, settings.model_values, settings.plant_equations)
+    initial = {"theta": settings.initial_position, "omega": settings.initial_velocity}
+    if "current" in eqs.output_names:
+        initial["current"] = settings.initial_current
+    elif settings.initial_current != 0.0:
+        raise PlantError("initial_current: the model has no armature current")
+    names = [q for q in INITIAL_QUANTITIES if q in eqs.output_names]
+    C = eqs.C[[eqs.output_index(q) for q in names]]
+    y = np.array([float(initial.get(q, 0.0)) for q in names])
+    x, *_ = np.linalg.lstsq(C, y, rcond=None)
+    if not np.allclose(C @ x, y, rtol=1e-12, atol=1e-15) or np.linalg.matrix_rank(C) < len(x):
+        raise PlantError(f"initial: {names} do not determine the model's states uniquely")
+    voltage_max = settings.voltage_max if settings.saturation_enabled else math.inf
+    return eqs, x, float(voltage_max)
+
+
+# -- the vectorised laws --
 
 
 def _clamp(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
@@ -276,7 +302,7 @@ class _BatchArsmc:
         return [theta, omega, *[np.full(n, v) for v in ref]]
 
 
-# -- the loop ---------------------------------------------------------------------------------------
+# -- the loop --
 
 
 def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
@@ -286,36 +312,41 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     values, initial state and voltage limit, or when a model has Coulomb friction.
     """
     kind = _check(exps)
-    plants = [build_plant(e.plant_settings) for e in exps]
-    for i, p in enumerate(plants):
-        _check_linear(p.eqs, i)
-    _same(plants, "input names", lambda p: p.eqs.input_names)
-    _same(plants, "output names", lambda p: p.eqs.output_names)
-    _same(plants, "states", lambda p: p.eqs.state_names)
-    _same(plants, "nonlinear elements", lambda p: len(p.eqs.nonlinear))
-    first = plants[0]
-    eqs0 = first.eqs
+    sets = [_plant_set(e.plant_settings) for e in exps]
+    for i, (eqs, _, _) in enumerate(sets):
+        _check_linear(eqs, i)
+    all_eqs = [s[0] for s in sets]
+    _same(all_eqs, "input names", lambda q: q.input_names)
+    _same(all_eqs, "output names", lambda q: q.output_names)
+    _same(all_eqs, "states", lambda q: q.state_names)
+    _same(all_eqs, "nonlinear elements", lambda q: len(q.nonlinear))
+    eqs0 = all_eqs[0]
     n_sets, steps = len(exps), exps[0].steps
     n = steps + 1
-    substeps = first.stepper.substeps
-    h_sub = first.stepper.h_sub
-    # As ExactStepper: the extended input is [u, nonlinear efforts]; the efforts are zero here.
-    mats = []
-    for p in plants:
-        gain_cols = [r.effort_gain for r in p.eqs.nonlinear]
-        b_all = np.column_stack([p.eqs.B, *gain_cols]) if gain_cols else p.eqs.B
-        mats.append(zoh_matrices(p.eqs.A, b_all, h_sub))
-    phi = np.stack([m[0] for m in mats])
-    gamma = np.stack([m[1] for m in mats])
+    period_ns = period_to_ns(exps[0].plant_settings.period)
+    period = period_ns * 1e-9
+    # As ExactStepper: substeps only with nonlinear elements, the extended input is
+    # [u, nonlinear efforts] and the efforts are all zero here.
     n_nl = len(eqs0.nonlinear)
-    C = np.stack([p.eqs.C for p in plants])
-    D = np.stack([p.eqs.D for p in plants])
-    x = np.stack([p.x for p in plants]).astype(float)
-    n_in = len(eqs0.input_names)
+    substeps = exps[0].plant_settings.substeps if n_nl else 1
+    h_sub = period / substeps
+    n_st, n_in = eqs0.n_states, len(eqs0.input_names)
+    M = np.zeros((n_sets, n_st + n_in + n_nl, n_st + n_in + n_nl))
+    for k, q in enumerate(all_eqs):
+        M[k, :n_st, :n_st] = q.A
+        M[k, :n_st, n_st : n_st + n_in] = q.B
+        for j, r in enumerate(q.nonlinear):
+            M[k, :n_st, n_st + n_in + j] = r.effort_gain
+    E = expm(M * h_sub)  # one call for the whole stack
+    phi = np.ascontiguousarray(E[:, :n_st, :n_st])
+    gamma = np.ascontiguousarray(E[:, :n_st, n_st:])
+    C = np.stack([q.C for q in all_eqs])
+    D = np.stack([q.D for q in all_eqs])
+    x = np.stack([s[1] for s in sets])
     v = np.zeros((n_sets, n_in + n_nl))
     v[:, :n_in] = [eqs0.input_defaults.get(name, 0.0) for name in eqs0.input_names]
     i_volt, i_load = eqs0.input_index("voltage"), eqs0.input_index("load_torque")
-    vmax = np.array([p.voltage_max for p in plants])
+    vmax = np.array([s[2] for s in sets])
     rows = {q: eqs0.output_index(q) for q in PLANT_FIELDS if q in eqs0.output_names}
 
     spec = exps[0].controllers[0]
@@ -337,7 +368,6 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     t_prev = np.zeros(n_sets)
     started = np.zeros(n_sets, dtype=bool)
     nan_row = np.full(n_sets, np.nan)
-    period_ns = first.period_ns
     u_in = v[:, :n_in]
     for k in range(n):
         y = np.einsum("kij,kj->ki", C, x) + np.einsum("kij,kj->ki", D, u_in)

@@ -200,6 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--overwrite", action="store_true", help="replace earlier demo outputs")
     demo.add_argument("--no-progress", action="store_true", help="no progress bar")
     demo.set_defaults(func=_cmd_demo)
+
+    from servo_sim import param_tool, replay
+
+    param_tool.add_subparser(sub)
+    replay.add_subparser(sub)
     return parser
 
 
