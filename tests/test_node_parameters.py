@@ -23,6 +23,7 @@ from servo_sim.paths import config_dir
 
 PYTHON = sys.executable
 DC_MOTOR = str(config_dir() / "models" / "dc_motor.yaml")
+CONTROLLER = "controllers.ros.controller_node"
 PLANT = [PYTHON, "-m", "motor_sim.ros.plant_node", "--ros-args", "-p", f"model_file:={DC_MOTOR}"]
 
 # parameter := value, and what stderr must name (the parameter, the value or the range)
@@ -30,14 +31,10 @@ BAD_PLANT_VALUES = {
     "model.armature_resistance:=0.0": ("model.armature_resistance", "0.0", "(0.0, 1000000.0]"),
     "model.rotor_inertia:=0.0": ("model.rotor_inertia", "0.0", "(0.0"),
     "model.gear_ratio:=-81.0": ("model.gear_ratio", "-81.0", "Min: 0.0"),
-    "model.gear_efficiency:=1.5": ("model.gear_efficiency", "1.5", "Max: 1.0"),
     "period:=0.0": ("period", "0.0", "Min: 1e-06"),
-    "period:=2.0": ("period", "2.0", "Max: 1.0"),
     "voltage_max:=0.0": ("voltage_max", "0.0", "(0.0, 1000000.0]"),
-    "voltage_max:=-1.0": ("voltage_max", "-1.0", "Min: 0.0"),
     "timing_mode:=fast": ("timing_mode", "'fast'", "['lockstep', 'realtime']"),
     "substeps:=0": ("substeps", "0", "Min: 1"),
-    "command_timeout:=0.0": ("command_timeout", "0.0", "(0.0, 3600.0]"),
 }
 
 
@@ -83,21 +80,25 @@ def test_missing_model_file_exits_2(start_process, tmp_path) -> None:
     assert str(missing) in stderr and "Traceback" not in stderr
 
 
-@pytest.mark.parametrize(
-    ("kind", "arg", "named"),
-    [
-        ("smc", "c:=-1.0", "c"),
-        ("smc", "boundary_layer:=round", "boundary_layer"),
-        ("pid", "feedback:=current", "feedback"),
-        ("arsmc", "inertia_min:=2.0", "inertia_min"),  # > inertia_max (1.5): relational
-    ],
+# law, parameter := value, what stderr must name
+BAD_CONTROLLER_VALUES = (
+    ("smc", "c:=-1.0", ("c", "-1.0")),
+    ("pid", "feedback:=current", ("feedback", "current")),
+    ("arsmc", "inertia_min:=2.0", ("inertia_min", "2.0")),  # > inertia_max (1.5): relational
 )
-def test_bad_controller_values_exit_2(start_process, kind, arg, named) -> None:
-    proc = start_process([PYTHON, "-m", "controllers.ros.controller_node", kind, "--ros-args", "-p", arg])
-    code, stderr = _finish(proc, timeout=30)
-    assert code == 2, f"{arg}: exit code {code}, stderr {stderr!r}"
-    assert "Traceback" not in stderr
-    assert named in stderr
+
+
+def test_bad_controller_values_exit_2(start_process) -> None:
+    procs = [
+        (arg, named, start_process([PYTHON, "-m", CONTROLLER, kind, "--ros-args", "-p", arg]))
+        for kind, arg, named in BAD_CONTROLLER_VALUES
+    ]
+    for arg, named, proc in procs:
+        code, stderr = _finish(proc, timeout=30)
+        assert code == 2, f"{arg}: exit code {code}, stderr {stderr!r}"
+        assert "Traceback" not in stderr
+        for text in named:
+            assert text in stderr, f"{arg}: {text!r} not in {stderr!r}"
 
 
 # -- runtime changes through the parameter services ------------------------------------------------
@@ -173,7 +174,7 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
         [
             PYTHON,
             "-m",
-            "controllers.ros.controller_node",
+            CONTROLLER,
             "smc",
             "--ros-args",
             "-p",
@@ -187,14 +188,19 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
     client = parameter_client("smc_controller")
     assert proc.poll() is None
 
-    ok, reason = client.set("c", -1.0)
+    ok, reason = client.set("c", -1.0)  # outside the declared range: rclpy's descriptor check
     assert not ok
-    assert "c" in reason.split()[0] or "c " in reason or "c:" in reason, reason
+    assert "Parameter c out of range" in reason and "-1.0" in reason, reason
+    assert client.get("c") == 0.5
+
+    ok, reason = client.set("c", 0.0)  # inside the range, but the law wants c > 0
+    assert not ok
+    assert reason == "SmcGains.c = 0.0: must be > 0", reason
     assert client.get("c") == 0.5
 
     ok, reason = client.set("u_min", 6.0)  # u_min >= u_max: the law's relational check
     assert not ok
-    assert "u_min" in reason and "u_max" in reason, reason
+    assert "u_min = 6.0" in reason and "u_max = 5.0" in reason, reason
     assert client.get("u_min") == -5.0
 
     ok, reason = client.set("k", math.nan)

@@ -6,8 +6,10 @@ operation done on arrays of length N: the plant's exact zero-order-hold step as 
 ``(N, n, n)`` transition matrices, the voltage saturation, and the PID or ARSMC law with the
 same discretisation and the same order of floating-point operations as
 :mod:`controllers.pid` and :mod:`controllers.arsmc`. The result of set ``i`` equals the single
-run of that set up to round-off of the summation order in the matrix-vector products (numpy's
-``matmul`` of one 3x3 matrix against ``einsum`` over the stack, about 1e-16 relative per step).
+run of that set up to round-off: the ``substeps`` exact substeps of a period are composed into one map
+``x -> Phi x + Gamma v`` (the input is held over the period, so this is the same map), which
+sums in a different order than stepping them one by one (about 1e-16 relative per step; over
+10^4 closed-loop steps the outputs agree to ~1e-14 and the law's signals to ~1e-11 absolute).
 
 What may differ between the sets: numeric gains, the model's parameter values, the initial state
 and the voltage limit. What must be the same: period, duration, substeps, reference, load profile,
@@ -102,7 +104,11 @@ def variant(
         gains_from_parameters(first.kind, merged)
         controllers = (dataclasses.replace(first, gains=merged), *controllers[1:])
     return dataclasses.replace(
-        exp, plant_params=params, plant_settings=settings, controllers=controllers
+        exp,
+        duration=float(params["duration"]),
+        plant_params=params,
+        plant_settings=settings,
+        controllers=controllers,
     )
 
 
@@ -338,8 +344,15 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         for j, r in enumerate(q.nonlinear):
             M[k, :n_st, n_st + n_in + j] = r.effort_gain
     E = expm(M * h_sub)  # one call for the whole stack
-    phi = np.ascontiguousarray(E[:, :n_st, :n_st])
-    gamma = np.ascontiguousarray(E[:, :n_st, n_st:])
+    phi_sub, gamma_sub = E[:, :n_st, :n_st], E[:, :n_st, n_st:]
+    # The substeps of one period composed into one map (the input is held over the period):
+    # Phi = phi^S, Gamma = sum_j phi^j gamma. Equal to S sequential substeps up to round-off.
+    phi, gamma = phi_sub.copy(), gamma_sub.copy()
+    for _ in range(substeps - 1):
+        gamma = phi_sub @ gamma + gamma_sub
+        phi = phi_sub @ phi
+    # One product per step: [x, v] -> Phi x + Gamma v.
+    step_map = np.ascontiguousarray(np.concatenate([phi, gamma], axis=2))
     C = np.stack([q.C for q in all_eqs])
     D = np.stack([q.D for q in all_eqs])
     x = np.stack([s[1] for s in sets])
@@ -358,10 +371,11 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         "load_torque_profile", exps[0].plant_settings.load_torque_profile
     )
 
-    plant_out = {f: np.empty((n_sets, n)) for f in PLANT_FIELDS}
+    # Time-major while stepping (contiguous row writes), transposed to (N, steps + 1) at the end.
+    plant_out = {f: np.empty((n, n_sets)) for f in PLANT_FIELDS}
     refs = {q: np.empty(n) for q in ("theta", "omega", "accel")}
-    command = np.empty((n_sets, n))
-    signals = {s: np.empty((n_sets, n)) for s in law.SIGNALS}
+    command = np.empty((n, n_sets))
+    signals = {s: np.empty((n, n_sets)) for s in law.SIGNALS}
     load_trace = np.empty(steps) if load_profile is not None else None
     rejected = np.zeros(n_sets, dtype=int)
     clamped = np.zeros(n_sets, dtype=int)
@@ -373,27 +387,27 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         y = np.einsum("kij,kj->ki", C, x) + np.einsum("kij,kj->ki", D, u_in)
         for f in PLANT_FIELDS:
             if f == "voltage":
-                plant_out[f][:, k] = u_in[:, i_volt]
+                plant_out[f][k] = u_in[:, i_volt]
             elif f in rows:
-                plant_out[f][:, k] = y[:, rows[f]]
+                plant_out[f][k] = y[:, rows[f]]
             else:
-                plant_out[f][:, k] = nan_row
+                plant_out[f][k] = nan_row
         t = (k * period_ns) * 1e-9
         ref = reference(t)
         ref_t = (ref.theta, ref.omega, ref.accel)
         refs["theta"][k], refs["omega"][k], refs["accel"][k] = ref_t
-        theta = plant_out["theta"][:, k]
-        omega = plant_out["omega"][:, k]
-        tach = plant_out["tach_voltage"][:, k] if tach_fed else nan_row
+        theta = plant_out["theta"][k]
+        omega = plant_out["omega"][k]
+        tach = plant_out["tach_voltage"][k] if tach_fed else nan_row
         ok = np.logical_and.reduce(
             [np.isfinite(a) for a in law.required(theta, omega, tach, ref_t)]
         )
         dt = np.where(started, t - t_prev, 0.0)
         values = law.step(dt, ok, theta, omega, tach, ref_t)
         for name, column in signals.items():
-            column[:, k] = np.where(ok, values[name], np.nan)
+            column[k] = np.where(ok, values[name], np.nan)
         u_cmd = np.where(ok, values["u"], np.nan)
-        command[:, k] = u_cmd
+        command[k] = u_cmd
         t_prev = np.where(ok, t, t_prev)
         started |= ok
         if k == steps:
@@ -408,14 +422,13 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         clamped += finite & (applied != u_cmd)
         v[:, i_volt] = applied
         v[:, i_load] = float(load)
-        for _ in range(substeps):
-            x = np.einsum("kij,kj->ki", phi, x) + np.einsum("kij,kj->ki", gamma, v)
+        x = np.einsum("kij,kj->ki", step_map, np.concatenate([x, v], axis=1))
     return BatchTrace(
         stamp_ns=np.arange(n, dtype=np.int64) * period_ns,
-        plant=plant_out,
+        plant={f: np.ascontiguousarray(a.T) for f, a in plant_out.items()},
         reference=refs,
-        command=command,
-        signals=signals,
+        command=np.ascontiguousarray(command.T),
+        signals={name: np.ascontiguousarray(a.T) for name, a in signals.items()},
         node=spec.node,
         load_torque=load_trace,
         rejected_commands=rejected,

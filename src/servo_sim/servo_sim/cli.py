@@ -13,7 +13,6 @@ from pathlib import Path
 
 from motor_sim.bondgraph import BondGraphError
 from motor_sim.plant import PlantError
-from servo_sim import paths
 from servo_sim.bag_reader import BagError
 from servo_sim.run_files import OutputError
 from servo_sim.yaml_source import ConfigError
@@ -136,21 +135,28 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from servo_sim.export import export_csv
-    from servo_sim.run import describe_result
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from servo_sim.reproduce import reproduce
 
-    out = Path(args.out)
-    experiment = paths.config_dir() / "experiments" / "open_loop_step.yaml"
-    (result,) = _run_all(
-        experiment, out / "open_loop_step", args.overwrite, False, not args.no_progress, None
+    rep = reproduce(
+        Path(args.out), args.overwrite, args.in_process, args.quick, progress=not args.no_progress
     )
-    csv = result.out / "open_loop_step.csv"
-    exported = export_csv(result.bag, csv)
-    print(describe_result(result))
-    print(f"  csv:      {csv} ({exported.rows} rows)")
-    print(_summaries([result]))
+    for claim in rep.claims:
+        print(f"{claim.figure:9s} {'true ' if claim.holds else 'FALSE'} {claim.claim}")
+        print(f"          measured: {claim.measured}")
+    print(f"figures and report: {rep.report}")
     return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    """The paper reproduced through ROS, plus the open-loop step exported to CSV."""
+    from servo_sim.export import export_csv
+
+    code = _cmd_reproduce(args)
+    run = Path(args.out) / "runs" / "open_loop_bond_graph" / "run"
+    exported = export_csv(run / "bag", run / "open_loop_step.csv")
+    print(f"open-loop step: bag {run / 'bag'}, csv {exported.csv_path} ({exported.rows} rows)")
+    return code
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -195,11 +201,22 @@ def build_parser() -> argparse.ArgumentParser:
     metrics.add_argument("--json", action="store_true", help="print JSON instead of a table")
     metrics.set_defaults(func=_cmd_metrics)
 
-    demo = sub.add_parser("demo", help="the built-in demonstration (what `make demo` runs)")
-    demo.add_argument("--out", default="runs/demo", help="output directory")
-    demo.add_argument("--overwrite", action="store_true", help="replace earlier demo outputs")
-    demo.add_argument("--no-progress", action="store_true", help="no progress bar")
-    demo.set_defaults(func=_cmd_demo)
+    for name, func, text in (
+        ("reproduce", _cmd_reproduce, "the paper's figures, their metrics and claims (REPORT.md)"),
+        ("demo", _cmd_demo, "the built-in demonstration (what `make demo` runs): reproduce"),
+    ):
+        cmd = sub.add_parser(name, help=text)
+        cmd.add_argument(
+            "--out",
+            default="runs/demo" if name == "demo" else None,
+            required=name != "demo",
+            help="output directory",
+        )
+        cmd.add_argument("--overwrite", action="store_true", help="replace earlier outputs")
+        cmd.add_argument("--in-process", action="store_true", help="run without ROS")
+        cmd.add_argument("--quick", action="store_true", help="shortened scenarios")
+        cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
+        cmd.set_defaults(func=func)
 
     from servo_sim import param_tool, replay
 

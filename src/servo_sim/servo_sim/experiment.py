@@ -177,10 +177,16 @@ def _set_dotted(data: dict, dotted: str, value: Any) -> None:
         node[last] = value
 
 
-def load_experiments(path: str | Path) -> list[Experiment]:
-    """All runs of an experiment file: one, or one per value of its ``sweep``."""
+def load_experiments(path: str | Path, overrides: dict[str, Any] | None = None) -> list[Experiment]:
+    """All runs of an experiment file: one, or one per value of its ``sweep``.
+
+    ``overrides`` maps dotted keys (``duration``, ``plant.period``) to values set before
+    validation, e.g. to shorten a scenario.
+    """
     doc = LocatedYaml(path)
-    data = _mapping(doc, doc.data, ())
+    data = copy.deepcopy(_mapping(doc, doc.data, ()))
+    for dotted, value in (overrides or {}).items():
+        _set_dotted(data, dotted, value)
     sweep = data.get("sweep")
     if sweep is None:
         return [_build(doc, data)]

@@ -8,6 +8,7 @@ compared sample by sample.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from motor_sim import topics
@@ -88,15 +89,26 @@ def write_trace(
 
 
 def run_in_process(
-    exp: Experiment, out: Path, overwrite: bool = False, progress: bool = True
+    exp: Experiment,
+    out: Path,
+    overwrite: bool = False,
+    progress: bool = True,
+    on_progress: Callable[[float], None] | None = None,
 ) -> RunResult:
     """Run ``exp`` in this process into ``out`` (bag and run.json, as a ROS run)."""
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
-    bar = Progress(exp.duration, enabled=progress, label=exp.name)
+    bar = Progress(exp.duration, enabled=progress and on_progress is None, label=exp.name)
     every = max(1, exp.steps // 100)
     started = time.time()
-    trace = simulate(exp, on_step=lambda k, t: bar.update(t) if k % every == 0 else None)
+
+    def on_step(k: int, t: float) -> None:
+        if k % every == 0:
+            bar.update(t)
+            if on_progress is not None:
+                on_progress(t)
+
+    trace = simulate(exp, on_step=on_step)
     bar.close()
     reported = write_trace(exp, trace, bag, run_files.plant_outputs(exp))
     recorded = reported.pop("_recorded")

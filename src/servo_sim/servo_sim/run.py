@@ -11,6 +11,7 @@ from __future__ import annotations
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +47,7 @@ def run_experiment(
     out: Path,
     overwrite: bool = False,
     progress: bool = True,
+    on_progress: Callable[[float], None] | None = None,
     wall_timeout: float | None = None,
     domain_id: int | None = None,
 ) -> RunResult:
@@ -58,15 +60,17 @@ def run_experiment(
     for node, values in params.items():
         write_node_parameters(out / "params" / f"{node}.yaml", node, values)
     modules = {name: MODULES[name] for name in (RECORDER_NODE, *exp.driver_nodes, "motor_sim")}
-    bar = Progress(exp.duration, enabled=progress, label=exp.name)
+    bar = Progress(exp.duration, enabled=progress and on_progress is None, label=exp.name)
     started = time.time()
 
     def on_event(name: str, event: dict) -> None:
         if event.get("event") == "progress":
             bar.update(float(event["t"]))
+            if on_progress is not None:
+                on_progress(float(event["t"]))
 
     with reserve_domain(domain_id=domain_id) as domain:
-        if progress:
+        if progress and on_progress is None:
             print(
                 f"{exp.name} {exp.variant}: ROS domain {domain.domain_id}, logs in {out / 'logs'}",
                 file=sys.stderr,

@@ -33,13 +33,17 @@ class OutputError(ValueError):
     """The output directory cannot be used; the message says why and what to do."""
 
 
-def prepare_output(out: Path, overwrite: bool) -> Path:
-    """Create ``out``; an existing run is refused unless ``overwrite``, anything else always."""
+def prepare_output(out: Path, overwrite: bool, marker: str = RUN_JSON) -> Path:
+    """Create ``out``; existing output is refused unless ``overwrite``, anything else always.
+
+    ``marker`` is the file that shows a directory is servo-sim output (``run.json`` of a run,
+    ``REPORT.md`` of a reproduction), so ``--overwrite`` never deletes a foreign directory.
+    """
     out = Path(out)
     if out.exists():
         if not overwrite:
             raise OutputError(f"{out}: already exists; choose another --out or pass --overwrite")
-        is_run = (out / RUN_JSON).is_file() or (out / "bag").is_dir()
+        is_run = (out / marker).is_file() or (out / "bag").is_dir()
         if not out.is_dir() or not (is_run or not any(out.iterdir())):
             raise OutputError(f"{out}: exists and is not a servo-sim run; refusing to delete it")
         shutil.rmtree(out.resolve())

@@ -1,0 +1,83 @@
+"""servo-sim reproduce (in-process, shortened): every figure is drawn from the runs' data and
+every claim is judged on numbers recomputed here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from servo_sim.reproduce import FIGURES, reproduce
+
+
+@pytest.fixture(scope="module")
+def rep(tmp_path_factory):
+    return reproduce(tmp_path_factory.mktemp("rep") / "out", in_process=True, quick=True,
+                     progress=False)
+
+
+def test_every_figure_is_written_and_not_blank(rep) -> None:
+    for name in FIGURES:
+        path = rep.out / name
+        assert path.is_file(), name
+        image = imread(path)
+        assert (image[..., :3] < 0.9).mean() > 0.01, f"{name} looks blank"
+
+
+def test_fig10_plots_the_recorded_speed_of_every_k_i(rep) -> None:
+    lines = rep.figures["fig10_pid_ki_sweep.png"].axes_data["omega"]
+    runs = rep.runs["pid_speed_ki_sweep"]
+    for run in runs:
+        ki = run.info["controller"]["gains"]["ki"]
+        line = lines[f"k_i = {ki:g}/omega"]
+        np.testing.assert_array_equal(line.y, run.table["omega"])
+        np.testing.assert_array_equal(line.x, run.table["t"])
+    assert len(runs) == 4
+
+
+def test_fig11_is_the_error_phase_portrait(rep) -> None:
+    lines = rep.figures["fig11_pid_phase.png"].axes_data["phase"]
+    run = rep.runs["pid_speed_ki_sweep"][-1]
+    ki = run.info["controller"]["gains"]["ki"]
+    line = lines[f"k_i = {ki:g}/phase"]
+    np.testing.assert_array_equal(line.x, run.table["error"])
+    np.testing.assert_array_equal(line.y, run.table["error_rate"])
+
+
+def test_fig15_and_fig18_show_the_control_and_its_parts(rep) -> None:
+    for fig, scenario in (("fig15_arsmc_control.png", "arsmc_general"),
+                          ("fig18_arsmc_motor_control.png", "arsmc_motor")):
+        data = rep.figures[fig].axes_data
+        run = rep.runs[scenario][0]
+        u = next(v for k, v in data["u"].items() if k.endswith("/voltage"))
+        np.testing.assert_array_equal(u.y, run.table["voltage"])
+        parts = {k.split("/")[-1] for k in data["parts"]}
+        assert {"u_a", "u_s1", "u_s2"} <= parts
+    limits = [y for y, _ in rep.figures["fig18_arsmc_motor_control.png"].hlines["u"]]
+    assert sorted(limits) == [-12.0, 12.0]
+
+
+def test_bond_graph_and_ode_comparison_plots_their_difference(rep) -> None:
+    data = rep.figures["bond_graph_vs_ode.png"].axes_data
+    bg = rep.runs["open_loop_bond_graph"][0].table["omega"]
+    ode = rep.runs["open_loop_ode"][0].table["omega"]
+    diff = next(iter(data["difference"].values()))
+    np.testing.assert_array_equal(diff.y, bg - ode)
+    assert np.max(np.abs(diff.y)) < 1e-9 * np.max(np.abs(ode))
+
+
+def test_claims_are_judged_on_the_runs(rep) -> None:
+    claims = {(c.figure, c.claim[:20]): c for c in rep.claims}
+    overshoot = next(c for c in rep.claims if c.figure == "Fig 10")
+    from servo_sim.metrics import compute_metrics
+
+    measured = [compute_metrics(r.table, r.info)["overshoot"] or 0.0
+                for r in rep.runs["pid_speed_ki_sweep"]]
+    assert overshoot.holds == all(b > a for a, b in zip(measured, measured[1:], strict=False))
+    assert overshoot.holds
+    assert all(c.holds for c in rep.claims), [c for c in rep.claims if not c.holds]
+    assert len(claims) == len(rep.claims)
+    report = (rep.out / "REPORT.md").read_text()
+    for name in FIGURES:
+        assert f"({name})" in report
+    assert report.count("| true |") == len(rep.claims)
