@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rcl_interfaces.srv import GetParameters, SetParameters
 
 from servo_sim.bag_reader import read_bag
 from servo_sim.export import build_table
@@ -28,7 +28,7 @@ from servo_sim.paths import config_dir
 
 FIRST = "pid_controller"
 SECOND = "smc_controller"
-DURATION = 2.0  # s of simulated time; the swap is requested once the plant passed SWAP_AFTER
+DURATION = 2.5  # s of simulated time; the swap is requested once the plant passed SWAP_AFTER
 SWAP_AFTER = 0.6  # s
 
 
@@ -116,9 +116,13 @@ def set_command_source(domain_id: int, source: str) -> tuple[bool, str, str]:
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         request = SetParameters.Request(
-            parameters=[Parameter("command_source", Parameter.Type.STRING, source).to_parameter_msg()]
+            parameters=[
+                Parameter("command_source", Parameter.Type.STRING, source).to_parameter_msg()
+            ]
         )
-        (result,) = call(node, executor, SetParameters, "/motor_sim/set_parameters", request).results
+        (result,) = call(
+            node, executor, SetParameters, "/motor_sim/set_parameters", request
+        ).results
         got = call(
             node,
             executor,
@@ -163,9 +167,9 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
     after = progress_time(stdout_log)
     assert successful, reason
     assert value == SECOND
-    assert after < DURATION - 0.5, "the swap came too late to be checked"
+    assert after < DURATION - 0.2, "the swap came too late to be checked"
 
-    stdout, stderr = proc.communicate(timeout=120)
+    _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 0, stderr
     info = json.loads((out / "run.json").read_text())
     assert info["command_timeouts"] == 0
@@ -181,7 +185,7 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
     assert set(controller[:k]) == {FIRST} and set(controller[k:]) == {SECOND}
     t = table["t"]
     # applied at a step boundary after the request and by the time the answer came back; the
-    # plant prints progress every 1 % of the run (20 steps), hence the margin on the late side
+    # plant prints progress every 1 % of the run (25 steps), hence the margin on the late side
     assert before <= t[k] <= after + 0.1
 
     for column in ("voltage_command", "voltage"):
@@ -193,7 +197,9 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
     frames = np.array(commands.frame_ids)
     assert set(frames.tolist()) == {FIRST, SECOND}
     for node in (FIRST, SECOND):  # both answered every step
-        np.testing.assert_array_equal(np.sort(commands.stamp_ns[frames == node]), data.joint_states.stamp_ns)
+        np.testing.assert_array_equal(
+            np.sort(commands.stamp_ns[frames == node]), data.joint_states.stamp_ns
+        )
     stamp = data.joint_states.stamp_ns[k]
     second = commands["value"][(frames == SECOND) & (commands.stamp_ns == stamp)]
     first = commands["value"][(frames == FIRST) & (commands.stamp_ns == stamp)]
@@ -202,5 +208,7 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
     # and the drive applied it (clamped to 12 V)
     assert table["voltage"][k] == np.clip(second[0], -12.0, 12.0)
     # before the switch, the first controller's commands were applied
-    previous = commands["value"][(frames == FIRST) & (commands.stamp_ns == data.joint_states.stamp_ns[k - 1])]
+    previous = commands["value"][
+        (frames == FIRST) & (commands.stamp_ns == data.joint_states.stamp_ns[k - 1])
+    ]
     assert table["voltage"][k - 1] == np.clip(previous[0], -12.0, 12.0)

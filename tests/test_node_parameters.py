@@ -222,12 +222,24 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
 
 def test_plant_parameters_at_runtime(start_process, parameter_client) -> None:
     proc = start_process(
-        [*PLANT, "-p", "timing_mode:=realtime", "-p", "wait_for_subscribers:=0", "-p", "duration:=0.0"]
+        [
+            *PLANT,
+            "-p",
+            "timing_mode:=realtime",
+            "-p",
+            "wait_for_subscribers:=0",
+            "-p",
+            "duration:=0.0",
+        ]
     )
     client = parameter_client("motor_sim")
     assert proc.poll() is None
 
-    for name, value in (("period", 0.002), ("timing_mode", "lockstep"), ("model_file", DC_MOTOR + "x")):
+    for name, value in (
+        ("period", 0.002),
+        ("timing_mode", "lockstep"),
+        ("model_file", DC_MOTOR + "x"),
+    ):
         ok, reason = client.set(name, value)
         assert not ok, name
         assert reason == f"{name}: cannot change during a run", reason

@@ -3,6 +3,8 @@ every claim is judged on numbers recomputed here."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from matplotlib.image import imread
@@ -73,7 +75,7 @@ def test_claims_are_judged_on_the_runs(rep) -> None:
 
     measured = [compute_metrics(r.table, r.info)["overshoot"] or 0.0
                 for r in rep.runs["pid_speed_ki_sweep"]]
-    assert overshoot.holds == all(b > a for a, b in zip(measured, measured[1:], strict=False))
+    assert overshoot.holds == all(b > a for a, b in itertools.pairwise(measured))
     assert overshoot.holds
     assert all(c.holds for c in rep.claims), [c for c in rep.claims if not c.holds]
     assert len(claims) == len(rep.claims)

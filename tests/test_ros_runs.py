@@ -28,9 +28,7 @@ from servo_sim.runs import SUMMARY_JSON
 EXPERIMENTS = config_dir() / "experiments"
 
 
-def trimmed_experiment(
-    name: str, directory: Path, duration: float, **changes: Any
-) -> Path:
+def trimmed_experiment(name: str, directory: Path, duration: float, **changes: Any) -> Path:
     """A copy of a shipped experiment with absolute paths, ``duration`` and top-level changes
     (a change to ``None`` removes the key)."""
     source = EXPERIMENTS / f"{name}.yaml"
@@ -187,7 +185,9 @@ def test_sweep_writes_one_run_per_value(tmp_path: Path) -> None:
     assert np.max(np.abs(omega["ki_100.0"] - omega["ki_800.0"])) > 1e-2
 
 
-@pytest.mark.parametrize("mode", [["--in-process"], ["--domain-id", "1"]], ids=["in-process", "ros"])
+@pytest.mark.parametrize(
+    "mode", [["--in-process"], ["--domain-id", "1"]], ids=["in-process", "ros"]
+)
 def test_existing_run_is_refused_unless_overwrite(tmp_path: Path, capsys, mode) -> None:
     experiment = trimmed_experiment("open_loop_step", tmp_path, 0.02)
     out = tmp_path / "run"
@@ -203,9 +203,10 @@ def test_existing_run_is_refused_unless_overwrite(tmp_path: Path, capsys, mode) 
 
     if mode == ["--in-process"]:
         assert servo_sim_run(experiment, out, "--in-process", "--overwrite") == 0
-        assert json.loads((out / "run.json").read_text())["started_unix"] != json.loads(before)[
-            "started_unix"
-        ]
+        assert (
+            json.loads((out / "run.json").read_text())["started_unix"]
+            != json.loads(before)["started_unix"]
+        )
 
 
 def test_overwrite_refuses_a_directory_that_is_not_a_run(tmp_path: Path, capsys) -> None:

@@ -149,6 +149,25 @@ class Plant:
         self.rejected_commands = other.rejected_commands
         self.clamped_commands = other.clamped_commands
 
+    def safe_voltage(self, mode: str) -> float:
+        """Terminal voltage of the drive's safe state for the coming step.
+
+        ``brake`` shorts the terminals (0 V: the back-EMF current brakes the shaft). ``coast``
+        opens the bridge: no current, no torque; the drive's terminals then float at the
+        back-EMF, which is the voltage applied here (for models without a current, 0).
+        """
+        if mode == "brake" or not self.has_current:
+            return 0.0
+        x0 = self.x.copy()
+        i_row = self.eqs.C[self._rows["current"]]
+        # Remove the current from the state (i = 0), then take the voltage for which di/dt = 0.
+        x0 = x0 - np.linalg.pinv(i_row[None, :]) @ np.array([i_row @ x0])
+        u = self._u.copy()
+        u[self._i_voltage] = 0.0
+        drift = i_row @ (self.eqs.A @ x0 + self.eqs.B @ u)
+        gain = i_row @ self.eqs.B[:, self._i_voltage]
+        return float(-drift / gain)
+
     def saturate(self, voltage_command: float) -> float:
         """The terminal voltage the drive applies for a command: clamped, never non-finite.
 

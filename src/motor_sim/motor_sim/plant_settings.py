@@ -97,6 +97,20 @@ SETTINGS: tuple[Setting, ...] = (
         "parameter changes, load-torque events (recorded; their load is in load_torque_profile).",
     ),
     Setting(
+        "safe_state",
+        "coast",
+        "What the drive does without a valid command for command_timeout: coast (open bridge, "
+        "no current, no torque) or brake (terminals shorted, 0 V).",
+        choices=("coast", "brake"),
+    ),
+    Setting(
+        "diagnostics_every",
+        100,
+        "Publish the drive status on /diagnostics every this many steps (and on every change).",
+        1,
+        1000000,
+    ),
+    Setting(
         "command_source",
         "",
         "Node whose voltage commands drive the plant (the command's header.frame_id); empty "
@@ -107,6 +121,22 @@ SETTINGS: tuple[Setting, ...] = (
         0,
         "Before step 0, wait until /joint_states has this many "
         "matched subscribers (and every other topic one, the recorder).",
+        0,
+        1000,
+    ),
+    Setting(
+        "wait_for_clock_subscribers",
+        0,
+        "Before step 0, wait until /clock has this many matched subscribers (the recorder and "
+        "a reference generator); 0 takes 1 when wait_for_subscribers is set.",
+        0,
+        1000,
+    ),
+    Setting(
+        "wait_for_tach_subscribers",
+        0,
+        "Before step 0, wait until /motor/tach_voltage has this many matched subscribers "
+        "(the recorder and the controllers fed back on it); 0 takes 1.",
         0,
         1000,
     ),

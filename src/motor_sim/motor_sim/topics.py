@@ -33,4 +33,5 @@ MESSAGE_TYPES = {
     APPLIED_LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
     REFERENCE: "trajectory_msgs/msg/JointTrajectory",
     EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }

@@ -25,7 +25,7 @@ def write_trace(
     exp: Experiment, trace: Trace, bag: Path, plant_outputs: tuple[str, ...]
 ) -> dict[str, dict[str, int]]:
     """Write ``trace`` as the run's bag; returns what each node would report as published."""
-    types = recorded_topics(exp, plant_outputs)
+    types = recorded_topics(exp, plant_outputs, ros=False)
     p = trace.plant
     reported: dict[str, dict[str, int]] = {"motor_sim": {}}
     with bw.SimBagWriter(bag, types) as writer:

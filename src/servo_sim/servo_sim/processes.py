@@ -99,18 +99,19 @@ class NodeProcess:
             return None
         return self.poll()
 
-    def signal(self, sig: int) -> None:
+    def send_signal(self, sig: int) -> None:
         """Send ``sig`` to the process if it is still running."""
         if self.popen is not None and self.popen.poll() is None:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(self.popen.pid, sig)
 
-    def stop(self, grace: float = 10.0) -> int | None:
-        """SIGINT, then SIGTERM, then SIGKILL, each after ``grace`` s without exiting."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+    def stop(self, grace: float = 10.0, first: int = signal.SIGINT) -> int | None:
+        """``first`` (SIGINT), then SIGINT/SIGTERM, then SIGKILL, each after ``grace`` s."""
+        sequence = [first] + [s for s in (signal.SIGINT, signal.SIGTERM) if s != first]
+        for sig in (*sequence, signal.SIGKILL):
             if self.poll() is not None:
                 break
-            self.signal(sig)
+            self.send_signal(sig)
             self.wait(grace)
         for t in self._threads:
             t.join(timeout=2.0)

@@ -22,7 +22,7 @@ from servo_sim.experiment import Experiment
 from servo_sim.isolation import reserve_domain
 from servo_sim.processes import NodeProcess
 from servo_sim.progress import Progress
-from servo_sim.topology import MODULES, RECORDER_NODE, node_parameters
+from servo_sim.topology import MODULES, RECORDER_FINISH_TIMEOUT, RECORDER_NODE, node_parameters
 
 
 class RunError(RuntimeError):
@@ -94,10 +94,9 @@ def run_experiment(
         try:
             for p in procs.values():
                 p.start()
-            failure = _supervise(procs, wall_timeout, lambda: interrupted)
+            failure = _supervise(procs, wall_timeout, lambda: interrupted, bar)
         finally:
-            for name in ("motor_sim", *exp.driver_nodes, RECORDER_NODE):
-                procs[name].stop()
+            _stop(procs, exp.driver_nodes)
             signal.signal(signal.SIGINT, previous)
             bar.close()
         wall = time.time() - started
@@ -120,30 +119,80 @@ def run_experiment(
     return RunResult(out=out, bag=bag, summary=summary)
 
 
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f"was killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"was killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+def _sim_time(proc: NodeProcess, event: str) -> float | None:
+    found = [e.get("t") for e in proc.events if e.get("event") == event]
+    return found[-1] if found else None
+
+
 def _supervise(
-    procs: dict[str, NodeProcess], wall_timeout: float | None, interrupted
+    procs: dict[str, NodeProcess], wall_timeout: float | None, interrupted, bar: Progress
 ) -> str | None:
-    """Wait until every node finished; the first failure, if any."""
+    """Wait until every node finished; on a failure, the message saying who and when."""
     deadline = None if wall_timeout is None else time.monotonic() + wall_timeout
     t0 = time.monotonic()
     order = list(procs)
+    plant = procs["motor_sim"]
     while True:
         if interrupted():
             return None
         for name in order:
             code = procs[name].poll()
             if code is not None and code != 0:
-                reason = procs[name].last_error_line()
-                return (
-                    f"node '{name}' exited with code {code} after "
-                    f"{procs[name].ended - t0:.1f} s: {reason}"
-                )
+                return _failure(procs, name, code, t0)
         if all(procs[n].poll() == 0 for n in order):
             return None
         if deadline is not None and time.monotonic() > deadline:
             running = [n for n in order if procs[n].poll() is None]
             return f"wall timeout of {wall_timeout} s reached with {', '.join(running)} running"
+        if plant.poll() is None and _sim_time(plant, "safe_state") is not None:
+            bar.update(_sim_time(plant, "safe_state") or 0.0)
         time.sleep(0.05)
+
+
+def _failure(procs: dict[str, NodeProcess], name: str, code: int, t0: float) -> str:
+    """Who failed, when (wall and sim time) and what the plant did about it."""
+    proc, plant = procs[name], procs["motor_sim"]
+    sim = _sim_time(plant, "progress")
+    text = f"node '{name}' {_describe_exit(code)} {proc.ended - t0:.1f} s into the run" + (
+        f" (sim time about {sim:.3f} s)" if sim is not None else ""
+    )
+    reason = proc.last_error_line()
+    if reason and code > 0:
+        text += f": {reason}"
+    if name != "motor_sim" and name != RECORDER_NODE:
+        # Give the watchdog its timeout to put the drive in its safe state, then stop.
+        deadline = time.monotonic() + 5.0
+        while (
+            _sim_time(plant, "safe_state") is None
+            and plant.poll() is None
+            and time.monotonic() < deadline
+        ):
+            time.sleep(0.05)
+        safe = _sim_time(plant, "safe_state")
+        if safe is not None:
+            text += f"; the plant went to its safe state at sim time {safe:.3f} s"
+    return text
+
+
+def _stop(procs: dict[str, NodeProcess], drivers: list[str]) -> None:
+    """Stop what still runs: the plant and the drivers finish gracefully (SIGTERM: they report
+    what they published), then the recorder completes its bag by those reports, else SIGINT."""
+    procs["motor_sim"].stop(first=signal.SIGTERM)
+    for name in drivers:
+        procs[name].stop(first=signal.SIGTERM)
+    recorder = procs[RECORDER_NODE]
+    if recorder.poll() is None:
+        recorder.wait(RECORDER_FINISH_TIMEOUT + 5.0)
+    recorder.stop()
 
 
 def _counts_line(summary: dict[str, Any]) -> str:

@@ -15,6 +15,9 @@ from motor_sim.topics import REFERENCE
 from servo_sim.experiment import ControllerSpec, Experiment, yaml_text
 
 RECORDER_NODE = "recorder"
+#: Seconds the recorder waits for missing messages after the last report (a node that died
+#: never reports; the bag is closed after this).
+RECORDER_FINISH_TIMEOUT = 5.0
 SCALAR = "geometry_msgs/msg/Vector3Stamped"
 REFERENCE_TYPE = "trajectory_msgs/msg/JointTrajectory"
 REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
@@ -37,9 +40,14 @@ def signal_topics(spec: ControllerSpec) -> dict[str, str]:
     return {s: f"/{spec.node}/{SIGNAL_NAMES[s]}" for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
 
 
-def recorded_topics(exp: Experiment, plant_outputs: tuple[str, ...]) -> dict[str, str]:
-    """Topic -> message type of everything a run of ``exp`` records."""
+def recorded_topics(
+    exp: Experiment, plant_outputs: tuple[str, ...], ros: bool = True
+) -> dict[str, str]:
+    """Topic -> message type of everything a run of ``exp`` records (the in-process loop has
+    no watchdog, hence no /diagnostics)."""
     names = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE, topics.VOLTAGE_COMMAND]
+    if ros:
+        names.append(topics.DIAGNOSTICS)
     if "tach_voltage" in plant_outputs:
         names.append(topics.TACH_VOLTAGE)
     if "current" in plant_outputs:
@@ -66,6 +74,10 @@ def node_parameters(
     plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
     # /joint_states goes to the recorder and to the voltage source or every controller.
     plant["wait_for_subscribers"] = 1 + (len(exp.controllers) if exp.closed_loop else 1)
+    # /clock goes to the recorder and, in closed loop, to the reference generator.
+    plant["wait_for_clock_subscribers"] = 2 if exp.closed_loop else 1
+    tach_fed = [c for c in exp.controllers if c.gains.get("feedback") == "tach_voltage"]
+    plant["wait_for_tach_subscribers"] = 1 + len(tach_fed)
     nodes: dict[str, dict[str, Any]] = {"motor_sim": plant}
     if exp.closed_loop:
         assert exp.reference is not None
@@ -90,6 +102,7 @@ def node_parameters(
         "output": str(bag),
         "topics": list(recorded),
         "wait_for": ["motor_sim", *exp.driver_nodes],
+        "finish_timeout": RECORDER_FINISH_TIMEOUT,
     }
     if extra:
         nodes[RECORDER_NODE]["extra_topics"] = extra

@@ -33,3 +33,18 @@ def publish(publisher: Any, msg: Any) -> None:
         except RCLError:
             if time.monotonic() > deadline:
                 raise
+
+
+ACK_TIMEOUT = 5.0
+
+
+def wait_for_acks(publishers: list[Any], timeout: float) -> bool:
+    """Wait until every publisher's samples are acknowledged, ``timeout`` s in all."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout
+    for pub in publishers:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0.0 or not pub.wait_for_all_acked(Duration(seconds=remaining)):
+            return False
+    return True

@@ -8,17 +8,18 @@ its own publication report and stops.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.duration import Duration
 from rclpy.node import Node
 
 from motor_sim import topics
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.ros import backpressure, messages, qos
+from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
 from motor_sim.ros.executors import make_executor
 from motor_sim.ros.parameters import apply_event
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
@@ -70,6 +71,9 @@ class LockstepNode(Node):
             messages.DiagnosticStatus, REPORT_TOPIC, self._on_report, REPORT_QOS
         )
         self.finished = False
+        self.stop_requested = False
+        self._plant_seen = False
+        self._plant_gone_since: float | None = None
         if len(self._schedule):
             self.add_output(messages.DiagnosticArray, topics.EVENTS)
 
@@ -165,14 +169,32 @@ class LockstepNode(Node):
             return
         self.finished = True
         self._pub_report.publish(make_report(self.get_name(), self.counts))
-        for pub in (*self._publishers_by_topic.values(), self._pub_report):
-            pub.wait_for_all_acked(Duration(seconds=5.0))
+        wait_for_acks([*self._publishers_by_topic.values(), self._pub_report], ACK_TIMEOUT)
 
     def spin_until_finished(self) -> None:
         """Spin until the plant's final report arrived."""
         executor = make_executor(self.context)
         executor.add_node(self)
+        next_check = time.monotonic()
         while rclpy.ok(context=self.context) and not self.finished:
             executor.spin_once(timeout_sec=0.01)
             if self.has_pending and self.ready():
                 self.flush()
+            if self.stop_requested:
+                self.finish()
+            elif time.monotonic() >= next_check:
+                next_check = time.monotonic() + 0.5
+                self._check_plant()
+
+    def _check_plant(self) -> None:
+        """Stop when the plant disappeared (killed): its final report will never come."""
+        present = self._plant_node in self.get_node_names()
+        self._plant_seen |= present
+        if present or not self._plant_seen:
+            self._plant_gone_since = None
+            return
+        if self._plant_gone_since is None:
+            self._plant_gone_since = time.monotonic()
+        elif time.monotonic() - self._plant_gone_since > 1.0:
+            self.get_logger().error(f"plant node '{self._plant_node}' is gone: stopping")
+            self.finish()

@@ -84,3 +84,21 @@ def event_record(stamp_ns: int, node: str, event, result: str) -> DiagnosticArra
     ]
     msg.status = [status]
     return msg
+
+
+def diagnostics(
+    stamp_ns: int, node: str, level: int, message: str, values: dict[str, str]
+) -> DiagnosticArray:
+    """A /diagnostics message with one status of ``node``."""
+    from diagnostic_msgs.msg import KeyValue
+
+    msg = DiagnosticArray()
+    set_stamp(msg.header.stamp, stamp_ns)
+    status = DiagnosticStatus()
+    status.level = bytes([level])
+    status.name = f"{node}: drive"
+    status.hardware_id = node
+    status.message = message
+    status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+    msg.status = [status]
+    return msg

@@ -8,6 +8,7 @@ one step per period with the latest command held (zero-order hold).
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 
@@ -17,6 +18,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from motor_sim import topics
+from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.plant import PlantError, PlantSample
 from motor_sim.plant_settings import (
@@ -29,6 +31,7 @@ from motor_sim.plant_settings import (
 )
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos
+from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
 from motor_sim.ros.executors import make_executor
 from motor_sim.ros.node_main import run_node
 from motor_sim.ros.parameters import (
@@ -73,6 +76,9 @@ class MotorSimNode(Node):
         if self.plant.has_current:
             self._pub_current = self._publisher(messages.Vector3Stamped, topics.CURRENT)
         self._pub_voltage = self._publisher(messages.Vector3Stamped, topics.VOLTAGE)
+        self._pub_diag = self._publisher(messages.DiagnosticArray, topics.DIAGNOSTICS)
+        self.status = DriveStatus(safe_state=self.settings.safe_state)
+        self.stop_requested = False
         self._pub_report = self.create_publisher(
             messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
         )
@@ -96,7 +102,7 @@ class MotorSimNode(Node):
         self._pub_events = None
         if len(self._schedule):
             self._pub_events = self._publisher(messages.DiagnosticArray, topics.EVENTS)
-        self.timeouts = 0
+        self._last_valid_command = time.monotonic()
         self.finished = False
         steps = round(self.settings.duration / self.plant.period)
         self._last_step = steps if self.settings.duration > 0.0 else None
@@ -169,6 +175,8 @@ class MotorSimNode(Node):
         source = msg.header.frame_id
         if self._accepts(source):
             self._latest_command = msg.vector.x
+            if math.isfinite(msg.vector.x):
+                self._last_valid_command = time.monotonic()
         if stamp >= self.plant.stamp_ns:
             self._commands.setdefault(source, {})[stamp] = msg.vector.x
 
@@ -227,16 +235,22 @@ class MotorSimNode(Node):
         missing = []
         if self._pub_joint.get_subscription_count() < wanted:
             missing.append(f"{topics.JOINT_STATES} subscribers ({wanted})")
+        clock_wanted = self.settings.wait_for_clock_subscribers or 1
+        if self._pub_clock.get_subscription_count() < clock_wanted:
+            missing.append(f"{topics.CLOCK} subscribers ({clock_wanted})")
+        tach_wanted = self.settings.wait_for_tach_subscribers or 1
+        if self._pub_tach is not None and self._pub_tach.get_subscription_count() < tach_wanted:
+            missing.append(f"{topics.TACH_VOLTAGE} subscribers ({tach_wanted})")
         for topic, pub in (
-            (topics.CLOCK, self._pub_clock),
             (topics.VOLTAGE, self._pub_voltage),
-            (topics.TACH_VOLTAGE, self._pub_tach),
             (topics.CURRENT, self._pub_current),
         ):
             if pub is not None and pub.get_subscription_count() < 1:
                 missing.append(f"{topic} subscriber")
         if self.settings.timing_mode == "lockstep" and self._sub_command.get_publisher_count() < 1:
             missing.append(f"{topics.VOLTAGE_COMMAND} publisher")
+        if self._pub_diag.get_subscription_count() < 1:
+            missing.append(f"{topics.DIAGNOSTICS} subscriber")
         if self._pub_events is not None and self._pub_events.get_subscription_count() < 1:
             missing.append(f"{topics.EVENTS} subscriber")
         if self._pub_load is not None and self._pub_load.get_subscription_count() < 1:
@@ -264,14 +278,15 @@ class MotorSimNode(Node):
         deadline = time.monotonic() + timeout
         while self._command_for(stamp) is None:
             remaining = deadline - time.monotonic()
-            if remaining <= 0.0 or not rclpy.ok(context=self.context):
+            if remaining <= 0.0 or self.stop_requested or not rclpy.ok(context=self.context):
                 return None
-            executor.spin_once(timeout_sec=remaining)
+            # Short slices: Python signal handlers (SIGTERM: stop) run between them.
+            executor.spin_once(timeout_sec=min(remaining, 0.1))
         return self._command_for(stamp)
 
     def run_lockstep(self, executor) -> None:
         """Publish step k, wait for its command, advance; until the duration is reached."""
-        while rclpy.ok(context=self.context):
+        while rclpy.ok(context=self.context) and not self.stop_requested:
             self.publish_sample(self.plant.sample())
             if self._done():
                 break
@@ -279,21 +294,61 @@ class MotorSimNode(Node):
             self._apply_events(stamp)
             self._apply_pending_changes()
             answer = self._wait_for_command(executor, stamp)
+            if answer is None and self.stop_requested:
+                break
             if answer is None:
-                self.timeouts += 1
-                if self.timeouts == 1 or self.timeouts % 100 == 0:
-                    self.get_logger().warn(
-                        f"no command for step {self.plant.step_index} within "
-                        f"{self.settings.command_timeout} s: applying 0 V "
-                        f"(timeouts: {self.timeouts})"
-                    )
-                answer = ("", 0.0)
+                answer = ("", self._enter_safe_state())
+            elif self.status.safe_active:
+                self._leave_safe_state()
             for pending in self._commands.values():
                 for old in [s for s in pending if s <= stamp]:
                     del pending[old]
             self._msgs.voltage.header.frame_id = answer[0]
-            self.plant.step(answer[1], self._load_torque())
+            self._step(answer[1])
         self.finish()
+
+    def _step(self, command: float) -> None:
+        """Advance the plant, then report altered commands and the drive status."""
+        rejected = self.plant.rejected_commands
+        self.plant.step(command, self._load_torque())
+        if self.plant.rejected_commands > rejected:
+            self.get_logger().warn(
+                f"non-finite command {command!r} rejected at step {self.plant.step_index - 1}; "
+                f"holding {self.plant.sample().voltage} V "
+                f"({self.plant.rejected_commands} so far)",
+                throttle_duration_sec=1.0,
+            )
+        rejected, clamped = self.plant.rejected_commands, self.plant.clamped_commands
+        if self.plant.step_index % self.settings.diagnostics_every == 0 or self.status.changed(
+            rejected, clamped
+        ):
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        """The drive status on /diagnostics, stamped with the current step."""
+        level, message, values = self.status.report(
+            self.plant.rejected_commands, self.plant.clamped_commands, self.plant.voltage_max
+        )
+        msg = messages.diagnostics(self.plant.stamp_ns, self.get_name(), level, message, values)
+        backpressure.publish(self._pub_diag, msg)
+        self._counts[topics.DIAGNOSTICS] += 1
+
+    def _enter_safe_state(self) -> float:
+        """No valid command in time: count it, log it (rate-limited), return the safe voltage."""
+        self.status.command_timeouts += 1
+        if not self.status.safe_active:
+            self.status.safe_active = True
+            self.get_logger().error(
+                f"no valid command for {self.settings.command_timeout} s at step "
+                f"{self.plant.step_index}: safe state ({self.settings.safe_state})"
+            )
+            emit_event("safe_state", t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index)
+        return self.plant.safe_voltage(self.settings.safe_state)
+
+    def _leave_safe_state(self) -> None:
+        self.status.safe_active = False
+        self.get_logger().info(f"commands resumed at step {self.plant.step_index}")
+        emit_event("commands_resumed", t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index)
 
     def _apply_events(self, stamp: int) -> None:
         """Apply the plant's events due at this step (swaps, parameters) and record them."""
@@ -309,13 +364,20 @@ class MotorSimNode(Node):
         self.publish_sample(self.plant.sample())
 
         def tick() -> None:
-            if self._done():
+            if self._done() or self.stop_requested:
                 timer.cancel()
                 self.finished = True
                 return
             self._apply_events(self.plant.stamp_ns)
             self._apply_pending_changes()
-            self.plant.step(self._latest_command, self._load_torque())
+            silent = time.monotonic() - self._last_valid_command
+            if silent > self.settings.command_timeout:
+                command = self._enter_safe_state()
+            else:
+                if self.status.safe_active:
+                    self._leave_safe_state()
+                command = self._latest_command
+            self._step(command)
             self.publish_sample(self.plant.sample())
 
         timer = self.create_timer(self.plant.period, tick)
@@ -324,30 +386,37 @@ class MotorSimNode(Node):
         self.finish()
 
     def finish(self) -> None:
-        """Report what was published and wait until reliable subscribers acknowledged it."""
+        """Report what was published, then give reliable subscribers up to 5 s to acknowledge
+        it (a dead subscriber never does; it must not hold the plant)."""
         self.finished = True
+        self.publish_diagnostics()
         backpressure.publish(self._pub_report, make_report(self.get_name(), self._counts))
-        for pub in (
-            self._pub_clock,
-            self._pub_joint,
-            self._pub_tach,
-            self._pub_voltage,
-            self._pub_current,
-            self._pub_load,
-            self._pub_events,
-            self._pub_report,
-        ):
-            if pub is not None:
-                pub.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
         emit_event(
             "plant_finished",
             t=self.plant.stamp_ns * 1e-9,
             steps=self.plant.step_index,
-            command_timeouts=self.timeouts,
+            command_timeouts=self.status.command_timeouts,
+            stopped=self.stop_requested,
             rejected_commands=self.plant.rejected_commands,
             clamped_commands=self.plant.clamped_commands,
             counts=self._counts,
         )
+        publishers = [
+            p
+            for p in (
+                self._pub_clock,
+                self._pub_joint,
+                self._pub_tach,
+                self._pub_voltage,
+                self._pub_current,
+                self._pub_load,
+                self._pub_events,
+                self._pub_diag,
+                self._pub_report,
+            )
+            if p is not None
+        ]
+        wait_for_acks(publishers, ACK_TIMEOUT)
 
 
 def _spin(node: MotorSimNode) -> None:
