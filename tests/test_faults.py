@@ -39,8 +39,12 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
     from motor_sim.ros import messages, qos
 
     args = [sys.executable, "-m", "motor_sim.ros.plant_node", "--ros-args"]
-    base = {"model_file": str(DC_MOTOR), "wait_for_subscribers": 1, "duration": 0.05,
-            "command_timeout": 0.3}
+    base = {
+        "model_file": str(DC_MOTOR),
+        "wait_for_subscribers": 1,
+        "duration": 0.05,
+        "command_timeout": 0.3,
+    }
     for name, value in {**base, **params}.items():
         args += ["-p", f"{name}:={value}"]
     node = Node("fault_probe", context=rclpy_context)
@@ -66,10 +70,14 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
 
     node.create_subscription(JointState, "/joint_states", on_state, qos.LOCKSTEP)
     node.create_subscription(Vector3Stamped, "/motor/voltage", on_voltage, qos.LOCKSTEP)
-    node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: got["diag"].append(m.status[0]), qos.LOCKSTEP)
-    for topic, kind in (("/clock", Clock), ("/motor/tach_voltage", Vector3Stamped),
-                        ("/motor/current", Vector3Stamped)):
+    node.create_subscription(
+        DiagnosticArray, "/diagnostics", lambda m: got["diag"].append(m.status[0]), qos.LOCKSTEP
+    )
+    for topic, kind in (
+        ("/clock", Clock),
+        ("/motor/tach_voltage", Vector3Stamped),
+        ("/motor/current", Vector3Stamped),
+    ):
         node.create_subscription(kind, topic, lambda m: None, qos.LOCKSTEP)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
@@ -82,8 +90,9 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
         while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.02)
         assert proc.poll() == 0, proc.stderr.read()
-        events = [json.loads(line) for line in proc.stdout.read().splitlines()
-                  if line.startswith("{")]
+        events = [
+            json.loads(line) for line in proc.stdout.read().splitlines() if line.startswith("{")
+        ]
         got["finished"] = next(e for e in events if e["event"] == "plant_finished")
         got["events"] = events
         got["stderr"] = proc.stderr.read()
@@ -93,11 +102,16 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
 
 
 @pytest.mark.parametrize("safe_state", ["coast", "brake"])
-def test_watchdog_applies_the_safe_state_and_resumes(rclpy_context, start_process,
-                                                     safe_state: str) -> None:
+def test_watchdog_applies_the_safe_state_and_resumes(
+    rclpy_context, start_process, safe_state: str
+) -> None:
     silent = {20, 21}
-    got = drive_plant(rclpy_context, start_process, {"safe_state": safe_state},
-                      lambda k: None if k in silent else 3.0)
+    got = drive_plant(
+        rclpy_context,
+        start_process,
+        {"safe_state": safe_state},
+        lambda k: None if k in silent else 3.0,
+    )
     for k in silent:
         applied_at = (k + 1) * 1_000_000  # the voltage held over step k, reported at k+1
         assert got["frame"][applied_at] == ""
@@ -109,16 +123,18 @@ def test_watchdog_applies_the_safe_state_and_resumes(rclpy_context, start_proces
     levels = [s.level[0] for s in got["diag"]]
     error = levels.index(2)
     assert f"safe state ({safe_state})" in got["diag"][error].message
-    assert 0 in levels[error + 1:], "the status returns to OK when commands resume"
+    assert 0 in levels[error + 1 :], "the status returns to OK when commands resume"
     kinds = [e["event"] for e in got["events"]]
     assert kinds.index("safe_state") < kinds.index("commands_resumed")
 
 
-def test_non_finite_commands_are_rejected_and_large_ones_clamped(rclpy_context,
-                                                                 start_process) -> None:
+def test_non_finite_commands_are_rejected_and_large_ones_clamped(
+    rclpy_context, start_process
+) -> None:
     bad = {10: math.nan, 11: math.inf, 12: -math.inf, 13: 1e6}
-    got = drive_plant(rclpy_context, start_process, {"voltage_max": 12.0},
-                      lambda k: bad.get(k, 2.0))
+    got = drive_plant(
+        rclpy_context, start_process, {"voltage_max": 12.0}, lambda k: bad.get(k, 2.0)
+    )
     for k in (10, 11, 12):
         assert got["voltage"][(k + 1) * 1_000_000] == 2.0  # the last valid voltage held
     assert got["voltage"][14 * 1_000_000] == 12.0
@@ -129,12 +145,13 @@ def test_non_finite_commands_are_rejected_and_large_ones_clamped(rclpy_context,
     assert "non-finite command" in got["stderr"]
 
 
-def _experiment(tmp_path: Path, duration: float, name: str = "faults",
-                model: str = "inertia") -> Path:
+def _experiment(
+    tmp_path: Path, duration: float, name: str = "faults", model: str = "inertia"
+) -> Path:
     path = tmp_path / f"{name}.yaml"
     path.write_text(f"""
 name: {name}
-model: {ROOT / 'config' / 'models' / (model + '.yaml')}
+model: {ROOT / "config" / "models" / (model + ".yaml")}
 duration: {duration}
 plant: {{period: 0.001, saturation_enabled: false, initial_position: 0.3}}
 reference: {{quantity: theta, profile: {{type: sine, amplitude: 1.0, angular_frequency: 1.0}}}}
@@ -147,9 +164,22 @@ controllers:
 
 def _start_run(exp: Path, out: Path, domain: int) -> subprocess.Popen[str]:
     return subprocess.Popen(
-        [str(SERVO_SIM), "run", str(exp), "--out", str(out), "--no-progress",
-         "--domain-id", str(domain), "--timeout", "120"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        [
+            str(SERVO_SIM),
+            "run",
+            str(exp),
+            "--out",
+            str(out),
+            "--no-progress",
+            "--domain-id",
+            str(domain),
+            "--timeout",
+            "120",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _sim_time(out: Path) -> float:
@@ -209,8 +239,11 @@ def test_recorder_killed_leaves_a_readable_truncated_bag(tmp_path, run_domain) -
     run = read_bag(out / "bag")
     assert run.truncated
     assert len(run["/joint_states"]) > 500  # at most about a second of data lost
-    export = subprocess.run([str(SERVO_SIM), "export", str(out / "bag"), "--csv",
-                             str(tmp_path / "x.csv")], capture_output=True, text=True)
+    export = subprocess.run(
+        [str(SERVO_SIM), "export", str(out / "bag"), "--csv", str(tmp_path / "x.csv")],
+        capture_output=True,
+        text=True,
+    )
     assert export.returncode == 0
     assert "truncated" in export.stdout
 
@@ -249,10 +282,24 @@ def test_ctrl_c_stops_every_node_and_leaves_a_complete_bag(tmp_path, run_domain)
 def test_two_runs_at_once_never_see_each_other(tmp_path) -> None:
     a = _experiment(tmp_path, 1.0, "motor_run", model="dc_motor")
     b = _experiment(tmp_path, 1.5, "inertia_run")
-    procs = [subprocess.Popen([str(SERVO_SIM), "run", str(exp), "--out", str(tmp_path / name),
-                               "--no-progress", "--timeout", "120"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for exp, name in ((a, "a"), (b, "b"))]
+    procs = [
+        subprocess.Popen(
+            [
+                str(SERVO_SIM),
+                "run",
+                str(exp),
+                "--out",
+                str(tmp_path / name),
+                "--no-progress",
+                "--timeout",
+                "120",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for exp, name in ((a, "a"), (b, "b"))
+    ]
     for p in procs:
         assert p.wait(timeout=120) == 0, p.stderr.read()
     ra, rb = read_bag(tmp_path / "a" / "bag"), read_bag(tmp_path / "b" / "bag")

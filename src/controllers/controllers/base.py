@@ -180,6 +180,8 @@ class ControlLaw(ABC, Generic[G]):
         ``dt == 0`` after the first call returns the last command unchanged; ``dt < 0`` or a
         non-finite ``t`` raises ``ValueError``; non-finite required inputs return NaN and leave
         the state as it was, so the next finite call continues as if this one never happened.
+        An update whose finite inputs overflow (a derivative over a subnormal ``dt``) is treated
+        like ``dt == 0``: the last command is held and the state kept.
         """
         t = float(t)
         if not math.isfinite(t):
@@ -195,11 +197,25 @@ class ControlLaw(ABC, Generic[G]):
         if not all(math.isfinite(v) for v in self._inputs(measurement, reference)):
             self._signals = dict.fromkeys(self.SIGNALS, NAN)
             return NAN
+        snapshot = self._snapshot()
         u, signals = self._step(dt, measurement, reference)
+        if not math.isfinite(u):
+            # Finite inputs can still overflow (a derivative over a subnormal dt): treat the
+            # update like dt == 0, holding the last command with the state as it was.
+            self._restore(snapshot)
+            return self._u_last
         self._t_prev = t
         self._u_last = u
         self._signals = signals
         return u
+
+    def _snapshot(self) -> dict[str, Any]:
+        """The law's internal state (its attributes), to restore after a refused update."""
+        return dict(vars(self))
+
+    def _restore(self, snapshot: dict[str, Any]) -> None:
+        vars(self).clear()
+        vars(self).update(snapshot)
 
     # -- for subclasses --------------------------------------------------------------------------
 

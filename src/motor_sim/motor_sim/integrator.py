@@ -136,6 +136,13 @@ class ExactStepper:
             phi, gamma = zoh_matrices(*self._dynamics(stuck), h)
         return phi @ x + gamma @ v
 
+    def _hold_stuck(self, x: np.ndarray, u: np.ndarray, stuck: frozenset[int]) -> np.ndarray:
+        """Remove the round-off flow the projected dynamics leave in stuck elements (exactly 0)."""
+        for c in self._coulomb:
+            if c.index in stuck:
+                x = x - c.gain * (self._flow(c, x, u) / c.gain_flow)
+        return x
+
     def _needed_friction(self, c: _Coulomb, x: np.ndarray, v: np.ndarray) -> float:
         """Effort of element ``c`` that keeps its flow rate at zero (the sticking friction)."""
         v_free = v.copy()
@@ -205,7 +212,7 @@ class ExactStepper:
         for _ in range(4 * len(self._coulomb) + 2):
             v = self._extended_input(x, u)
             stuck = frozenset(i for i, m in self.mode.items() if m == 0)
-            x_end = self._advance(x, v, remaining, stuck)
+            x_end = self._hold_stuck(self._advance(x, v, remaining, stuck), u, stuck)
             event = self._first_event(x, v, x_end, remaining, stuck) if self._coulomb else None
             if event is None:
                 return x_end

@@ -124,7 +124,7 @@ def parse_profile(spec: Any, where: str = "profile") -> Any:
     if not isinstance(spec, Mapping):
         raise ProfileError(f"{where}: expected a mapping with a 'type', got {spec!r}")
     kind = spec.get("type")
-    if kind not in _KINDS:
+    if not isinstance(kind, str) or kind not in _KINDS:
         raise ProfileError(f"{where}.type: expected one of {sorted(_KINDS)}, got {kind!r}")
     cls = _KINDS[kind]
     fields = dict(spec)

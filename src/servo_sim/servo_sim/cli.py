@@ -15,6 +15,7 @@ from motor_sim.bondgraph import BondGraphError
 from motor_sim.plant import PlantError
 from servo_sim.bag_reader import BagError
 from servo_sim.run_files import OutputError
+from servo_sim.split_hosts import SplitHostsError
 from servo_sim.yaml_source import ConfigError
 
 USER_ERROR = 2
@@ -28,6 +29,7 @@ def _run_all(
     progress: bool,
     timeout: float | None,
     domain_id: int | None = None,
+    split_hosts: bool = False,
 ) -> list:
     """Run every variant of an experiment file; a sweep writes one run directory per value."""
     from servo_sim.experiment import load_experiments
@@ -51,6 +53,7 @@ def _run_all(
                     progress=progress,
                     wall_timeout=timeout,
                     domain_id=domain_id,
+                    split_hosts=split_hosts,
                 )
             )
     return results
@@ -81,6 +84,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         not args.no_progress,
         args.timeout,
         args.domain_id,
+        args.split_hosts,
     )
     for result in results:
         print(describe_result(result))
@@ -174,6 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--timeout", type=float, default=None, help="wall-clock limit in s")
     run.add_argument(
+        "--split-hosts",
+        action="store_true",
+        help="plant and recorder in one network namespace, controllers in another (root)",
+    )
+    run.add_argument(
         "--domain-id",
         type=int,
         default=None,
@@ -232,7 +241,15 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, OutputError, BagError, PlantError, BondGraphError, ValueError) as err:
+    except (
+        ConfigError,
+        OutputError,
+        BagError,
+        PlantError,
+        BondGraphError,
+        ValueError,
+        SplitHostsError,
+    ) as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return USER_ERROR
     except RunError as err:

@@ -202,7 +202,7 @@ def load_experiments(path: str | Path, overrides: dict[str, Any] | None = None) 
         variant.pop("sweep")
         try:
             _set_dotted(variant, dotted, value)
-        except (KeyError, IndexError, ValueError, TypeError) as err:
+        except (KeyError, IndexError, ValueError, TypeError, AttributeError) as err:
             raise doc.error(("sweep", dotted), f"cannot set this key ({err})") from err
         label = f"{dotted.split('.')[-1]}_{value}"
         runs.append(_build(doc, variant, variant=label, sweep_value=value))
@@ -303,7 +303,7 @@ def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings
         if k not in CONTROLLER_KEYS:
             raise doc.error((*key, k), f"unknown key (allowed: {', '.join(CONTROLLER_KEYS)})")
     kind = spec.get("type")
-    if kind not in LAWS:
+    if not isinstance(kind, str) or kind not in LAWS:
         raise doc.error((*key, "type"), f"expected one of {sorted(LAWS)}, got {kind!r}")
     gains = default_gains(kind)
     given = _mapping(doc, spec.get("gains", {}), (*key, "gains"))
@@ -331,7 +331,14 @@ def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings
         if kind == "smc":
             gains["inertia"] = model.inertia
         if kind == "arsmc":
-            low, high = design.get("inertia_bounds", [0.5, 1.5])
+            bounds = design.get("inertia_bounds", [0.5, 1.5])
+            if not (isinstance(bounds, list) and len(bounds) == 2
+                    and all(isinstance(b, int | float) and not isinstance(b, bool)
+                            and math.isfinite(b) and b > 0 for b in bounds)
+                    and bounds[0] <= bounds[1]):
+                raise doc.error((*key, "design", "inertia_bounds"),
+                                f"expected [low, high] with 0 < low <= high, got {bounds!r}")
+            low, high = bounds
             gains["inertia_min"] = low * model.inertia
             gains["inertia_max"] = high * model.inertia
     try:

@@ -25,6 +25,7 @@ class NodeProcess:
     log_dir: Path
     env: dict[str, str]
     on_event: Callable[[str, dict], None] | None = None
+    prefix: list[str] = field(default_factory=list)
     popen: subprocess.Popen | None = None
     events: list[dict] = field(default_factory=list)
     started: float = 0.0
@@ -34,6 +35,7 @@ class NodeProcess:
     def start(self) -> None:
         """Start ``python -m module --ros-args --params-file params_file`` in a new session."""
         argv = [
+            *self.prefix,
             sys.executable,
             "-m",
             *self.module,

@@ -22,6 +22,7 @@ from servo_sim.experiment import Experiment
 from servo_sim.isolation import reserve_domain
 from servo_sim.processes import NodeProcess
 from servo_sim.progress import Progress
+from servo_sim.split_hosts import SplitHosts
 from servo_sim.topology import MODULES, RECORDER_FINISH_TIMEOUT, RECORDER_NODE, node_parameters
 
 
@@ -50,6 +51,7 @@ def run_experiment(
     on_progress: Callable[[float], None] | None = None,
     wall_timeout: float | None = None,
     domain_id: int | None = None,
+    split_hosts: bool = False,
 ) -> RunResult:
     """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure."""
     out = run_files.prepare_output(out, overwrite)
@@ -76,9 +78,18 @@ def run_experiment(
                 file=sys.stderr,
             )
         env = domain.environment()
+        hosts = SplitHosts(domain.domain_id) if split_hosts else None
+        if hosts is not None:
+            hosts.__enter__()
         procs = {
             name: NodeProcess(
-                name, module, out / "params" / f"{name}.yaml", out / "logs", env, on_event=on_event
+                name,
+                module,
+                out / "params" / f"{name}.yaml",
+                out / "logs",
+                hosts.environment(name, env) if hosts else env,
+                on_event=on_event,
+                prefix=hosts.prefix(name) if hosts else [],
             )
             for name, module in modules.items()
         }
@@ -99,6 +110,8 @@ def run_experiment(
             _stop(procs, exp.driver_nodes)
             signal.signal(signal.SIGINT, previous)
             bar.close()
+            if hosts is not None:
+                hosts.__exit__()
         wall = time.time() - started
         summary = run_files.summarize(
             exp,

@@ -422,6 +422,8 @@ def _parse_outputs(
 ) -> tuple[OutputSpec, ...]:
     """The ``outputs:`` section (expressions are checked for names here, for linearity later)."""
     entries = r.mapping(node, "outputs", optional=None)
+    if not entries:
+        raise r.error(node, "outputs", "a model needs at least one output (theta, omega, ...)")
     names = set(entries)
     bond_names = {b.name for b in bonds}
     outputs: list[OutputSpec] = []
