@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 from controllers.base import ControlLaw, GainError, Gains, Measurement, Reference, clamp
-from controllers.smc import BOUNDARY_LAYERS, switching
+from controllers.smc import BOUNDARY_LAYERS, sliding_surface, switching, tracking_inputs
 
 
 def projected_rate(rate: float, estimate: float, low: float, high: float) -> float:
@@ -113,21 +113,13 @@ class Arsmc(ControlLaw[ArsmcGains]):
         return self._j_hat
 
     def _inputs(self, measurement: Measurement, reference: Reference) -> tuple[float, ...]:
-        return (
-            measurement.theta,
-            measurement.omega,
-            reference.theta,
-            reference.omega,
-            reference.accel,
-        )
+        return tracking_inputs(measurement, reference)
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
     ) -> tuple[float, dict[str, float]]:
         g = self._gains
-        e = measurement.theta - reference.theta
-        e_dot = measurement.omega - reference.omega
-        s = g.c * e + e_dot
+        e, e_dot, s = sliding_surface(measurement, reference, g.c)
         w = reference.accel - g.c * e_dot
         j_hat = self._j_hat
         u_a = j_hat * w

@@ -27,6 +27,20 @@ def switching(s: float, boundary_layer: str, width: float) -> float:
     raise ValueError(f"boundary_layer = {boundary_layer!r}: must be one of {list(BOUNDARY_LAYERS)}")
 
 
+def sliding_surface(
+    measurement: Measurement, reference: Reference, c: float
+) -> tuple[float, float, float]:
+    """``(e, e', s)`` with ``e = theta - theta_d``, ``e' = theta' - theta_d'``, ``s = c e + e'``."""
+    e = measurement.theta - reference.theta
+    e_dot = measurement.omega - reference.omega
+    return e, e_dot, c * e + e_dot
+
+
+def tracking_inputs(measurement: Measurement, reference: Reference) -> tuple[float, ...]:
+    """What a tracking law reads: theta, theta' and theta_d, theta_d', theta_d''."""
+    return (measurement.theta, measurement.omega, reference.theta, reference.omega, reference.accel)
+
+
 @dataclass(frozen=True)
 class SmcGains(Gains):
     """Gains of :class:`Smc`; defaults are the paper's Fig 13 example.
@@ -79,21 +93,13 @@ class Smc(ControlLaw[SmcGains]):
         pass
 
     def _inputs(self, measurement: Measurement, reference: Reference) -> tuple[float, ...]:
-        return (
-            measurement.theta,
-            measurement.omega,
-            reference.theta,
-            reference.omega,
-            reference.accel,
-        )
+        return tracking_inputs(measurement, reference)
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
     ) -> tuple[float, dict[str, float]]:
         g = self._gains
-        e = measurement.theta - reference.theta
-        e_dot = measurement.omega - reference.omega
-        s = g.c * e + e_dot
+        e, e_dot, s = sliding_surface(measurement, reference, g.c)
         u_unsat = g.inertia * (
             -g.c * e_dot + reference.accel - g.k * switching(s, g.boundary_layer, g.boundary_width)
         )

@@ -147,12 +147,16 @@ def parse_profile(spec: Any, where: str = "profile") -> Any:
         raise ProfileError(f"{where}: {kind} is missing a required key ({err})") from err
 
 
+def load_spec_text(name: str, text: str) -> Any:
+    """The profile spec in a YAML string (a ROS parameter); errors name the parameter."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ProfileError(f"{name}: not valid YAML ({err})") from err
+
+
 def parse_profile_text(name: str, text: str) -> Any:
     """A profile from a YAML string (a ROS parameter), or None for an empty string."""
     if not text.strip():
         return None
-    try:
-        spec = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise ProfileError(f"{name}: not valid YAML ({err})") from err
-    return parse_profile(spec, name)
+    return parse_profile(load_spec_text(name, text), name)

@@ -17,10 +17,11 @@ class ParameterFileError(ValueError):
     """A parameter file is malformed; the message names the file and the key."""
 
 
-def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+def flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    """Nested mappings into ``out`` as dotted names, as rclpy reads parameter files."""
     if isinstance(value, Mapping):
         for key, sub in value.items():
-            _flatten(f"{prefix}.{key}" if prefix else str(key), sub, out)
+            flatten(f"{prefix}.{key}" if prefix else str(key), sub, out)
     else:
         out[prefix] = value
 
@@ -45,7 +46,7 @@ def load_node_parameters(path: str | Path, node_name: str) -> dict[str, Any]:
             continue
         if not isinstance(entry, Mapping) or "ros__parameters" not in entry:
             raise ParameterFileError(f"{path}: {key}: expected a 'ros__parameters' mapping")
-        _flatten("", entry["ros__parameters"] or {}, params)
+        flatten("", entry["ros__parameters"] or {}, params)
     return params
 
 

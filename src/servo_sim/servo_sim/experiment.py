@@ -25,7 +25,7 @@ from motor_sim.events import Event, EventError, load_profile_terms, parse_events
 from motor_sim.plant import PlantError
 from motor_sim.plant_settings import PlantSettings, resolve_settings
 from motor_sim.profiles import ProfileError, parse_profile
-from motor_sim.ros_params import ParameterFileError, load_node_parameters
+from motor_sim.ros_params import ParameterFileError, flatten, load_node_parameters
 from servo_sim.yaml_source import ConfigError, LocatedYaml
 
 TOP_LEVEL_KEYS = (
@@ -138,14 +138,6 @@ def yaml_text(spec: Any) -> str:
     return yaml.safe_dump(spec, default_flow_style=True).strip()
 
 
-def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
-    else:
-        out[prefix] = value
-
-
 def _mapping(doc: LocatedYaml, value: Any, key: tuple) -> dict:
     if not isinstance(value, dict):
         raise doc.error(key, f"expected a mapping, got {type(value).__name__}")
@@ -232,7 +224,7 @@ def _plant_params(doc: LocatedYaml, data: dict) -> dict[str, Any]:
             params["model_file"] = str((base / ref).parent / params["model_file"])
     if "plant" in data:
         overrides: dict[str, Any] = {}
-        _flatten("", _mapping(doc, data["plant"], ("plant",)), overrides)
+        flatten("", _mapping(doc, data["plant"], ("plant",)), overrides)
         if "model_file" in overrides:
             overrides["model_file"] = str(base / overrides["model_file"])
         params.update(overrides)
@@ -332,12 +324,22 @@ def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings
             gains["inertia"] = model.inertia
         if kind == "arsmc":
             bounds = design.get("inertia_bounds", [0.5, 1.5])
-            if not (isinstance(bounds, list) and len(bounds) == 2
-                    and all(isinstance(b, int | float) and not isinstance(b, bool)
-                            and math.isfinite(b) and b > 0 for b in bounds)
-                    and bounds[0] <= bounds[1]):
-                raise doc.error((*key, "design", "inertia_bounds"),
-                                f"expected [low, high] with 0 < low <= high, got {bounds!r}")
+            if not (
+                isinstance(bounds, list)
+                and len(bounds) == 2
+                and all(
+                    isinstance(b, int | float)
+                    and not isinstance(b, bool)
+                    and math.isfinite(b)
+                    and b > 0
+                    for b in bounds
+                )
+                and bounds[0] <= bounds[1]
+            ):
+                raise doc.error(
+                    (*key, "design", "inertia_bounds"),
+                    f"expected [low, high] with 0 < low <= high, got {bounds!r}",
+                )
             low, high = bounds
             gains["inertia_min"] = low * model.inertia
             gains["inertia_max"] = high * model.inertia

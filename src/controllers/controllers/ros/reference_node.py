@@ -10,13 +10,12 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-import yaml
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from controllers.reference import QUANTITIES, ReferenceGenerator
 from motor_sim import topics
-from motor_sim.profiles import ProfileError
+from motor_sim.profiles import ProfileError, load_spec_text
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
@@ -26,11 +25,7 @@ REFERENCE_TOPIC = topics.REFERENCE
 
 def generator_from_parameters(profile: str, quantity: str) -> ReferenceGenerator:
     """A reference generator from the YAML ``profile`` parameter."""
-    try:
-        spec = yaml.safe_load(profile)
-    except yaml.YAMLError as err:
-        raise ProfileError(f"profile: not valid YAML ({err})") from err
-    return ReferenceGenerator(spec, quantity, where="profile")
+    return ReferenceGenerator(load_spec_text("profile", profile), quantity, where="profile")
 
 
 class ReferenceNode(LockstepNode):
