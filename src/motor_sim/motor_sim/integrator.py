@@ -97,6 +97,11 @@ class ExactStepper:
         self._n_inputs = len(eqs.input_names)
         self._other = [i for i, r in enumerate(eqs.nonlinear) if r.coulomb_level is None]
         self._projected: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = {}
+        # Without an active nonlinear element (no law, or Coulomb levels of zero) the system is
+        # linear: one exact map over the whole period, whatever the substeps.
+        self._linear = not self._coulomb and not self._other
+        if self._linear:
+            self._phi_period, self._gamma_period = zoh_matrices(eqs.A, eqs.B, self.period)
         # Per Coulomb element: +1 or -1 while slipping in that direction, 0 while stuck.
         self.mode: dict[int, int] = {}
         self.events = 0
@@ -235,8 +240,8 @@ class ExactStepper:
     # -- public ----------------------------------------------------------------------------------
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """State after one period from ``x`` with the input vector ``u`` held over the period."""
-        if not self.eqs.nonlinear:
-            return self._phi @ x + self._gamma @ u
+        if self._linear:
+            return self._phi_period @ x + self._gamma_period @ u
         for c in self._coulomb:
             if c.index not in self.mode:
                 flow = self._flow(c, x, u)

@@ -69,8 +69,23 @@ def resolve_values(
 def equations(
     path: str | Path, values: Mapping[str, float], kind: str = "bond_graph"
 ) -> StateEquations:
-    """State equations of the model in ``path`` for ``values``: ``bond_graph`` or ``ode``."""
-    model = load(path)
+    """State equations of the model in ``path`` for ``values``: ``bond_graph`` or ``ode``.
+
+    Cached per model file (and its modification time), values and kind: a sweep or a parameter
+    rebuild derives each set once.
+    """
+    p = Path(path)
+    try:
+        mtime = p.stat().st_mtime_ns
+    except OSError as err:
+        raise PlantError(f"model_file: cannot read {p} ({err.strerror})") from err
+    return _equations(str(p.resolve()), mtime, tuple(sorted(values.items())), kind)
+
+
+@lru_cache(maxsize=256)
+def _equations(path: str, mtime_ns: int, values: tuple, kind: str) -> StateEquations:
+    values = dict(values)
+    model = _load(path, mtime_ns)
     if kind == "bond_graph":
         return derive(model, values)
     if kind == "ode":

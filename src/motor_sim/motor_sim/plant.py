@@ -97,6 +97,8 @@ class Plant:
         self._i_voltage = eqs.input_index("voltage")
         self._i_load = eqs.input_index("load_torque")
         self._rows = {q: eqs.output_index(q) for q in OUTPUT_QUANTITIES if q in eqs.output_names}
+        gain = eqs.output_nonlinear_gain
+        self._linear_outputs = not eqs.nonlinear or gain is None or not np.any(gain)
         self.step_index = 0
         self.rejected_commands = 0
         self.clamped_commands = 0
@@ -184,8 +186,11 @@ class Plant:
 
     def sample(self) -> PlantSample:
         """Outputs at the current step, with the inputs applied over the previous period."""
-        y = self.eqs.outputs(self.x, self._u)
-        get = {q: float(y[i]) for q, i in self._rows.items()}
+        if self._linear_outputs:
+            values = (self.eqs.C @ self.x + self.eqs.D @ self._u).tolist()
+        else:
+            values = self.eqs.outputs(self.x, self._u).tolist()
+        get = {q: values[i] for q, i in self._rows.items()}
         return PlantSample(
             step=self.step_index,
             stamp_ns=self.stamp_ns,

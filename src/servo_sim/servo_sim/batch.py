@@ -6,8 +6,8 @@ operation done on arrays of length N: the plant's exact zero-order-hold step as 
 ``(N, n, n)`` transition matrices, the voltage saturation, and the PID or ARSMC law with the
 same discretisation and the same order of floating-point operations as
 :mod:`controllers.pid` and :mod:`controllers.arsmc`. The result of set ``i`` equals the single
-run of that set up to round-off: the ``substeps`` exact substeps of a period are composed into one map
-``x -> Phi x + Gamma v`` (the input is held over the period, so this is the same map), which
+run of that set up to round-off: the ``substeps`` exact substeps of a period are composed into
+one map ``x -> Phi x + Gamma v`` (the input is held over the period, so this is the same map), which
 sums in a different order than stepping them one by one (about 1e-16 relative per step; over
 10^4 closed-loop steps the outputs agree to ~1e-14 and the law's signals to ~1e-11 absolute).
 

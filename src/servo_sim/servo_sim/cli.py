@@ -227,10 +227,11 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
         cmd.set_defaults(func=func)
 
-    from servo_sim import param_tool, replay
+    from servo_sim import bench_cli, param_tool, replay
 
     param_tool.add_subparser(sub)
     replay.add_subparser(sub)
+    bench_cli.add_subparser(sub)
     return parser
 
 

@@ -371,7 +371,10 @@ def main(args: list[str] | None = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(recorder)
         try:
-            executor.spin_until_future_complete(recorder.done)
+            # spin_once in a loop rather than spin_until_future_complete, whose per-call
+            # bookkeeping grew the recorder's memory by ~290 bytes per message (1e6-step soak).
+            while rclpy.ok(context=recorder.context) and not recorder.done.done():
+                executor.spin_once(timeout_sec=0.1)
             if recorder.done.done():
                 reason = recorder.done.result()
         except (KeyboardInterrupt, ExternalShutdownException):

@@ -1,0 +1,117 @@
+"""Section 4: realtime mode (wall-clock timer in the plant): rate, jitter, state-to-command latency.
+
+A probe process subscribes to /joint_states and /motor/voltage_command and timestamps every
+arrival with ``time.perf_counter``; jitter is the deviation of the arrival intervals from the
+period, latency the command's arrival after the state of the same stamp (both at the probe).
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench.common import EXPERIMENTS, Row, Section
+from bench.ros_common import executor_env, helper, result_line, ros_run
+from servo_sim.experiment import load_experiment
+from servo_sim.isolation import reserve_domain
+from servo_sim.run import RunError
+
+
+def _stats(states: list, commands: list, period: float) -> dict[str, float]:
+    if len(states) < 3:
+        raise RuntimeError(f"the probe received {len(states)} states")
+    t = np.array([w for _, w in states])
+    n = len(t)
+    t = t[n // 10 :]  # drop the first 10% (start-up)
+    dt = np.diff(t)
+    jitter = np.abs(dt - period)
+    by_stamp = dict(states)
+    lat = np.array([w - by_stamp[s] for s, w in commands if s in by_stamp])
+    lat = lat[len(lat) // 10 :]
+    pct = np.percentile
+    return {
+        "received": n,
+        "rate_hz": (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 else float("nan"),
+        "jitter_p50_s": float(pct(jitter, 50)),
+        "jitter_p99_s": float(pct(jitter, 99)),
+        "jitter_max_s": float(jitter.max()),
+        "latency_p50_s": float(pct(lat, 50)) if len(lat) else float("nan"),
+        "latency_p99_s": float(pct(lat, 99)) if len(lat) else float("nan"),
+        "latency_max_s": float(lat.max()) if len(lat) else float("nan"),
+    }
+
+
+def run(quick: bool) -> Section:
+    sec = Section("realtime", "4. Realtime mode (plant on a wall-clock timer)")
+    exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    duration = 1.0 if quick else 3.0
+    for rate in (1000, 2000):
+        try:
+            _one(sec, exp, rate, duration)
+        except Exception as err:
+            sec.raw[f"{rate}Hz"] = {"error": f"{type(err).__name__}: {err}"[:400]}
+            sec.rows.append(Row(f"arsmc_motor realtime {rate} Hz, {duration:g} s", "failed",
+                                "—", "—", f"{type(err).__name__}: {err}"[:200]))  # fmt: skip
+    sec.notes.append(
+        "Jitter = |interval between consecutive /joint_states arrivals at the probe - period|, "
+        "first 10% dropped; it includes the probe's own scheduling (a Python process on the "
+        "same 2 cores), so it is an upper bound of the plant timer's jitter."
+    )
+    return sec
+
+
+def _one(sec: Section, exp, rate: int, duration: float) -> None:
+    period = 1.0 / rate
+    with reserve_domain() as domain:
+        domain_id = domain.domain_id
+    with tempfile.TemporaryDirectory(prefix="servo_probe_") as tmp, executor_env("events"):
+        out = Path(tmp) / "probe.json"
+        env = reserve_env(domain_id)
+        ready = Path(tmp) / "ready"
+        probe = helper("probe", env, "--out", str(out), "--idle", "2.0", "--limit",
+                       str(duration + 25.0), "--ready", str(ready))  # fmt: skip
+        deadline = time.monotonic() + 30.0
+        while not ready.exists() and time.monotonic() < deadline and probe.poll() is None:
+            time.sleep(0.05)
+        try:
+            run_info = ros_run(exp, "events", duration, timing_mode="realtime",
+                               period=period, _domain_id=domain_id)  # fmt: skip
+        except RunError as err:  # the probe's data still tell the timing story
+            run_info = {"failure": str(err)[:400]}
+        result_line(probe, timeout=60.0)
+        data = json.loads(out.read_text())
+    st = _stats(data["states"], data["commands"], period)
+    st["run"] = run_info
+    sec.raw[f"{rate}Hz"] = st
+    ok = st["jitter_p99_s"] <= 0.2 * period
+    failure = run_info.get("failure")
+    if failure:
+        sec.findings.append(f"Realtime {rate} Hz run failed: {failure.split(': [')[0]}")
+    sec.rows.append(
+        Row(f"arsmc_motor realtime {rate} Hz, {duration:g} s",
+            f"{st['rate_hz']:.0f} Hz achieved; jitter p50/p99/max "
+            f"{st['jitter_p50_s'] * 1e6:.0f}/{st['jitter_p99_s'] * 1e6:.0f}/"
+            f"{st['jitter_max_s'] * 1e6:.0f} µs",
+            f"period {period * 1e6:.0f} µs (p99 target <= {0.2 * period * 1e6:.0f} µs)",
+            f"p99 = {st['jitter_p99_s'] / period:.0%} of period ({'met' if ok else 'missed'})",
+            f"state→command latency p50/p99/max {st['latency_p50_s'] * 1e6:.0f}/"
+            f"{st['latency_p99_s'] * 1e6:.0f}/{st['latency_max_s'] * 1e6:.0f} µs"
+            + (f"; RUN FAILED: {failure.split(' [')[0]}" if failure else ""))
+    )  # fmt: skip
+
+
+def reserve_env(domain_id: int) -> dict[str, str]:
+    """The environment of a run in ``domain_id`` (as run_experiment gives its nodes)."""
+    import os
+
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.pop("ROS_STATIC_PEERS", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env

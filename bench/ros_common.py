@@ -1,0 +1,157 @@
+"""Helpers of the ROS sections: isolated child environments, helper processes, run watching."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import subprocess
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from bench.common import ROOT, python
+from servo_sim.batch import variant
+from servo_sim.experiment import Experiment
+from servo_sim.isolation import reserve_domain
+
+#: Removed from the children's environment: the suite pins BLAS threads for its own process,
+#: the nodes run as they are deployed.
+_SUITE_ONLY = ("OPENBLAS_NUM_THREADS",)
+
+
+@contextlib.contextmanager
+def executor_env(kind: str) -> Iterator[None]:
+    """``SERVO_SIM_EXECUTOR=kind`` (and no suite-only variables) for children started inside."""
+    saved = {k: os.environ.get(k) for k in ("SERVO_SIM_EXECUTOR", *_SUITE_ONLY)}
+    os.environ["SERVO_SIM_EXECUTOR"] = kind
+    for k in _SUITE_ONLY:
+        os.environ.pop(k, None)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def helper(mode: str, env: dict[str, str], *args: str) -> subprocess.Popen:
+    """Start ``python -m bench.ros_helpers mode args`` in the repository root."""
+    return subprocess.Popen(
+        [python(), "-m", "bench.ros_helpers", mode, *args],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def result_line(proc: subprocess.Popen, timeout: float) -> dict[str, Any]:
+    """Wait for ``proc`` and return its last JSON line (raises with its stderr on failure)."""
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+        raise RuntimeError(f"helper timed out: {err[-500:]}") from None
+    lines = [ln for ln in out.splitlines() if ln.startswith("{")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"helper failed ({proc.returncode}): {err[-800:]}")
+    return json.loads(lines[-1])
+
+
+def pingpong(kind: str, n: int) -> dict[str, Any]:
+    """Bare round trips between two processes in a domain of their own."""
+    with executor_env(kind), reserve_domain() as domain:
+        env = domain.environment()
+        pong = helper("pong", env)
+        try:
+            res = result_line(helper("ping", env, "--n", str(n)), timeout=120.0)
+        finally:
+            with contextlib.suppress(Exception):
+                result_line(pong, timeout=10.0)
+        res["domain_id"] = domain.domain_id
+        return res
+
+
+class ProgressWatcher:
+    """Polls DIR/logs/motor_sim.stdout and timestamps each progress line as it appears."""
+
+    def __init__(self, out: Path) -> None:
+        self.path = out / "logs" / "motor_sim.stdout"
+        self.points: list[tuple[float, int]] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, daemon=True)
+
+    def __enter__(self) -> ProgressWatcher:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
+    def _poll(self) -> None:
+        handle = None
+        buf = ""
+        while not self._stop.is_set():
+            if handle is None:
+                with contextlib.suppress(OSError):
+                    handle = open(self.path)  # noqa: SIM115 - closed below
+            if handle is not None:
+                chunk = handle.read()
+                now = time.perf_counter()
+                if chunk:
+                    buf += chunk
+                    *lines, buf = buf.split("\n")
+                    for line in lines:
+                        if '"progress"' in line:
+                            with contextlib.suppress(ValueError, KeyError):
+                                self.points.append((now, int(json.loads(line)["step"])))
+            time.sleep(0.005)
+        if handle is not None:
+            handle.close()
+
+    def rate(self) -> dict[str, float]:
+        """Steps per second between the first and the last progress line seen."""
+        if len(self.points) < 2:
+            return {"steps_per_s": float("nan"), "steps": 0, "seconds": 0.0}
+        (t0, s0), (t1, s1) = self.points[0], self.points[-1]
+        return {"steps_per_s": (s1 - s0) / (t1 - t0), "steps": s1 - s0, "seconds": t1 - t0}
+
+
+def ros_run(
+    exp: Experiment, kind: str, duration: float, _domain_id: int | None = None, **plant: Any
+) -> dict[str, Any]:
+    """``run_experiment`` of ``exp`` trimmed to ``duration`` (and ``plant`` settings); the
+    progress rate and run.json times. ``_domain_id``: run in that (free) domain."""
+    from servo_sim.run import run_experiment
+
+    e = variant(exp, plant={"duration": duration, **plant})
+    with tempfile.TemporaryDirectory(prefix="servo_bench_") as tmp:
+        out = Path(tmp) / "run"
+        with executor_env(kind), ProgressWatcher(out) as watcher:
+            t0 = time.perf_counter()
+            result = run_experiment(
+                e, out, progress=False, wall_timeout=300.0, domain_id=_domain_id
+            )
+            wall = time.perf_counter() - t0
+        summary = result.summary
+        res = {
+            "executor": kind,
+            "duration": duration,
+            "steps": summary.get("steps"),
+            "wall_time": wall,
+            "run_json_wall_time": summary.get("wall_time"),
+            "command_timeouts": summary.get("command_timeouts"),
+            "recording_complete": summary.get("recording_complete"),
+            **watcher.rate(),
+        }
+        res["real_time_factor"] = res["steps_per_s"] * e.plant_settings.period
+        return res
