@@ -21,11 +21,11 @@ demo: $(STAMP)
 	$(BIN)/servo-sim demo --out $(DEMO_OUT) --overwrite
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests scripts
+	$(BIN)/ruff check src tests scripts bench
 	$(BIN)/python -m pytest -q tests
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests scripts
+	$(BIN)/ruff check src tests scripts bench
 
 bench: $(STAMP)
 	$(BIN)/servo-sim bench

@@ -73,7 +73,7 @@ source:
         for name, pid in pids.items():
             sample[name] = rss_kib(pid)
         samples.append(sample)
-    stdout, stderr = proc.communicate()
+    _, stderr = proc.communicate()
     wall = time.time() - started
     info = json.loads((args.out / "run.json").read_text())
     sys.path.insert(0, str(ROOT / "src" / "servo_sim"))
