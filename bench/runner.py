@@ -64,6 +64,31 @@ def _table(rows: list[Row]) -> list[str]:
     return lines
 
 
+def soak_section(path: Path | None = None) -> list[str]:
+    """The soak run of ``scripts/soak.py`` (bench/soak.json), when it has been made."""
+    path = path or Path(__file__).resolve().parent / "soak.json"
+    if not path.is_file():
+        return []
+    s = json.loads(path.read_text())
+    rss = "; ".join(
+        f"{node} {s['rss_kib_first'][node] / 1024:.0f} -> {s['rss_kib_last'][node] / 1024:.0f} MiB"
+        for node in s["rss_kib_first"])
+    return [
+        "## Soak: 1e6 lockstep steps through ROS (`scripts/soak.py`)", "",
+        "| steps | wall time | steps/s | /joint_states in the bag | every step recorded | "
+        "memory (resident, after the first 10 % -> end) |",
+        "|---|---|---|---|---|---|",
+        f"| {s['steps']} | {s['wall_time_s']:.0f} s | {s['steps_per_s']:.0f} | "
+        f"{s['joint_states_in_bag']} | {s['every_step_recorded']} | {rss} |", "",
+        f"- Open-loop inertia model at 1 kHz (plant, voltage source, recorder); bag "
+        f"{s['bag_bytes'] / 2**20:.0f} MiB; run exit code {s['exit_code']}, recording complete "
+        f"{s['recording_complete']}. Raw samples in bench/soak.json.",
+        "- The first soak showed the recorder growing by about 290 bytes per message (950 MiB "
+        "over the run) under rclpy's `spin_until_future_complete`; it now spins with "
+        "`spin_once` and stays flat.", "",
+    ]
+
+
 def render(sections: list[Section], info: dict[str, Any], findings: list[str]) -> str:
     """The Markdown report."""
     v = info["machine"]["versions"]
@@ -92,6 +117,7 @@ def render(sections: list[Section], info: dict[str, Any], findings: list[str]) -
         out += [f"## {sec.title}", "", *_table(sec.rows), ""]
         out += [f"- {n}" for n in sec.notes]
         out.append("")
+    out += soak_section()
     out += ["## Findings", ""]
     out += [f"- {f}" for f in findings]
     out.append("")

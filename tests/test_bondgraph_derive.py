@@ -200,3 +200,22 @@ outputs:
     _close(r.effort_gain, np.array([-1.0]))
     assert eq.output_nonlinear_gain is not None
     _close(eq.output_nonlinear_gain, np.array([[0.0], [1.0]]))
+
+
+def test_a_model_without_nonlinear_resistors_derives(tmp_path) -> None:
+    """Found by fuzzing: a purely linear model (Coulomb law removed) must derive too."""
+    import numpy as np
+
+    from motor_sim.bondgraph import derive, load_model
+    from motor_sim.ode import inertia_ode
+
+    text = (MODELS / "inertia.yaml").read_text().replace("law: coulomb, ", "")
+    path = tmp_path / "linear.yaml"
+    path.write_text(text)
+    values = {"inertia": 2.0, "viscous_friction": 0.5, "coulomb_friction": 0.0}
+    eqs = derive(load_model(path), values)
+    assert eqs.nonlinear == ()
+    ref = inertia_ode(values)
+    # p_J = J omega: in (omega, theta) coordinates the dynamics match the ODE.
+    T = np.array([[1.0 / values["inertia"], 0.0], [0.0, 1.0]])
+    np.testing.assert_allclose(T @ eqs.A @ np.linalg.inv(T), ref.A, rtol=1e-12, atol=1e-15)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from motor_sim.ros.backpressure import ACK_TIMEOUT
 from motor_sim.ros_params import write_node_parameters
 from servo_sim import run_files
 from servo_sim.experiment import Experiment
@@ -201,6 +202,9 @@ def _stop(procs: dict[str, NodeProcess], drivers: list[str]) -> None:
     what they published), then the recorder completes its bag by those reports, else SIGINT."""
     procs["motor_sim"].stop(first=signal.SIGTERM)
     for name in drivers:
+        # They stop by themselves on the plant's final report; a signal while they exit
+        # would only cut their shutdown short.
+        procs[name].wait(ACK_TIMEOUT + 2.0)
         procs[name].stop(first=signal.SIGTERM)
     recorder = procs[RECORDER_NODE]
     if recorder.poll() is None:

@@ -84,7 +84,8 @@ class SymbolicEquations:
         flows = sp.Matrix([res.flow for res in self.resistors])
 
         def jac(m: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
-            return m.jacobian(v) if len(v) else sp.zeros(len(m), 0)
+            # An empty side (a model without nonlinear resistors) has an empty Jacobian.
+            return m.jacobian(v) if len(v) and len(m) else sp.zeros(len(m), len(v))
 
         return {
             "A": jac(self.rhs, x),
