@@ -128,6 +128,9 @@ class ExactStepper:
             F = np.vstack([c.flow_state for c in cs])
             Gs = np.column_stack([c.gain for c in cs])
             P = np.eye(self.eqs.n_states) - Gs @ np.linalg.solve(F @ Gs, F)
+            # P's entries are O(1); what is left of a cancelled entry is round-off, and would
+            # let a stuck shaft creep. Clear it.
+            P[np.abs(P) < 1e-12] = 0.0
             self._projected[stuck] = (P @ self.eqs.A, P @ self._B_all)
         return self._projected[stuck]
 

@@ -87,7 +87,7 @@ def _equations(path: str, mtime_ns: int, values: tuple, kind: str) -> StateEquat
     values = dict(values)
     model = _load(path, mtime_ns)
     if kind == "bond_graph":
-        return derive(model, values)
+        return _frozen(derive(model, values))
     if kind == "ode":
         ode = ODE_BY_MODEL.get(model.name)
         if ode is None:
@@ -95,5 +95,16 @@ def _equations(path: str, mtime_ns: int, values: tuple, kind: str) -> StateEquat
                 f"plant_equations: no hand-written ODE for model '{model.name}' "
                 f"(available: {sorted(ODE_BY_MODEL)})"
             )
-        return ode(values)
+        return _frozen(ode(values))
     raise PlantError(f"plant_equations: {kind!r} is not one of ['bond_graph', 'ode']")
+
+
+def _frozen(eqs: StateEquations) -> StateEquations:
+    """Make the cached matrices read-only: the cache hands the same arrays to every plant."""
+    arrays = [eqs.A, eqs.B, eqs.C, eqs.D, eqs.output_nonlinear_gain]
+    for r in eqs.nonlinear:
+        arrays += [r.flow_state, r.flow_input, r.effort_gain]
+    for a in arrays:
+        if a is not None:
+            a.setflags(write=False)
+    return eqs

@@ -132,9 +132,13 @@ class Plant:
                 raise PlantError(f"initial.{q}: the model has no output '{q}'")
         C = self.eqs.C[[self._rows[q] for q in names]]
         y = np.array([float(initial.get(q, 0.0)) for q in names])
-        x, *_ = np.linalg.lstsq(C, y, rcond=None)
-        if not np.allclose(C @ x, y, rtol=1e-12, atol=1e-15) or np.linalg.matrix_rank(C) < len(x):
+        if C.shape[0] != C.shape[1]:
             raise PlantError(f"initial: {names} do not determine the model's states uniquely")
+        try:
+            x = np.linalg.solve(C, y)
+        except np.linalg.LinAlgError as err:
+            raise PlantError(f"initial: {names} do not determine the model's states "
+                             "uniquely") from err
         self.x = x
         self.step_index = 0
         self.stepper.reset()
