@@ -57,7 +57,7 @@ def findings(sections: list[Section]) -> list[str]:
                 f"{'met' if f['real_time_factor'] >= 2 else 'missed'})."
             )
     rt = _get(sections, "realtime")
-    if "1000Hz" in rt:
+    if "rate_hz" in rt.get("1000Hz", {}):
         r = rt["1000Hz"]
         out.append(
             f"Realtime 1 kHz: {r['rate_hz']:.0f} Hz achieved, p99 jitter "

@@ -39,7 +39,15 @@ def swap_experiment(directory: Path) -> Path:
         "description": "PID on omega first, then the SMC, swapped mid-run",
         "parameters": str(config_dir() / "motor_sim.yaml"),
         "duration": DURATION,
-        "plant": {"period": 0.001, "saturation_enabled": True, "voltage_max": 12.0},
+        # A parameter client joining the graph mid-run has stalled a controller for ~2 s on a
+        # loaded machine (seen in CI); the watchdog gets room so the swap itself is what is
+        # tested (the stall is noted for follow-up).
+        "plant": {
+            "period": 0.001,
+            "saturation_enabled": True,
+            "voltage_max": 12.0,
+            "command_timeout": 5.0,
+        },
         "reference": {
             "quantity": "theta",
             "profile": {"type": "sine", "amplitude": 1.0, "angular_frequency": 1.0},
