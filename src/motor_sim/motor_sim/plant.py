@@ -137,8 +137,9 @@ class Plant:
         try:
             x = np.linalg.solve(C, y)
         except np.linalg.LinAlgError as err:
-            raise PlantError(f"initial: {names} do not determine the model's states "
-                             "uniquely") from err
+            raise PlantError(
+                f"initial: {names} do not determine the model's states uniquely"
+            ) from err
         self.x = x
         self.step_index = 0
         self.stepper.reset()

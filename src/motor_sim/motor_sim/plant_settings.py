@@ -229,3 +229,14 @@ def same_plant(old: PlantSettings, new: PlantSettings) -> bool:
     return dict(old.model_values) == dict(new.model_values) and all(
         old.values[k] == new.values[k] for k in _PLANT_SHAPING
     )
+
+
+def rebuilt(plant: Plant, old: PlantSettings, new: PlantSettings) -> Plant:
+    """The plant after a parameter change: the same one if it builds the same plant, else a new
+    one continuing from its physical state and step (the node and the in-process loop share
+    this, so both apply a change identically)."""
+    if same_plant(old, new):
+        return plant
+    fresh = build_plant(new)
+    fresh.take_state_from(plant)
+    return fresh

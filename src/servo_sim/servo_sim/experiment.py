@@ -144,17 +144,22 @@ def _mapping(doc: LocatedYaml, value: Any, key: tuple) -> dict:
     return value
 
 
+def _error_at(doc: LocatedYaml, text: str) -> ConfigError:
+    """A ConfigError located at the key path a message starts with ("events[2].t: ...")."""
+    dotted, _, message = text.partition(": ")
+    parts = tuple(
+        int(p) if p.isdigit() else p
+        for p in dotted.replace("[", ".").replace("]", "").split(".")
+        if p
+    )
+    return doc.error(parts, message)
+
+
 def _profile(doc: LocatedYaml, spec: Any, key: tuple) -> Any:
     try:
         return parse_profile(spec, ".".join(str(k) for k in key))
     except ProfileError as err:
-        text = str(err)
-        dotted, _, message = text.partition(": ")
-        parts = tuple(
-            int(p) if p.isdigit() else p
-            for p in dotted.replace("[", ".").replace("]", "").split(".")
-        )
-        raise doc.error(parts, message) from err
+        raise _error_at(doc, str(err)) from err
 
 
 def _set_dotted(data: dict, dotted: str, value: Any) -> None:
@@ -256,13 +261,7 @@ def _events(doc: LocatedYaml, data: dict, params: dict[str, Any]) -> list[Event]
     try:
         events = parse_events(data["events"])
     except EventError as err:
-        key, _, message = str(err).partition(": ")
-        parts = tuple(
-            int(p) if p.isdigit() else p
-            for p in key.replace("[", ".").replace("]", "").split(".")
-            if p
-        )
-        raise doc.error(parts, message) from err
+        raise _error_at(doc, str(err)) from err
     terms = load_profile_terms(events)
     if terms:
         text = params.get("load_torque_profile")

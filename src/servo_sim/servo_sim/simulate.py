@@ -19,7 +19,7 @@ from controllers.reference import ReferenceGenerator
 from controllers.registry import gains_from_parameters, make_law
 from motor_sim.events import Event, Schedule
 from motor_sim.plant import PlantError
-from motor_sim.plant_settings import build_plant, resolve_settings, same_plant
+from motor_sim.plant_settings import build_plant, rebuilt, resolve_settings
 from motor_sim.profiles import ProfileError, parse_profile_text
 from servo_sim.experiment import Experiment
 
@@ -125,10 +125,7 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
                     plant_params[event.name] = event.value
                     if event.name == "command_source":
                         active = event.value
-                    if not same_plant(current_settings, settings):
-                        rebuilt = build_plant(settings)
-                        rebuilt.take_state_from(plant)
-                        plant = rebuilt
+                    plant = rebuilt(plant, current_settings, settings)
                     current_settings = settings
             trace.events.append((ns, "motor_sim", event, result))
         load = 0.0

@@ -26,8 +26,8 @@ from motor_sim.plant_settings import (
     SETTINGS,
     SETTINGS_BY_NAME,
     build_plant,
+    rebuilt,
     resolve_settings,
-    same_plant,
 )
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos
@@ -157,12 +157,10 @@ class MotorSimNode(Node):
             return
         self._rebuild_pending = False
         old, self.settings = self.settings, resolve_settings(self._all_values())
-        if same_plant(old, self.settings):
-            return
-        plant = build_plant(self.settings)
-        plant.take_state_from(self.plant)
-        self.plant = plant
-        self.get_logger().info(f"parameters applied at step {plant.step_index}")
+        plant = rebuilt(self.plant, old, self.settings)
+        if plant is not self.plant:
+            self.plant = plant
+            self.get_logger().info(f"parameters applied at step {plant.step_index}")
 
     # -- topics -----------------------------------------------------------------------------------
     def _publisher(self, msg_type, topic: str):
