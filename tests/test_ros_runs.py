@@ -104,16 +104,18 @@ def test_ros_lockstep_equals_in_process_sample_for_sample(run_pair) -> None:
         assert "error" in ros
 
 
-def _rosbags_counts(bag: Path) -> tuple[Counter, list[int]]:
-    """Messages per topic read with rosbags' AnyReader, and the /joint_states header stamps."""
+def _rosbags_counts(bag: Path) -> tuple[Counter, dict[str, list[int]]]:
+    """Messages per topic read with rosbags' AnyReader, and the header stamps of the
+    /joint_states and /reference messages."""
     counts: Counter = Counter()
-    stamps: list[int] = []
+    stamps: dict[str, list[int]] = {"/joint_states": [], "/reference": []}
     with AnyReader([bag]) as reader:
         for connection, _, raw in reader.messages():
             counts[connection.topic] += 1
-            if connection.topic == "/joint_states":
+            if connection.topic in stamps:
                 msg = reader.deserialize(raw, connection.msgtype)
-                stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                stamp = msg.header.stamp
+                stamps[connection.topic].append(stamp.sec * 1_000_000_000 + stamp.nanosec)
     return counts, stamps
 
 
@@ -147,7 +149,14 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     period_ns = round(info["parameters"]["motor_sim"]["period"] * 1e9)
     assert steps == round(info["experiment"]["content"]["duration"] * 1e9 / period_ns)
     assert counts["/joint_states"] == steps + 1
-    np.testing.assert_array_equal(np.sort(stamps), np.arange(steps + 1) * period_ns)
+    np.testing.assert_array_equal(
+        np.sort(stamps["/joint_states"]), np.arange(steps + 1) * period_ns
+    )
+    if run_pair["case"] != "open_loop_step":
+        # the reference generator answers one step ahead, but never past the run's last step
+        assert stamps["/reference"] == stamps["/joint_states"]
+        for node in info["controllers"]:
+            assert counts[f"/{node}/signals"] == steps + 1
 
 
 def test_run_directory_layout(run_pair) -> None:

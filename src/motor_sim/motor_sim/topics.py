@@ -21,6 +21,16 @@ EVENTS = "/servo_sim/events"
 
 OUTPUT_JOINT = "output_shaft"
 
+#: A controller's internal signals, one message per step: ``sensor_msgs/JointState`` used as a
+#: stamped array of named float64 values (``name`` = signal names, ``position`` = values).
+SIGNALS_TYPE = "sensor_msgs/msg/JointState"
+
+
+def controller_signals(node: str) -> str:
+    """``/<node>/signals``: the topic carrying all of a controller's signals of one step."""
+    return f"/{node}/signals"
+
+
 # Topic -> ROS 2 message type name, for recording and for the README table.
 MESSAGE_TYPES = {
     CLOCK: "rosgraph_msgs/msg/Clock",

@@ -46,6 +46,8 @@ SERIES_FIELDS: Mapping[str, tuple[str, ...]] = {
     JOINT_TRAJECTORY: ("positions", "velocities", "accelerations"),
 }
 SUPPORTED_TYPES = frozenset(SERIES_FIELDS) | {REPORT_TYPE}
+#: A JointState topic ending in this is a controller's signal bundle (``/<node>/signals``).
+SIGNALS_SUFFIX = "/signals"
 
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -70,7 +72,8 @@ class Series:
         Name -> float64 array, one value per message; see ``SERIES_FIELDS``: ``value``
         (Vector3Stamped ``vector.x``), ``position``/``velocity``/``effort`` (JointState, joint
         ``output_shaft``, NaN where the joint or the array is missing), ``torque_z``
-        (WrenchStamped ``wrench.torque.z``).
+        (WrenchStamped ``wrench.torque.z``). A controller's ``/<node>/signals`` also appears
+        split into one Series ``/<node>/<signal>`` per name, with its values in ``value``.
     """
 
     topic: str
@@ -320,6 +323,8 @@ def _collect(
                 reports[name] = counts
             continue
         series[topic] = _series(topic, msgtype, items)
+        if msgtype == JOINT_STATE and topic.endswith(SIGNALS_SUFFIX):
+            series.update(_signal_series(topic, items))
     return RunData(
         path=path, series=series, reports=reports, topic_types=topic_types, truncated=truncated
     )
@@ -343,6 +348,28 @@ def _series(topic: str, msgtype: str, items: list[tuple[int, Any]]) -> Series:
             fields[name] = np.array([_first_point(m, name) for m in msgs], dtype=np.float64)
     frame_ids = () if msgtype == CLOCK_TYPE else tuple(m.header.frame_id for m in msgs)
     return Series(topic, msgtype, stamp_ns, log_time, fields, frame_ids)
+
+
+def _signal_series(topic: str, items: list[tuple[int, Any]]) -> dict[str, Series]:
+    """``/<node>/signals`` split into one Series per named signal, ``/<node>/<name>``, with
+    the value in ``value`` (as if each had been a Vector3Stamped topic of its own)."""
+    base = topic[: -len(SIGNALS_SUFFIX)]
+    per_name: dict[str, list[tuple[int, int, float]]] = {}
+    for log_time, msg in items:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        for name, value in zip(msg.name, msg.position, strict=False):
+            per_name.setdefault(name, []).append((stamp, log_time, float(value)))
+    out = {}
+    for name, rows in per_name.items():
+        stamps, log_times, values = zip(*rows, strict=True)
+        out[f"{base}/{name}"] = Series(
+            f"{base}/{name}",
+            JOINT_STATE,
+            np.array(stamps, dtype=np.int64),
+            np.array(log_times, dtype=np.int64),
+            {"value": np.array(values, dtype=np.float64)},
+        )
+    return out
 
 
 def _first_point(msg: Any, name: str) -> float:

@@ -6,6 +6,7 @@ export, plots and metrics read both kinds of run the same way.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,18 @@ def joint_state(ns: int, theta: float, omega: float, torque: float) -> Any:
         position=np.array([theta]),
         velocity=np.array([omega]),
         effort=np.array([torque]),
+    )
+
+
+def named_values(ns: int, names: Iterable[str], values: Iterable[float]) -> Any:
+    """A controller's signals of one step: JointState with ``name`` and ``position`` only."""
+    empty = np.array([], dtype=np.float64)
+    return _T["sensor_msgs/msg/JointState"](
+        header=_header(ns),
+        name=list(names),
+        position=np.array(list(values), dtype=np.float64),
+        velocity=empty,
+        effort=empty,
     )
 
 

@@ -18,7 +18,7 @@ from servo_sim.experiment import Experiment
 from servo_sim.progress import Progress
 from servo_sim.run import RunResult
 from servo_sim.simulate import Trace, simulate
-from servo_sim.topology import recorded_topics, signal_topics
+from servo_sim.topology import published_signals, recorded_topics
 
 
 def write_trace(
@@ -51,9 +51,14 @@ def write_trace(
             for node, command in trace.commands.items():
                 writer.write(topics.VOLTAGE_COMMAND, ns, bw.scalar(ns, command[k], node))
             for spec in exp.controllers:
-                values = trace.signals[spec.node]
-                for signal, topic in signal_topics(spec).items():
-                    writer.write(topic, ns, bw.scalar(ns, values[signal][k]))
+                names = published_signals(spec)
+                if names:
+                    values = trace.signals[spec.node]
+                    writer.write(
+                        topics.controller_signals(spec.node),
+                        ns,
+                        bw.named_values(ns, names.values(), [values[s][k] for s in names]),
+                    )
             for ens, node, event, result in trace.events:
                 if ens == ns:
                     writer.write(topics.EVENTS, ns, bw.event_record(ns, node, event, result))
@@ -77,7 +82,8 @@ def write_trace(
         for node in trace.commands:
             reported[node] = {topics.VOLTAGE_COMMAND: n}
         for spec in exp.controllers:
-            reported[spec.node].update({t: n for t in signal_topics(spec).values()})
+            if published_signals(spec):
+                reported[spec.node][topics.controller_signals(spec.node)] = n
         for _, node, _, _ in trace.events:
             node_counts = reported.setdefault(node, {})
             node_counts[topics.EVENTS] = node_counts.get(topics.EVENTS, 0) + 1

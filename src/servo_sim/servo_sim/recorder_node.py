@@ -79,6 +79,7 @@ DATA_QOS = QoSProfile(
 )
 
 FLUSH_PERIOD = 0.5  # s of wall time between chunk closes / commits: bounds the loss on SIGKILL
+BATCH_PAUSE = 0.002  # s the loop sleeps after draining a burst, so the next one is larger
 CHECK_PERIOD = 0.05  # s of wall time between checks of the finishing condition
 
 EXIT_OK = 0
@@ -176,6 +177,7 @@ class Recorder(Node):
         self.reports: dict[str, dict[str, int]] = {}
         self.clock_ns = 0
         self.done: Future = Future()
+        self._data: list[tuple[Any, type, Callable[[bytes], None]]] = []
         self._deadline: float | None = None
         self._writer: Writer | None = Writer(
             output,
@@ -280,7 +282,25 @@ class Recorder(Node):
                 counts[topic] += 1
 
             qos = DATA_QOS
-        self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+        if topic == REPORT_TOPIC:
+            self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+            return
+        sub = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+        self._data.append((sub.handle, sub.msg_type, callback))
+
+    def drain(self) -> int:
+        """Record every message already queued on the data topics; returns how many.
+
+        The main loop calls this after each executor wake-up and then pauses for ``BATCH_PAUSE``,
+        so a burst of messages costs one wake-up instead of one each (a wake-up rebuilds the
+        wait set in Python, which at lockstep rates cost more than the writing)."""
+        taken = 0
+        for handle, msg_type, record in self._data:
+            with handle:
+                while (item := handle.take_message(msg_type, True)) is not None:
+                    record(item[0])
+                    taken += 1
+        return taken
 
     def _on_report(self, conn: Any, data: bytes) -> None:
         self._writer.write(conn, self.clock_ns, data)
@@ -375,6 +395,8 @@ def main(args: list[str] | None = None) -> int:
             # bookkeeping grew the recorder's memory by ~290 bytes per message (1e6-step soak).
             while rclpy.ok(context=recorder.context) and not recorder.done.done():
                 executor.spin_once(timeout_sec=0.1)
+                if recorder.drain():
+                    time.sleep(BATCH_PAUSE)
             if recorder.done.done():
                 reason = recorder.done.result()
         except (KeyboardInterrupt, ExternalShutdownException):

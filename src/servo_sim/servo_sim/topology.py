@@ -18,7 +18,6 @@ RECORDER_NODE = "recorder"
 #: Seconds the recorder waits for missing messages after the last report (a node that died
 #: never reports; the bag is closed after this).
 RECORDER_FINISH_TIMEOUT = 5.0
-SCALAR = "geometry_msgs/msg/Vector3Stamped"
 REFERENCE_TYPE = "trajectory_msgs/msg/JointTrajectory"
 REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 
@@ -34,10 +33,10 @@ MODULES = {
 }
 
 
-def signal_topics(spec: ControllerSpec) -> dict[str, str]:
-    """Law signal -> ``/<node>/<name>`` for every signal the controller publishes."""
+def published_signals(spec: ControllerSpec) -> dict[str, str]:
+    """Law signal -> published name, in message order, of what ``/<node>/signals`` carries."""
     law_cls, _ = law_kind(spec.kind)
-    return {s: f"/{spec.node}/{SIGNAL_NAMES[s]}" for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
+    return {s: SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
 
 
 def recorded_topics(
@@ -58,8 +57,8 @@ def recorded_topics(
     if exp.closed_loop:
         types[REFERENCE] = REFERENCE_TYPE
         for spec in exp.controllers:
-            for topic in signal_topics(spec).values():
-                types[topic] = SCALAR
+            if published_signals(spec):
+                types[topics.controller_signals(spec.node)] = topics.SIGNALS_TYPE
     if exp.events:
         types[topics.EVENTS] = topics.MESSAGE_TYPES[topics.EVENTS]
     types[topics.PUBLICATION_REPORT] = REPORT_TYPE
@@ -84,6 +83,7 @@ def node_parameters(
         nodes["reference_generator"] = {
             "profile": exp.reference.text,
             "quantity": exp.reference.quantity,
+            "duration": exp.duration,
             "wait_for_subscribers": len(exp.controllers) + 1,
         }
         for spec in exp.controllers:

@@ -3,7 +3,8 @@
 For every plant step it waits for the state (and the tachogenerator voltage when the law feeds
 back on it) and the reference stamped with that step, runs the law, and publishes the voltage
 command stamped with the same step (``header.frame_id`` = this node, so the plant can pick the
-active controller) plus the law's internal signals on ``/<node>/<signal>``.
+active controller), then the law's internal signals of that step in one message on
+``/<node>/signals`` (and, with ``signal_topics``, each on ``/<node>/<signal>`` as well).
 """
 
 from __future__ import annotations
@@ -65,7 +66,20 @@ class ControllerNode(LockstepNode):
         self.declare_parameter(
             "signals",
             [SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS],
-            ParameterDescriptor(description="Internal signals to publish on /<node>/<signal>."),
+            ParameterDescriptor(
+                description="Internal signals to publish, all in one message per step on "
+                "/<node>/signals.",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "signal_topics",
+            False,
+            ParameterDescriptor(
+                description="Also publish each signal as geometry_msgs/Vector3Stamped on "
+                "/<node>/<signal> (one message per signal and step: slower).",
+                read_only=True,
+            ),
         )
         self._declared = True
         self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
@@ -77,12 +91,18 @@ class ControllerNode(LockstepNode):
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
+        self._bundle_topic = topics.controller_signals(self.get_name())
+        self._bundle = messages.JointState()
+        self._bundle.name = [name for _, name in self._signals]
+        if self._signals:
+            self.add_output(messages.JointState, self._bundle_topic)
         self._signal_msg = messages.Vector3Stamped()
         self._signal_topics = {}
-        for signal, name in self._signals:
-            topic = f"/{self.get_name()}/{name}"
-            self._signal_topics[signal] = topic
-            self.add_output(messages.Vector3Stamped, topic)
+        if self.get_parameter("signal_topics").value:
+            for signal, name in self._signals:
+                topic = f"/{self.get_name()}/{name}"
+                self._signal_topics[signal] = topic
+                self.add_output(messages.Vector3Stamped, topic)
         self.add_input(
             "state",
             messages.JointState,
@@ -115,7 +135,7 @@ class ControllerNode(LockstepNode):
             return SetParametersResult(successful=True)
         proposed = self._gain_values()
         for p in params:
-            if p.name in ("signals", "plant_node", "wait_for_subscribers"):
+            if p.name in ("signals", "signal_topics", "plant_node", "wait_for_subscribers"):
                 return SetParametersResult(successful=False, reason=f"{p.name}: read-only")
             if p.name in proposed:
                 proposed[p.name] = p.value
@@ -137,13 +157,18 @@ class ControllerNode(LockstepNode):
         messages.set_stamp(self._command.header.stamp, stamp_ns)
         self._command.vector.x = u
         self.publish(topics.VOLTAGE_COMMAND, self._command)
-        if self._signals:
-            values = self.law.signals
-            msg = self._signal_msg
-            messages.set_stamp(msg.header.stamp, stamp_ns)
-            for signal, topic in self._signal_topics.items():
-                msg.vector.x = values[signal]
-                self.publish(topic, msg)
+        if not self._signals:
+            return
+        values = self.law.signals
+        bundle = self._bundle
+        messages.set_stamp(bundle.header.stamp, stamp_ns)
+        bundle.position = [values[signal] for signal, _ in self._signals]
+        self.publish(self._bundle_topic, bundle)
+        msg = self._signal_msg
+        messages.set_stamp(msg.header.stamp, stamp_ns)
+        for signal, topic in self._signal_topics.items():
+            msg.vector.x = values[signal]
+            self.publish(topic, msg)
 
 
 def _main(kind: str, args: list[str] | None) -> int:

@@ -1,8 +1,15 @@
 """The ``reference_generator`` node: theta_d, theta_d', theta_d'' for every plant step.
 
-Answers each ``/clock`` tick with a ``trajectory_msgs/JointTrajectory`` on ``/reference``
-(one point: positions, velocities, accelerations of joint ``output_shaft``), stamped with the
-step, computed analytically from the profile (never by numerical differentiation).
+Publishes a ``trajectory_msgs/JointTrajectory`` on ``/reference`` for every plant step (one
+point: positions, velocities, accelerations of joint ``output_shaft``), stamped with the step,
+computed analytically from the profile (never by numerical differentiation).
+
+Look-ahead: the reference is a function of the stamp alone, and plant stamps are k times a
+fixed period, so once two ``/clock`` ticks have shown the period, the tick of step k is answered
+with the reference of step k + 1 (step k's went out one tick earlier). The controller then
+finds step k's reference waiting when the plant's state arrives, and the reference hop leaves
+the loop's critical path. Events of this node and profile changes therefore take effect one
+step after they arrive; scheduled events still apply at their own step.
 """
 
 from __future__ import annotations
@@ -50,6 +57,19 @@ class ReferenceNode(LockstepNode):
                 "{type: sine, amplitude: 1.0, angular_frequency: 1.0}."
             ),
         )
+        self.declare_parameter(
+            "duration",
+            0.0,
+            ParameterDescriptor(
+                description="Simulated time of the run (s): no reference is published ahead "
+                "beyond it. 0: the run ends when stopped (one reference ahead is then published "
+                "past the last step).",
+                read_only=True,
+            ),
+        )
+        self._duration_ns = round(self.get_parameter("duration").value * 1e9)
+        self._previous: int | None = None
+        self._ahead: int | None = None
         self.generator = generator_from_parameters(
             self.get_parameter("profile").value, self.get_parameter("quantity").value
         )
@@ -76,6 +96,20 @@ class ReferenceNode(LockstepNode):
         return SetParametersResult(successful=True)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
+        """Publish step ``stamp_ns``'s reference unless it went out ahead, then the next one."""
+        if stamp_ns != self._ahead:
+            self._publish_reference(stamp_ns)
+        previous, self._previous = self._previous, stamp_ns
+        if previous is None or stamp_ns <= previous:
+            return
+        following = 2 * stamp_ns - previous
+        if self._duration_ns and following - (stamp_ns - previous) // 2 > self._duration_ns:
+            return
+        self._apply_events(following)
+        self._publish_reference(following)
+        self._ahead = following
+
+    def _publish_reference(self, stamp_ns: int) -> None:
         ref = self.generator(stamp_ns * 1e-9)
         messages.set_stamp(self._msg.header.stamp, stamp_ns)
         self._point.positions = [ref.theta]

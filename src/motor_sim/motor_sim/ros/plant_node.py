@@ -210,13 +210,14 @@ class MotorSimNode(Node):
             emit_event("progress", t=sample.t, step=sample.step)
         m = self._msgs
         m.fill(sample)
-        # What the loop waits on goes first: clock (reference), state and tach (controllers).
-        backpressure.publish(self._pub_clock, m.clock)
+        # What the controllers wait on goes first (the reference generator answers /clock one
+        # step ahead, so the clock is off the critical path).
         backpressure.publish(self._pub_joint, m.joint)
         counted = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE]
         if self._pub_tach is not None:
             backpressure.publish(self._pub_tach, m.tach)
             counted.append(topics.TACH_VOLTAGE)
+        backpressure.publish(self._pub_clock, m.clock)
         backpressure.publish(self._pub_voltage, m.voltage)
         if self._pub_current is not None:
             backpressure.publish(self._pub_current, m.current)
