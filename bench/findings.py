@@ -48,10 +48,11 @@ def findings(sections: list[Section]) -> list[str]:
     if "events" in lock:
         for kind in ("events", "single"):
             f, b = lock[kind]["full_graph"], lock[kind]["pingpong"]
-            share = f["steps_per_s"] / b["rate"]
+            share = lock[kind].get("share", f["steps_per_s"] / b["rate"])
             out.append(
                 f"Lockstep ({kind} executor): {f['steps_per_s']:.0f} steps/s = {share:.0%} of the "
-                f"bare ping-pong's {b['rate']:.0f} round trips/s (target >= 60%: "
+                f"bare ping-pong's {b['rate']:.0f} round trips/s (median of the pairs' ratios; "
+                "target >= 60%: "
                 f"{'met' if share >= 0.6 else 'missed'}), real-time factor "
                 f"{f['real_time_factor']:.2f} (target >= 2: "
                 f"{'met' if f['real_time_factor'] >= 2 else 'missed'})."

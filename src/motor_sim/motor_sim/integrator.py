@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import expm
-from scipy.optimize import brentq
 
 from motor_sim.statespace import StateEquations
 
@@ -177,6 +176,8 @@ class ExactStepper:
 
     def _first_event(self, x0, v, x_end, h, stuck):
         """Earliest flow reversal (slipping element) or breakaway (stuck element) in ``(0, h]``."""
+        from scipy.optimize import brentq  # here: only friction models need it (0.3 s import)
+
         best = None
         for c in self._coulomb:
             direction = self.mode[c.index]

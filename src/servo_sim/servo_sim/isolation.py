@@ -2,6 +2,8 @@
 
 A domain id is reserved by holding an exclusive lock on a file for the whole run, so two
 ``servo-sim run`` on one machine never share a domain (and so never see each other's topics).
+The children also get the shipped Fast DDS profile (``config/fastdds.xml``: a 50 ms heartbeat,
+so finished nodes are not held 3 s for their last acknowledgements) unless one is set already.
 """
 
 from __future__ import annotations
@@ -11,8 +13,13 @@ import os
 import tempfile
 from pathlib import Path
 
+from servo_sim.paths import config_dir
+
 DOMAIN_RANGE = range(1, 101)
 LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_domains"
+FASTDDS_PROFILES = "fastdds.xml"
+#: Fast DDS 2 reads the first, Fast DDS 3 the second; a user's own file wins.
+PROFILES_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 
 
 class DomainReservation:
@@ -30,6 +37,9 @@ class DomainReservation:
         env.pop("ROS_LOCALHOST_ONLY", None)
         env.pop("ROS_STATIC_PEERS", None)
         env["PYTHONUNBUFFERED"] = "1"
+        profiles = config_dir() / FASTDDS_PROFILES
+        if profiles.is_file() and not any(env.get(k) for k in PROFILES_VARIABLES):
+            env[PROFILES_VARIABLES[0]] = str(profiles)
         return env
 
     def close(self) -> None:

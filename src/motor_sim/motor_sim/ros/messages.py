@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
@@ -9,7 +11,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from motor_sim.plant import PlantSample
+if TYPE_CHECKING:  # the plant imports scipy, which the controllers do not need
+    from motor_sim.plant import PlantSample
 
 __all__ = [
     "Clock",

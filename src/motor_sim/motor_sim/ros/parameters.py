@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
-from motor_sim import models
-from motor_sim.plant_settings import Setting
+if TYPE_CHECKING:  # the plant's modules import sympy and scipy; the controllers need neither
+    from motor_sim.plant_settings import Setting
 
 
 def descriptor(
@@ -47,6 +47,8 @@ def declare_settings(node: Node, settings: Iterable[Setting]) -> None:
 
 def declare_model_parameters(node: Node, model_file: str, prefix: str) -> None:
     """Declare the model's parameters (``prefix`` + name) with unit, description and range."""
+    from motor_sim import models
+
     model = models.load(model_file)
     for name, spec in model.parameters.items():
         maximum = spec.maximum if spec.maximum is not None else 1e12
