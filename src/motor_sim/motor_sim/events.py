@@ -175,6 +175,8 @@ class Schedule:
 
     def due(self, stamp_ns: int) -> list[Event]:
         """Events with time at or before ``stamp_ns`` not handed out yet, in time order."""
+        if not self._pending or self._pending[0].stamp_ns > stamp_ns:
+            return []  # the common case, checked in O(1): called at every step
         ready = [e for e in self._pending if e.stamp_ns <= stamp_ns]
         if ready:
             self._pending = self._pending[len(ready) :]

@@ -97,6 +97,9 @@ class Plant:
         self._i_voltage = eqs.input_index("voltage")
         self._i_load = eqs.input_index("load_torque")
         self._rows = {q: eqs.output_index(q) for q in OUTPUT_QUANTITIES if q in eqs.output_names}
+        self._sample_rows = tuple(
+            self._rows.get(q, -1) for q in ("theta", "omega", "current", "tach_voltage", "torque")
+        )
         gain = eqs.output_nonlinear_gain
         self._linear_outputs = not eqs.nonlinear or gain is None or not np.any(gain)
         self.step_index = 0
@@ -195,15 +198,16 @@ class Plant:
             values = (self.eqs.C @ self.x + self.eqs.D @ self._u).tolist()
         else:
             values = self.eqs.outputs(self.x, self._u).tolist()
-        get = {q: values[i] for q, i in self._rows.items()}
+        values.append(math.nan)  # index -1: the quantities this model does not have
+        theta, omega, current, tach, torque = self._sample_rows
         return PlantSample(
             step=self.step_index,
             stamp_ns=self.stamp_ns,
-            theta=get["theta"],
-            omega=get["omega"],
-            current=get.get("current", math.nan),
-            tach_voltage=get.get("tach_voltage", math.nan),
-            torque=get.get("torque", math.nan),
+            theta=values[theta],
+            omega=values[omega],
+            current=values[current],
+            tach_voltage=values[tach],
+            torque=values[torque],
             voltage=float(self._u[self._i_voltage]),
         )
 

@@ -137,7 +137,7 @@ def _check(exps: Sequence[Experiment]) -> str:
     _same(exps, "steps", lambda e: e.steps)
     _same(exps, "period", lambda e: e.plant_settings.period)
     _same(exps, "substeps", lambda e: e.plant_settings.substeps)
-    _same(exps, "reference", lambda e: (e.reference.quantity, e.reference.text))
+    _same(exps, "reference", lambda e: (e.reference.quantity, e.reference.spec))
     _same(exps, "load_torque_profile", lambda e: e.plant_settings.load_torque_profile)
     return kind
 
@@ -318,7 +318,13 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     values, initial state and voltage limit, or when a model has Coulomb friction.
     """
     kind = _check(exps)
-    sets = [_plant_set(e.plant_settings) for e in exps]
+    built: dict[str, tuple[Any, np.ndarray, float]] = {}
+    sets = []
+    for e in exps:  # sets that share every plant setting (a gain sweep) share one set-up
+        key = repr(sorted(e.plant_params.items()))
+        if key not in built:
+            built[key] = _plant_set(e.plant_settings)
+        sets.append(built[key])
     for i, (eqs, _, _) in enumerate(sets):
         _check_linear(eqs, i)
     all_eqs = [s[0] for s in sets]
@@ -371,7 +377,8 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         "load_torque_profile", exps[0].plant_settings.load_torque_profile
     )
 
-    # Time-major while stepping (contiguous row writes), transposed to (N, steps + 1) at the end.
+    # Time-major while stepping (contiguous row writes), returned as (N, steps + 1) transposed
+    # views: copying gigabytes into set-major order cost a fifth of a 10 s, N = 1000 batch.
     plant_out = {f: np.empty((n, n_sets)) for f in PLANT_FIELDS}
     refs = {q: np.empty(n) for q in ("theta", "omega", "accel")}
     command = np.empty((n, n_sets))
@@ -425,10 +432,10 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         x = np.einsum("kij,kj->ki", step_map, np.concatenate([x, v], axis=1))
     return BatchTrace(
         stamp_ns=np.arange(n, dtype=np.int64) * period_ns,
-        plant={f: np.ascontiguousarray(a.T) for f, a in plant_out.items()},
+        plant={f: a.T for f, a in plant_out.items()},
         reference=refs,
-        command=np.ascontiguousarray(command.T),
-        signals={name: np.ascontiguousarray(a.T) for name, a in signals.items()},
+        command=command.T,
+        signals={name: a.T for name, a in signals.items()},
         node=spec.node,
         load_torque=load_trace,
         rejected_commands=rejected,

@@ -9,6 +9,7 @@ publish, per step, so a bag written from it equals the recorder's bag of a ROS r
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -76,15 +77,18 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
     if reference is None:
         trace.commands["voltage_source"] = np.empty(n)
     source = ""
+    drivers = exp.driver_nodes
+    plant_columns = [trace.plant[f] for f in PLANT_FIELDS]
+    plant_values = operator.attrgetter(*PLANT_FIELDS)
     for k in range(n):
         s = plant.sample()
         t = s.t
         ns = int(trace.stamp_ns[k])
-        for f in PLANT_FIELDS:
-            trace.plant[f][k] = getattr(s, f)
+        for column, value in zip(plant_columns, plant_values(s), strict=True):
+            column[k] = value
         trace.source[k] = source
         # The drivers apply their events before answering step k, the plant before stepping.
-        for node in exp.driver_nodes:
+        for node in drivers:
             for event in schedules[node].due(ns):
                 if event.kind == "reference":
                     try:

@@ -426,11 +426,11 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
     }
     subs = {sym.parameters[n]: v for n, v in resolved.items()}
     resistors = []
-    for k, r in enumerate(sym.resistors):
+    for k, (r, level_fn) in enumerate(zip(sym.resistors, _numeric_levels(sym), strict=True)):
         law: Callable[[np.ndarray], np.ndarray]
         level = None
-        if r.coulomb_level is not None:
-            level = float(r.coulomb_level.subs(subs))
+        if level_fn is not None:
+            level = float(level_fn(*args))
             law = _Coulomb(level)
         else:
             law = sp.lambdify(FLOW, r.law.subs(subs), "numpy")
@@ -456,6 +456,17 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
         nonlinear=tuple(resistors),
         output_nonlinear_gain=mats["E"] if resistors else None,
         input_defaults=defaults,
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _numeric_levels(sym: SymbolicEquations) -> tuple[Callable[..., object] | None, ...]:
+    """Compiled parameter -> Coulomb level of each resistor (None: a static law), as for the
+    matrices: a sympy ``subs`` per derivation cost ~0.6 ms, most of a Monte-Carlo set-up."""
+    params = list(sym.parameters.values())
+    return tuple(
+        None if r.coulomb_level is None else sp.lambdify(params, r.coulomb_level, "math")
+        for r in sym.resistors
     )
 
 
