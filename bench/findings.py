@@ -58,13 +58,15 @@ def findings(sections: list[Section]) -> list[str]:
                 f"{'met' if f['real_time_factor'] >= 2 else 'missed'})."
             )
     rt = _get(sections, "realtime")
-    if "rate_hz" in rt.get("1000Hz", {}):
-        r = rt["1000Hz"]
-        out.append(
-            f"Realtime 1 kHz: {r['rate_hz']:.0f} Hz achieved, p99 jitter "
-            f"{r['jitter_p99_s'] * 1e6:.0f} µs = {r['jitter_p99_s'] / 1e-3:.0%} of the period "
-            f"(target <= 20%: {'met' if r['jitter_p99_s'] <= 2e-4 else 'missed'})."
-        )
+    for key, how in (("1000Hz", "normal scheduler"), ("1000Hz_fifo80", "SCHED_FIFO 80")):
+        if "rate_hz" in rt.get(key, {}):
+            r = rt[key]
+            out.append(
+                f"Realtime 1 kHz ({how}): {r['rate_hz']:.0f} Hz achieved, p99 jitter "
+                f"{r['jitter_p99_s'] * 1e6:.0f} µs = {r['jitter_p99_s'] / 1e-3:.0%} of the "
+                f"period (target <= 20%: {'met' if r['jitter_p99_s'] <= 2e-4 else 'missed'}), "
+                f"state→command latency p99 {r['latency_p99_s'] * 1e6:.0f} µs."
+            )
     rec = _get(sections, "recorder")
     if "n" in rec:
         rate = rec["n"] / rec["until_acked_seconds"]
@@ -98,64 +100,56 @@ def _verdict(alts: dict[str, Any], raw: dict[str, Any]) -> str:
     return f"{verdict} (slowest setting at equal accuracy: {best:.0f}x)"
 
 
-#: Analysis written from pyinstrument profiles and micro-timings on this machine (see README.md);
-#: the numbers are from the session that produced this suite, not re-measured by each run.
+#: Analysis written from pyinstrument profiles, per-process CPU times and micro-timings on this
+#: machine; the numbers are from the session that produced them, not re-measured by each run.
 ANALYSIS: list[str] = [
-    "**What limits the offline loop (profile of the 10 s ARSMC run, 10^4 steps, ~0.6 s):** "
-    "ExactStepper.step is ~45% of the loop: the bond-graph motor carries a Coulomb element of "
-    "level 0 (F_c = 0), so eqs.nonlinear is non-empty and every period runs 10 substeps through "
-    "_substep/_extended_input/_advance (concatenate, frozenset, dict look-ups): 40.8 µs per "
-    "step, against 1.5 µs for `phi @ x + gamma @ u` over the whole period. Plant.sample costs "
-    "8.0 µs (StateEquations.outputs evaluates the zero-level friction law every step; "
-    "C @ x + D @ u alone is 1.5 µs). The law (Arsmc.update ~7 µs) and the reference (~4 µs) "
-    "are small.",
-    "**Proposed fix 1 (ExactStepper, measured):** decide the fast path on *active* nonlinear "
-    "elements: when `not self._coulomb and not self._other` (level-0 Coulomb elements are "
-    "already dropped from _coulomb), use substeps = 1 and `phi @ x + gamma[:, :m] @ u` with "
-    "Phi/Gamma over the full period. Measured with a stand-in stepper in the unchanged loop: "
-    "simulate(arsmc_motor 10 s) 0.584 s -> 0.198 s (2.9x), outputs equal to 1.8e-14 (it is the "
-    "same exact map). Applied to the ratios above (only this project's time changes), the "
-    "equal-accuracy solve_ivp RK45 rtol 1e-10 ratio would go from ~58x to ~170x (ARSMC) and "
-    "from ~16x to ~45x (PID 0.3 s, where the ~13 ms plant build and sympy set-up of a short "
-    "run remain; with fix 3 it would pass 50x).",
-    "**Proposed fix 2 (Plant/StateEquations):** skip `nonlinear_efforts` in outputs() when the "
-    "output gain is zero or all elements are inactive (8.0 -> ~1.5 µs per sample), and build "
-    "PlantSample from one `y.tolist()` instead of a dict of float() calls. **Fix 3:** cache "
-    "`models.equations` (the sympy derivation, ~0.38 s on a cold cache, 13 ms warm) per "
-    "(model file, values), it dominates short runs and every ROS parameter rebuild.",
-    "**OpenBLAS threads:** with the default thread pool on this loaded 2-core machine, one "
-    "scipy expm of a 4x4 matrix took 2.4 ms instead of 12 µs and build_plant 21 ms instead of "
-    "0.85 ms (measured with/without OPENBLAS_NUM_THREADS=1); Radau's tiny LU solves suffer the "
-    "same. The suite therefore pins OPENBLAS_NUM_THREADS=1 for its own process; setting it "
-    "(or threadpoolctl's limit of 1) in the node processes and the CLI is a free speed-up for "
-    "every plant build and parameter change.",
-    "**python-control is faster than this project on the PID step** because its discrete "
-    "nlsys loop does one `Ad @ x + Bd @ u` per step while our stepper does the 10 substeps "
-    "above; fix 1 removes that gap (1.5 µs vs 40.8 µs per step).",
-    "**Batch (servo_sim.batch):** ~2 ms per step for N = 1000 (one einsum over (N, 3, 7) plus "
-    "~40 vector operations of the laws and output writes): per set ~2 µs per step against "
-    "~60 µs in the single loop. The ratio falls for short runs (0.3 s PID) where the per-set "
-    "set-up (sympy equations, ~1 ms per set) dominates the batch; caching the equations (fix 3) "
-    "helps both.",
-    "**Lockstep through ROS:** each step is ~15 DDS messages (5 plant topics, reference, "
-    "command, 7 controller signals, all also to the recorder) handled by 4 Python processes "
-    "on 2 cores, against one message each way in the ping-pong; the rate is bounded by Python "
-    "callback cost per message (~50-100 µs each incl. rclpy (de)serialization) and by context "
-    "switches. What would fix it: publish the controller signals only on request (or as one "
-    "array message instead of 7 Vector3Stamped), let the plant publish one combined state "
-    "message per step, and take the recorder off the critical path (it is reliable keep-all, "
-    "so back-pressure from it stalls the loop). Measured here: the full graph is far below "
-    "60% of the bare round trip, and real time is not reached on this loaded machine.",
-    "**Recorder:** with back-pressure the Python recorder sustains ~2.5k msg/s here (the bare "
-    "rosbags writer ~260k msg/s in-process): the limit is one rclpy callback per message on "
-    "the SingleThreadedExecutor (the recorder keeps it because the EventsExecutor stalled with "
-    "raw keep-all subscriptions), i.e. Python wait-set and take overhead of ~0.4 ms per "
-    "message on this loaded machine, not the MCAP writing (~4 µs per message). Fixes: take "
-    "several samples per wake-up (a waitable that drains the reader), the EventsExecutor once "
-    "its raw keep-all issue is fixed, or the C++ rosbag2 recorder. In the quick run (2000 "
-    "messages) the DDS history absorbs the burst, so its acked rate is much higher.",
-    "**Realtime:** the plant's rclpy timer at 1-2 kHz runs in a Python process competing with "
-    "3 other nodes and the probe for 2 cores; the achieved rate falls short and the jitter "
-    "p99 is far above 20% of the period. A fix needs a dedicated core (taskset/SCHED_FIFO) or "
-    "a C++ plant timer; at these loads Python timers cannot hold 0.2 ms p99.",
+    "**Offline loop (profile of the 0.3 s PID step, ~5 ms):** the law's update is about a third "
+    "(Pid._step and the finiteness/snapshot bookkeeping of ControlLaw.update), Plant.sample a "
+    "fifth, the loop's own bookkeeping a fifth, the exact step (`phi @ x + gamma @ u`, one "
+    "product per period since level-0 Coulomb elements no longer force substeps) under a "
+    "tenth; plant build and set-up ~0.25 ms. Fixed in this suite's history: the linear fast "
+    "path of ExactStepper (2.9x on the ARSMC run), read-only cached equations, an O(1) check "
+    "for due events (Schedule.due scanned its list every step) and index-based samples "
+    "(5.4 -> 4.9 ms on the PID run).",
+    "**OpenBLAS threads:** with the default thread pool on this loaded 2-core machine one scipy "
+    "expm of a 4x4 matrix took 2.4 ms instead of 12 µs (build_plant 21 ms instead of "
+    "0.85 ms); the suite pins OPENBLAS_NUM_THREADS=1 for its own process.",
+    "**python-control** runs the same discrete loop through its nlsys machinery, 1.1-2.4x "
+    "slower than the project's loop at the same (exact) accuracy.",
+    "**Batch (servo_sim.batch):** ~0.35 ms per step for N = 1000 (3 einsums over the stacked "
+    "maps plus ~40 vector operations of the law), i.e. ~0.35 µs per set and step against "
+    "~16 µs in the single loop. What kept the ratio under 20x was set-up: comparing the sets' "
+    "references by dumping each to YAML (0.3 s for 1000 sets), a sympy `subs` of the friction "
+    "level per new parameter set (0.6 ms each, now compiled once like the matrices), identical "
+    "plant sets of a gain sweep derived once each, and copying 1.2 GB of outputs into "
+    "set-major order at the end (now transposed views).",
+    "**Lockstep through ROS (profiles and per-process CPU, 10^4 ARSMC steps):** one DDS "
+    "publish costs ~0.1 ms here, mostly the wake-up of the receiving process on 2 shared "
+    "cores. Per step the graph used 1.2 ms of CPU: plant 0.40 ms (5 publishes), controller "
+    "0.37 ms, reference 0.23 ms, recorder 0.21 ms, against 2 messages per round trip in the "
+    "ping-pong. Done in the project: the controller's 7 signal topics became one "
+    "`/<node>/signals` message (per-signal topics on request), the reference generator "
+    "answers one step ahead (off the critical path), the plant publishes what the "
+    "controllers wait for first, the recorder drains bursts instead of one executor round per "
+    "message (its CPU per step 0.55 -> 0.16 ms), 17% -> 33-38% of the bare round trip and "
+    "0.35x -> 1.1x real time. What limits the rest: the five plant topics are the documented "
+    "contract (a combined state message would break it), and each message's cost is rclpy's "
+    "Python layer plus Fast DDS on two cores shared by four processes; 60% would need C++ "
+    "nodes or composition in one process (rclpy has no intra-process transport).",
+    "**Start-up and shutdown of a run** (the scaling intercept a, 8 s before): a finished "
+    "node waited up to Fast DDS's 3 s heartbeat period for its last acknowledgements "
+    "(config/fastdds.xml sets 50 ms), and the controllers imported matplotlib, sympy and "
+    "scipy.optimize they never use (now lazy). A 10-step ARSMC run through ROS: 7-10 s -> "
+    "2.8 s.",
+    "**Recorder:** one rclpy executor round per message capped it at ~2.5k msg/s; taking every "
+    "queued message after each wake-up (motor_sim.ros.take.queued) and pausing 2 ms between "
+    "bursts gives ~30k msg/s acked with none lost. The bare rosbags writer is in-process and "
+    "has no DDS to drain, so it stays faster.",
+    "**Realtime:** the plant steps at absolute deadlines (a periodic rclpy timer drifted and "
+    "skipped ticks: 694-868 Hz achieved at 1 kHz), the drivers answer only the newest state "
+    "(state->command latency p99 from ~60-150 ms to a few ms) and the watchdog starts with "
+    "the first step. The remaining jitter is the scheduling of five Python processes on two "
+    "cores: with the normal scheduler p99 stays above the period; SCHED_FIFO "
+    "(`realtime_priority`, as pendulum_control uses) for the plant and the probe is the fix "
+    "in the project's power, an isolated core (isolcpus) or an RT kernel the rest.",
 ]

@@ -17,7 +17,7 @@ import numpy as np
 from bench.common import EXPERIMENTS, Row, Section
 from bench.ros_common import executor_env, helper, result_line, ros_run
 from servo_sim.experiment import load_experiment
-from servo_sim.isolation import reserve_domain
+from servo_sim.isolation import DomainReservation, reserve_domain
 from servo_sim.run import RunError
 
 
@@ -49,13 +49,20 @@ def run(quick: bool) -> Section:
     sec = Section("realtime", "4. Realtime mode (plant on a wall-clock timer)")
     exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
     duration = 1.0 if quick else 3.0
-    for rate in (1000, 2000):
+    fifo = FIFO_PRIORITY if _fifo_permitted() else 0
+    for rate, priority in ((1000, 0), (2000, 0), *(((1000, fifo), (2000, fifo)) if fifo else ())):
+        key = f"{rate}Hz" + (f"_fifo{priority}" if priority else "")
+        label = f"arsmc_motor realtime {rate} Hz, {duration:g} s" + (
+            f", SCHED_FIFO {priority} (plant and probe)" if priority else ""
+        )
         try:
-            _one(sec, exp, rate, duration)
+            _one(sec, exp, rate, duration, priority, key, label)
         except Exception as err:
-            sec.raw[f"{rate}Hz"] = {"error": f"{type(err).__name__}: {err}"[:400]}
-            sec.rows.append(Row(f"arsmc_motor realtime {rate} Hz, {duration:g} s", "failed",
-                                "—", "—", f"{type(err).__name__}: {err}"[:200]))  # fmt: skip
+            sec.raw[key] = {"error": f"{type(err).__name__}: {err}"[:400]}
+            sec.rows.append(Row(label, "failed", "—", "—",
+                                f"{type(err).__name__}: {err}"[:200]))  # fmt: skip
+    if not fifo:
+        sec.notes.append("SCHED_FIFO is not permitted here, so only the normal scheduler ran.")
     sec.notes.append(
         "Jitter = |interval between consecutive /joint_states arrivals at the probe - period|, "
         "first 10% dropped; it includes the probe's own scheduling (a Python process on the "
@@ -64,7 +71,24 @@ def run(quick: bool) -> Section:
     return sec
 
 
-def _one(sec: Section, exp, rate: int, duration: float) -> None:
+FIFO_PRIORITY = 80
+
+
+def _fifo_permitted() -> bool:
+    """Whether this process may use SCHED_FIFO (root or CAP_SYS_NICE / an rtprio limit)."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+    except OSError:
+        return False
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return True
+
+
+def _one(
+    sec: Section, exp, rate: int, duration: float, priority: int, key: str, label: str
+) -> None:
     period = 1.0 / rate
     with reserve_domain() as domain:
         domain_id = domain.domain_id
@@ -73,26 +97,28 @@ def _one(sec: Section, exp, rate: int, duration: float) -> None:
         env = reserve_env(domain_id)
         ready = Path(tmp) / "ready"
         probe = helper("probe", env, "--out", str(out), "--idle", "2.0", "--limit",
-                       str(duration + 25.0), "--ready", str(ready))  # fmt: skip
+                       str(duration + 25.0), "--ready", str(ready),
+                       "--priority", str(priority))  # fmt: skip
         deadline = time.monotonic() + 30.0
         while not ready.exists() and time.monotonic() < deadline and probe.poll() is None:
             time.sleep(0.05)
         try:
             run_info = ros_run(exp, "events", duration, timing_mode="realtime",
-                               period=period, _domain_id=domain_id)  # fmt: skip
+                               period=period, realtime_priority=priority,
+                               _domain_id=domain_id)  # fmt: skip
         except RunError as err:  # the probe's data still tell the timing story
             run_info = {"failure": str(err)[:400]}
         result_line(probe, timeout=60.0)
         data = json.loads(out.read_text())
     st = _stats(data["states"], data["commands"], period)
     st["run"] = run_info
-    sec.raw[f"{rate}Hz"] = st
+    sec.raw[key] = st
     ok = st["jitter_p99_s"] <= 0.2 * period
     failure = run_info.get("failure")
     if failure:
-        sec.findings.append(f"Realtime {rate} Hz run failed: {failure.split(': [')[0]}")
+        sec.findings.append(f"{label}: run failed: {failure.split(': [')[0]}")
     sec.rows.append(
-        Row(f"arsmc_motor realtime {rate} Hz, {duration:g} s",
+        Row(label,
             f"{st['rate_hz']:.0f} Hz achieved; jitter p50/p99/max "
             f"{st['jitter_p50_s'] * 1e6:.0f}/{st['jitter_p99_s'] * 1e6:.0f}/"
             f"{st['jitter_max_s'] * 1e6:.0f} µs",
@@ -106,12 +132,4 @@ def _one(sec: Section, exp, rate: int, duration: float) -> None:
 
 def reserve_env(domain_id: int) -> dict[str, str]:
     """The environment of a run in ``domain_id`` (as run_experiment gives its nodes)."""
-    import os
-
-    env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    env.pop("ROS_STATIC_PEERS", None)
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+    return DomainReservation(domain_id, None).environment()

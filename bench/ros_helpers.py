@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -22,6 +23,7 @@ from motor_sim import topics
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.executors import executor_kind, make_executor
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
+from motor_sim.ros.take import queued
 
 PING, PONG = "/bench/ping", "/bench/pong"
 
@@ -87,7 +89,9 @@ def pong() -> dict:
     return {"event": "pong", "n": state["n"]}
 
 
-def probe(out: str, idle: float, limit: float = 120.0, ready: str = "") -> dict:
+def probe(out: str, idle: float, limit: float = 120.0, ready: str = "", priority: int = 0) -> dict:
+    if priority:  # measure at the plant's priority, or the probe's own latency dominates
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
     node = Node("bench_probe")
     states: dict[int, float] = {}
     commands: dict[int, float] = {}
@@ -99,10 +103,12 @@ def probe(out: str, idle: float, limit: float = 120.0, ready: str = "") -> dict:
     def on_command(msg) -> None:
         commands.setdefault(messages.stamp_ns(msg.header.stamp), clock())
 
-    node.create_subscription(messages.JointState, topics.JOINT_STATES, on_state, qos.LOCKSTEP)
-    node.create_subscription(
-        messages.Vector3Stamped, topics.VOLTAGE_COMMAND, on_command, qos.LOCKSTEP
-    )
+    subs = [
+        (node.create_subscription(messages.JointState, topics.JOINT_STATES, on_state,
+                                  qos.LOCKSTEP), on_state),
+        (node.create_subscription(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, on_command,
+                                  qos.LOCKSTEP), on_command),
+    ]  # fmt: skip
     executor = make_executor(node.context)
     executor.add_node(node)
     if ready:
@@ -113,6 +119,9 @@ def probe(out: str, idle: float, limit: float = 120.0, ready: str = "") -> dict:
     try:
         while rclpy.ok() and time.monotonic() < give_up:
             executor.spin_once(timeout_sec=0.05)
+            for sub, callback in subs:  # whatever queued meanwhile, stamped as it is taken
+                for msg in queued(sub):
+                    callback(msg)
             if len(states) != last_count:
                 last_count, last_change = len(states), time.monotonic()
             elif last_count and time.monotonic() - last_change > idle:
@@ -158,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topic", default=topics.TACH_VOLTAGE)
     parser.add_argument("--ready", default="", help="probe: file to create once subscribed")
     parser.add_argument("--limit", type=float, default=120.0, help="probe: give up after s")
+    parser.add_argument("--priority", type=int, default=0, help="probe: SCHED_FIFO priority")
     args = parser.parse_args(argv)
     rclpy.init(signal_handler_options=SignalHandlerOptions.ALL)
     try:
@@ -166,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.mode == "pong":
             result = pong()
         elif args.mode == "probe":
-            result = probe(args.out, args.idle, args.limit, args.ready)
+            result = probe(args.out, args.idle, args.limit, args.ready, args.priority)
         else:
             result = publish(args.n, args.topic)
     finally:

@@ -35,6 +35,7 @@ BAD_PLANT_VALUES = {
     "voltage_max:=0.0": ("voltage_max", "0.0", "(0.0, 1000000.0]"),
     "timing_mode:=fast": ("timing_mode", "'fast'", "['lockstep', 'realtime']"),
     "substeps:=0": ("substeps", "0", "Min: 1"),
+    "realtime_priority:=100": ("realtime_priority", "100", "Max: 99"),
 }
 
 

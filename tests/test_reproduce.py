@@ -14,8 +14,9 @@ from servo_sim.reproduce import FIGURES, reproduce
 
 @pytest.fixture(scope="module")
 def rep(tmp_path_factory):
-    return reproduce(tmp_path_factory.mktemp("rep") / "out", in_process=True, quick=True,
-                     progress=False)
+    return reproduce(
+        tmp_path_factory.mktemp("rep") / "out", in_process=True, quick=True, progress=False
+    )
 
 
 def test_every_figure_is_written_and_not_blank(rep) -> None:
@@ -47,8 +48,10 @@ def test_fig11_is_the_error_phase_portrait(rep) -> None:
 
 
 def test_fig15_and_fig18_show_the_control_and_its_parts(rep) -> None:
-    for fig, scenario in (("fig15_arsmc_control.png", "arsmc_general"),
-                          ("fig18_arsmc_motor_control.png", "arsmc_motor")):
+    for fig, scenario in (
+        ("fig15_arsmc_control.png", "arsmc_general"),
+        ("fig18_arsmc_motor_control.png", "arsmc_motor"),
+    ):
         data = rep.figures[fig].axes_data
         run = rep.runs[scenario][0]
         u = next(v for k, v in data["u"].items() if k.endswith("/voltage"))
@@ -73,8 +76,9 @@ def test_claims_are_judged_on_the_runs(rep) -> None:
     overshoot = next(c for c in rep.claims if c.figure == "Fig 10")
     from servo_sim.metrics import compute_metrics
 
-    measured = [compute_metrics(r.table, r.info)["overshoot"] or 0.0
-                for r in rep.runs["pid_speed_ki_sweep"]]
+    measured = [
+        compute_metrics(r.table, r.info)["overshoot"] or 0.0 for r in rep.runs["pid_speed_ki_sweep"]
+    ]
     assert overshoot.holds == all(b > a for a, b in itertools.pairwise(measured))
     assert overshoot.holds
     assert all(c.holds for c in rep.claims), [c for c in rep.claims if not c.holds]

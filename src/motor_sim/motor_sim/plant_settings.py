@@ -66,8 +66,17 @@ SETTINGS: tuple[Setting, ...] = (
         "timing_mode",
         "lockstep",
         "lockstep: wait for the command of each step; realtime: "
-        "wall-clock timer with the latest command held.",
+        "one step per period of wall-clock time with the latest command held.",
         choices=("lockstep", "realtime"),
+    ),
+    Setting(
+        "realtime_priority",
+        0,
+        "realtime only: run the plant's loop with SCHED_FIFO at this priority (1-99, as "
+        "pendulum_control does; needs CAP_SYS_NICE or an rtprio limit); 0 keeps the normal "
+        "scheduler.",
+        0,
+        99,
     ),
     Setting("duration", 0.0, "Simulated time to run in s; 0 runs until stopped.", 0.0, 1e7),
     Setting(

@@ -61,6 +61,7 @@ from motor_sim.ros.reports import (
     parse_report,
     summed_counts,
 )
+from motor_sim.ros.take import queued
 from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
 
 TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
@@ -177,7 +178,7 @@ class Recorder(Node):
         self.reports: dict[str, dict[str, int]] = {}
         self.clock_ns = 0
         self.done: Future = Future()
-        self._data: list[tuple[Any, type, Callable[[bytes], None]]] = []
+        self._data: list[tuple[Any, Callable[[bytes], None]]] = []
         self._deadline: float | None = None
         self._writer: Writer | None = Writer(
             output,
@@ -286,7 +287,7 @@ class Recorder(Node):
             self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
             return
         sub = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
-        self._data.append((sub.handle, sub.msg_type, callback))
+        self._data.append((sub, callback))
 
     def drain(self) -> int:
         """Record every message already queued on the data topics; returns how many.
@@ -295,11 +296,10 @@ class Recorder(Node):
         so a burst of messages costs one wake-up instead of one each (a wake-up rebuilds the
         wait set in Python, which at lockstep rates cost more than the writing)."""
         taken = 0
-        for handle, msg_type, record in self._data:
-            with handle:
-                while (item := handle.take_message(msg_type, True)) is not None:
-                    record(item[0])
-                    taken += 1
+        for subscription, record in self._data:
+            for data in queued(subscription):
+                record(data)
+                taken += 1
         return taken
 
     def _on_report(self, conn: Any, data: bytes) -> None:

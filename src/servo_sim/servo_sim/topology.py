@@ -93,7 +93,10 @@ def node_parameters(
             "profile": yaml_text(exp.voltage_spec),
             "wait_for_subscribers": 2,
         }
+    realtime = exp.plant_settings.timing_mode == "realtime"
     for node, params in nodes.items():
+        if realtime and node != "motor_sim":
+            params["skip_stale_steps"] = True
         if exp.events_for(node) and node != "motor_sim":
             params["events"] = to_parameter(exp.events_for(node))
     recorded = recorded_topics(exp, plant_outputs)

@@ -4,6 +4,11 @@ Such a node collects, per step stamp, the inputs it needs from several topics, a
 step once all have arrived, in stamp order. It holds its answers until its outputs are matched
 (so the recorder sees the first one), and when the plant reports that it finished, it publishes
 its own publication report and stops.
+
+In a realtime run the plant does not wait and applies the latest command it received, so an
+answer to an older step only adds delay: with ``skip_stale_steps`` the node answers the newest
+complete step and drops the older ones, and after the plant's report it stops once the
+remaining steps are answered or ``STALE_GRACE`` seconds passed.
 """
 
 from __future__ import annotations
@@ -23,6 +28,10 @@ from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
 from motor_sim.ros.executors import make_executor
 from motor_sim.ros.parameters import apply_event
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
+from motor_sim.ros.take import queued
+
+#: s a skip_stale_steps node waits after the plant's report for the steps still in flight.
+STALE_GRACE = 0.5
 
 
 class LockstepNode(Node):
@@ -44,6 +53,15 @@ class LockstepNode(Node):
             ),
         )
         self.declare_parameter(
+            "skip_stale_steps",
+            False,
+            ParameterDescriptor(
+                description="Answer only the newest complete step and drop older ones "
+                "(realtime runs, where the plant applies the latest command it received).",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
             "events",
             "",
             ParameterDescriptor(
@@ -55,11 +73,16 @@ class LockstepNode(Node):
         self._schedule = Schedule(from_parameter(self.get_parameter("events").value))
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
+        self._skip_stale = self.get_parameter("skip_stale_steps").value
+        self.skipped_steps = 0
+        self._newest_answered = -1
+        self._stop_at: float | None = None
         self.counts: dict[str, int] = {}
         self._gated: list[tuple[Any, int]] = []
         self._publishers_by_topic: dict[str, Any] = {}
         self._required: list[str] = []
         self._input_topics: list[str] = []
+        self._inputs: list[tuple[Any, Callable[[Any], None]]] = []
         self._answered = 0
         self._expected: int | None = None
         self._slots: dict[int, dict[str, Any]] = {}
@@ -92,14 +115,17 @@ class LockstepNode(Node):
 
         def on_msg(msg: Any) -> None:
             ns = messages.stamp_ns(stamp(msg))
+            if ns <= self._newest_answered and self._skip_stale:
+                return  # a newer step was answered already: this one is stale
             slot = self._slots.setdefault(ns, {})
             slot[key] = extract(msg)
             if len(slot) == len(self._required):
                 self._complete.append(ns)
-                if self.ready():
+                if self.ready() and not self._skip_stale:
                     self.flush()
 
-        self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
+        sub = self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
+        self._inputs.append((sub, on_msg))
 
     def add_output(self, msg_type: type, topic: str, primary: bool = False) -> Any:
         """A reliable publisher on ``topic``, counted for the report.
@@ -129,12 +155,21 @@ class LockstepNode(Node):
         return bool(self._complete)
 
     def flush(self) -> None:
-        """Answer every complete step, in stamp order."""
-        for ns in sorted(self._complete):
+        """Answer every complete step, in stamp order (with skip_stale_steps: the newest)."""
+        steps = sorted(self._complete)
+        if self._skip_stale and len(steps) > 1:
+            self.skipped_steps += len(steps) - 1
+            self._answered += len(steps) - 1
+            steps = steps[-1:]
+        for ns in steps:
             self._apply_events(ns)
             self.answer(ns, self._slots.pop(ns))
             self._answered += 1
+            self._newest_answered = ns
         self._complete.clear()
+        if self._skip_stale:
+            for old in [ns for ns in self._slots if ns < self._newest_answered]:
+                del self._slots[old]
         if self._expected is not None and self._answered >= self._expected:
             self.finish()
 
@@ -158,6 +193,8 @@ class LockstepNode(Node):
             return
         from_plant = [counts[t] for t in self._input_topics if t in counts]
         self._expected = min(from_plant) if from_plant else self._answered
+        if self._skip_stale:
+            self._stop_at = time.monotonic() + STALE_GRACE
         if self._complete and self.ready():
             self.flush()
         if self._answered >= self._expected:
@@ -178,9 +215,15 @@ class LockstepNode(Node):
         next_check = time.monotonic()
         while rclpy.ok(context=self.context) and not self.finished:
             executor.spin_once(timeout_sec=0.01)
+            if self._skip_stale:  # everything queued first, so only the newest step is answered
+                for sub, on_msg in self._inputs:
+                    for msg in queued(sub):
+                        on_msg(msg)
             if self.has_pending and self.ready():
                 self.flush()
-            if self.stop_requested:
+            if self.stop_requested or (
+                self._stop_at is not None and time.monotonic() > self._stop_at
+            ):
                 self.finish()
             elif time.monotonic() >= next_check:
                 next_check = time.monotonic() + 0.5

@@ -1,14 +1,15 @@
 """The plant node ``motor_sim``: integrates the motor and publishes its state at simulation time.
 
 Lockstep (default): publish the state of step k, wait for the voltage command stamped with step
-k, advance. Deterministic, and as fast as the loop allows. Realtime: a wall-clock timer advances
-one step per period with the latest command held (zero-order hold).
+k, advance. Deterministic, and as fast as the loop allows. Realtime: one step per period of
+wall-clock time (absolute deadlines) with the latest command held (zero-order hold).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 import time
 
@@ -43,7 +44,14 @@ from motor_sim.ros.parameters import (
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
 
 # Settings that shape the run; changing them mid-run would break the step/stamp contract.
-_STRUCTURAL = ("model_file", "plant_equations", "period", "timing_mode", "events")
+_STRUCTURAL = (
+    "model_file",
+    "plant_equations",
+    "period",
+    "timing_mode",
+    "events",
+    "realtime_priority",
+)
 
 
 def emit_event(event: str, **fields) -> None:
@@ -104,6 +112,8 @@ class MotorSimNode(Node):
             self._pub_events = self._publisher(messages.DiagnosticArray, topics.EVENTS)
         self._last_valid_command = time.monotonic()
         self.finished = False
+        self.late_steps = 0
+        self.realtime_priority_applied = 0
         steps = round(self.settings.duration / self.plant.period)
         self._last_step = steps if self.settings.duration > 0.0 else None
         self._progress_every = max(1, steps // 100) if self._last_step else 1000
@@ -359,14 +369,25 @@ class MotorSimNode(Node):
             self._counts[topics.EVENTS] += 1
 
     def run_realtime(self, executor) -> None:
-        """Advance one step per wall-clock period with the latest command held."""
-        self.publish_sample(self.plant.sample())
+        """Advance one step per wall-clock period with the latest command held.
 
-        def tick() -> None:
-            if self._done() or self.stop_requested:
-                timer.cancel()
-                self.finished = True
-                return
+        Steps are due at absolute times t0 + k period (not a periodic timer, which drifts by
+        each callback's lateness and skips ticks it missed): between them the executor takes
+        commands until the next deadline; a step that is late runs at once, so simulated time
+        stays locked to wall time, and is counted in ``late_steps``.
+        """
+        self._raise_priority()
+        self.publish_sample(self.plant.sample())
+        period = self.plant.period
+        self._last_valid_command = time.monotonic()  # the watchdog starts with the steps
+        due = time.monotonic() + period
+        while rclpy.ok(context=self.context) and not self._done() and not self.stop_requested:
+            remaining = due - time.monotonic()
+            if remaining > 0.0:
+                executor.spin_once(timeout_sec=min(remaining, 0.1))
+                continue
+            if -remaining > period:
+                self.late_steps += 1
             self._apply_events(self.plant.stamp_ns)
             self._apply_pending_changes()
             silent = time.monotonic() - self._last_valid_command
@@ -378,11 +399,24 @@ class MotorSimNode(Node):
                 command = self._latest_command
             self._step(command)
             self.publish_sample(self.plant.sample())
-
-        timer = self.create_timer(self.plant.period, tick)
-        while rclpy.ok(context=self.context) and not self.finished:
-            executor.spin_once(timeout_sec=0.1)
+            due += period
         self.finish()
+
+    def _raise_priority(self) -> None:
+        """SCHED_FIFO for this (the stepping) thread when ``realtime_priority`` asks for it."""
+        priority = self.settings.realtime_priority
+        if priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        except (PermissionError, OSError) as err:
+            self.get_logger().warn(
+                f"realtime_priority {priority}: SCHED_FIFO refused ({err.strerror}); "
+                "running with the normal scheduler"
+            )
+            return
+        self.realtime_priority_applied = priority
+        self.get_logger().info(f"realtime_priority {priority}: stepping with SCHED_FIFO")
 
     def finish(self) -> None:
         """Report what was published, then give reliable subscribers up to 5 s to acknowledge
@@ -398,6 +432,8 @@ class MotorSimNode(Node):
             stopped=self.stop_requested,
             rejected_commands=self.plant.rejected_commands,
             clamped_commands=self.plant.clamped_commands,
+            late_steps=self.late_steps,
+            realtime_priority=self.realtime_priority_applied,
             counts=self._counts,
         )
         publishers = [
