@@ -149,7 +149,10 @@ ANALYSIS: list[str] = [
     "skipped ticks: 694-868 Hz achieved at 1 kHz), the drivers answer only the newest state "
     "(state->command latency p99 from ~60-150 ms to a few ms) and the watchdog starts with "
     "the first step. The remaining jitter is the scheduling of five Python processes on two "
-    "cores: with the normal scheduler p99 stays above the period; SCHED_FIFO "
-    "(`realtime_priority`, as pendulum_control uses) for the plant and the probe is the fix "
-    "in the project's power, an isolated core (isolcpus) or an RT kernel the rest.",
+    "cores: with the normal scheduler p99 is 2-3 periods; SCHED_FIFO (`realtime_priority`, "
+    "as pendulum_control uses) for the plant's stepping thread and the probe brings p50 to "
+    "~0.1 ms and p99 to about one period. The outliers left are deadline misses (a late step "
+    "runs at once, so one interval is long and the next short) while the Fast DDS threads, "
+    "the controller and the recorder run on the normal scheduler; 0.2 ms p99 needs an "
+    "isolated core (isolcpus) or an RT kernel, which this VM does not offer.",
 ]

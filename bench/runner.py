@@ -105,7 +105,7 @@ def render(sections: list[Section], info: dict[str, Any], findings: list[str]) -
         f"- **Command:** `{info['command']}` ({'quick' if info['quick'] else 'full'} suite, "
         f"{info['total_seconds']:.0f} s)",
         "- **Environment:** suite process with OPENBLAS_NUM_THREADS=1 (ROS child processes "
-        "without it); the machine is shared (another session worked in parallel), so absolute "
+        "without it); the machine is a shared VM with noisy neighbours, so absolute "
         "times are noisy and every figure is a ratio against an alternative measured in the "
         "same run.",
         "",
