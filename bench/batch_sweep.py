@@ -62,6 +62,7 @@ def run(quick: bool) -> Section:
         if quick:
             label = label.rsplit(",", 1)[0] + f", {exps[0].duration:g} s"
         idx = list(np.linspace(0, n - 1, n_loop).round().astype(int))
+        simulate(variant(exps[0], plant={"duration": 0.01}))  # imports, compiled model: warm
         t_batch, batch = timed(lambda e=exps: simulate_batch(e))
         t_loop, _ = timed(lambda e=exps, i=idx: [simulate(e[k]) for k in i])
         per_run = t_loop / len(idx)

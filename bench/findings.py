@@ -116,13 +116,16 @@ ANALYSIS: list[str] = [
     "0.85 ms); the suite pins OPENBLAS_NUM_THREADS=1 for its own process.",
     "**python-control** runs the same discrete loop through its nlsys machinery, 1.1-2.4x "
     "slower than the project's loop at the same (exact) accuracy.",
-    "**Batch (servo_sim.batch):** ~0.35 ms per step for N = 1000 (3 einsums over the stacked "
-    "maps plus ~40 vector operations of the law), i.e. ~0.35 µs per set and step against "
-    "~16 µs in the single loop. What kept the ratio under 20x was set-up: comparing the sets' "
-    "references by dumping each to YAML (0.3 s for 1000 sets), a sympy `subs` of the friction "
-    "level per new parameter set (0.6 ms each, now compiled once like the matrices), identical "
-    "plant sets of a gain sweep derived once each, and copying 1.2 GB of outputs into "
-    "set-major order at the end (now transposed views).",
+    "**Batch (servo_sim.batch):** ~0.2 ms per step for N = 1000 (3 einsums over the stacked "
+    "maps, sets on the last axis, plus ~40 vector operations of the law), i.e. ~0.2 µs per "
+    "set and step against ~16 µs in the single loop. What kept the ratio under 20x: set-up "
+    "(comparing the sets' references by dumping each to YAML, 0.3 s for 1000 sets; a sympy "
+    "`subs` of the friction level per new parameter set, 0.6 ms each, now compiled once like "
+    "the matrices; identical plant sets of a gain sweep derived once each) and memory: the "
+    "10 s run writes 1.2 GB of outputs, and the first touch of each 8 KiB row cost ~19 µs in "
+    "two 4 KiB page faults against 1.4 µs for the write (outputs now live in one block advised "
+    "for huge pages: 10 s batch 6.1 -> 2.5 s), plus a final copy into set-major order (now "
+    "transposed views).",
     "**Lockstep through ROS (profiles and per-process CPU, 10^4 ARSMC steps):** one DDS "
     "publish costs ~0.1 ms here, mostly the wake-up of the receiving process on 2 shared "
     "cores. Per step the graph used 1.2 ms of CPU: plant 0.40 ms (5 publishes), controller "

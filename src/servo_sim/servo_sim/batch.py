@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import mmap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -176,6 +177,21 @@ def _plant_set(settings: PlantSettings) -> tuple[Any, np.ndarray, float]:
         raise PlantError(f"initial: {names} do not determine the model's states uniquely")
     voltage_max = settings.voltage_max if settings.saturation_enabled else math.inf
     return eqs, x, float(voltage_max)
+
+
+def _output_block(shape: tuple[int, ...]) -> np.ndarray:
+    """An uninitialised float64 array backed by memory advised for huge pages.
+
+    A 10 s, N = 1000 batch writes ~1.2 GB of outputs; with 4 KiB pages the first touch of each
+    8 KiB row cost ~19 µs here (two page faults) against ~1.4 µs for the write itself, most of
+    the loop's time. Falls back to ``np.empty`` where madvise is not available.
+    """
+    size = math.prod(shape) * 8
+    if size < (64 << 20) or not hasattr(mmap, "MADV_HUGEPAGE"):
+        return np.empty(shape)
+    memory = mmap.mmap(-1, size)
+    memory.madvise(mmap.MADV_HUGEPAGE)
+    return np.frombuffer(memory, dtype=np.float64).reshape(shape)
 
 
 # -- the vectorised laws --
@@ -357,13 +373,14 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     for _ in range(substeps - 1):
         gamma = phi_sub @ gamma + gamma_sub
         phi = phi_sub @ phi
-    # One product per step: [x, v] -> Phi x + Gamma v.
-    step_map = np.ascontiguousarray(np.concatenate([phi, gamma], axis=2))
-    C = np.stack([q.C for q in all_eqs])
-    D = np.stack([q.D for q in all_eqs])
-    x = np.stack([s[1] for s in sets])
-    v = np.zeros((n_sets, n_in + n_nl))
-    v[:, :n_in] = [eqs0.input_defaults.get(name, 0.0) for name in eqs0.input_names]
+    # One product per step: [x, v] -> Phi x + Gamma v. Sets are the last axis throughout the
+    # loop (einsum over contiguous rows is ~3x faster than with the sets first).
+    step_map = np.ascontiguousarray(np.concatenate([phi, gamma], axis=2).transpose(1, 2, 0))
+    C = np.ascontiguousarray(np.stack([q.C for q in all_eqs]).transpose(1, 2, 0))
+    D = np.ascontiguousarray(np.stack([q.D for q in all_eqs]).transpose(1, 2, 0))
+    x = np.ascontiguousarray(np.stack([s[1] for s in sets]).T)
+    v = np.zeros((n_in + n_nl, n_sets))
+    v[:n_in] = np.array([eqs0.input_defaults.get(name, 0.0) for name in eqs0.input_names])[:, None]
     i_volt, i_load = eqs0.input_index("voltage"), eqs0.input_index("load_torque")
     vmax = np.array([s[2] for s in sets])
     rows = {q: eqs0.output_index(q) for q in PLANT_FIELDS if q in eqs0.output_names}
@@ -379,24 +396,25 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
 
     # Time-major while stepping (contiguous row writes), returned as (N, steps + 1) transposed
     # views: copying gigabytes into set-major order cost a fifth of a 10 s, N = 1000 batch.
-    plant_out = {f: np.empty((n, n_sets)) for f in PLANT_FIELDS}
+    block = _output_block((len(PLANT_FIELDS) + 1 + len(law.SIGNALS), n, n_sets))
+    plant_out = dict(zip(PLANT_FIELDS, block, strict=False))
     refs = {q: np.empty(n) for q in ("theta", "omega", "accel")}
-    command = np.empty((n, n_sets))
-    signals = {s: np.empty((n, n_sets)) for s in law.SIGNALS}
+    command = block[len(PLANT_FIELDS)]
+    signals = dict(zip(law.SIGNALS, block[len(PLANT_FIELDS) + 1 :], strict=True))
     load_trace = np.empty(steps) if load_profile is not None else None
     rejected = np.zeros(n_sets, dtype=int)
     clamped = np.zeros(n_sets, dtype=int)
     t_prev = np.zeros(n_sets)
     started = np.zeros(n_sets, dtype=bool)
     nan_row = np.full(n_sets, np.nan)
-    u_in = v[:, :n_in]
+    u_in = v[:n_in]
     for k in range(n):
-        y = np.einsum("kij,kj->ki", C, x) + np.einsum("kij,kj->ki", D, u_in)
+        y = np.einsum("ijk,jk->ik", C, x) + np.einsum("ijk,jk->ik", D, u_in)
         for f in PLANT_FIELDS:
             if f == "voltage":
-                plant_out[f][k] = u_in[:, i_volt]
+                plant_out[f][k] = u_in[i_volt]
             elif f in rows:
-                plant_out[f][k] = y[:, rows[f]]
+                plant_out[f][k] = y[rows[f]]
             else:
                 plant_out[f][k] = nan_row
         t = (k * period_ns) * 1e-9
@@ -411,12 +429,19 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
         )
         dt = np.where(started, t - t_prev, 0.0)
         values = law.step(dt, ok, theta, omega, tach, ref_t)
-        for name, column in signals.items():
-            column[k] = np.where(ok, values[name], np.nan)
-        u_cmd = np.where(ok, values["u"], np.nan)
+        if ok.all():  # the common case: no masking needed
+            for name, column in signals.items():
+                column[k] = values[name]
+            u_cmd = values["u"]
+            t_prev = np.full(n_sets, t)
+            started[:] = True
+        else:
+            for name, column in signals.items():
+                column[k] = np.where(ok, values[name], np.nan)
+            u_cmd = np.where(ok, values["u"], np.nan)
+            t_prev = np.where(ok, t, t_prev)
+            started |= ok
         command[k] = u_cmd
-        t_prev = np.where(ok, t, t_prev)
-        started |= ok
         if k == steps:
             break
         load = 0.0
@@ -425,11 +450,11 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
             load_trace[k] = load
         finite = np.isfinite(u_cmd)
         rejected += ~finite
-        applied = np.where(finite, _clamp(u_cmd, -vmax, vmax), u_in[:, i_volt])
+        applied = np.where(finite, _clamp(u_cmd, -vmax, vmax), u_in[i_volt])
         clamped += finite & (applied != u_cmd)
-        v[:, i_volt] = applied
-        v[:, i_load] = float(load)
-        x = np.einsum("kij,kj->ki", step_map, np.concatenate([x, v], axis=1))
+        v[i_volt] = applied
+        v[i_load] = float(load)
+        x = np.einsum("ijk,jk->ik", step_map, np.concatenate([x, v], axis=0))
     return BatchTrace(
         stamp_ns=np.arange(n, dtype=np.int64) * period_ns,
         plant={f: a.T for f, a in plant_out.items()},
