@@ -15,7 +15,7 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -109,7 +109,8 @@ def probe(out: str, idle: float, limit: float = 120.0, ready: str = "", priority
         (node.create_subscription(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, on_command,
                                   qos.LOCKSTEP), on_command),
     ]  # fmt: skip
-    executor = make_executor(node.context)
+    # The wait-set executor: the probe takes its queues dry by hand (see LockstepNode).
+    executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     if ready:
         with open(ready, "w") as f:

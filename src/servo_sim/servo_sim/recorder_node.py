@@ -331,6 +331,7 @@ class Recorder(Node):
     def _check_finished(self) -> None:
         if self._deadline is None or self.done.done():
             return
+        self.drain()  # count what is queued before judging what is missing
         if not self.missing():
             self.done.set_result("complete")
         elif time.monotonic() >= self._deadline:
@@ -397,6 +398,7 @@ def main(args: list[str] | None = None) -> int:
                 executor.spin_once(timeout_sec=0.1)
                 if recorder.drain():
                     time.sleep(BATCH_PAUSE)
+            recorder.drain()  # what arrived during the last pause goes into the bag too
             if recorder.done.done():
                 reason = recorder.done.result()
         except (KeyboardInterrupt, ExternalShutdownException):

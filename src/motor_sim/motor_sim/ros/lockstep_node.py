@@ -19,6 +19,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from motor_sim import topics
@@ -210,7 +211,14 @@ class LockstepNode(Node):
 
     def spin_until_finished(self) -> None:
         """Spin until the plant's final report arrived."""
-        executor = make_executor(self.context)
+        # Draining the inputs by hand is safe only with the wait-set executor: the EventsExecutor
+        # keeps an event per message it was told about, and with thousands queued (a realtime
+        # backlog) it stops delivering.
+        executor = (
+            SingleThreadedExecutor(context=self.context)
+            if self._skip_stale
+            else make_executor(self.context)
+        )
         executor.add_node(self)
         next_check = time.monotonic()
         while rclpy.ok(context=self.context) and not self.finished:
