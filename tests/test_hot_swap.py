@@ -28,7 +28,8 @@ from servo_sim.paths import config_dir
 
 FIRST = "pid_controller"
 SECOND = "smc_controller"
-DURATION = 2.5  # s of simulated time; the swap is requested once the plant passed SWAP_AFTER
+DURATION = 8.0  # s of simulated time (~8 s of wall time at ~1000 steps/s): room for the
+# parameter client's discovery; the swap is requested once the plant passed SWAP_AFTER
 SWAP_AFTER = 0.6  # s
 
 
