@@ -16,6 +16,7 @@ import numpy as np
 
 from bench.common import EXPERIMENTS, Row, Section
 from bench.ros_common import executor_env, helper, result_line, ros_run
+from motor_sim.scheduling import fifo_permitted
 from servo_sim.experiment import load_experiment
 from servo_sim.isolation import DomainReservation, reserve_domain
 from servo_sim.run import RunError
@@ -49,7 +50,7 @@ def run(quick: bool) -> Section:
     sec = Section("realtime", "4. Realtime mode (plant on a wall-clock timer)")
     exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
     duration = 1.0 if quick else 3.0
-    fifo = FIFO_PRIORITY if _fifo_permitted() else 0
+    fifo = FIFO_PRIORITY if fifo_permitted() else 0
     for rate, priority in ((1000, 0), (2000, 0), *(((1000, fifo), (2000, fifo)) if fifo else ())):
         key = f"{rate}Hz" + (f"_fifo{priority}" if priority else "")
         label = f"arsmc_motor realtime {rate} Hz, {duration:g} s" + (
@@ -72,18 +73,6 @@ def run(quick: bool) -> Section:
 
 
 FIFO_PRIORITY = 80
-
-
-def _fifo_permitted() -> bool:
-    """Whether this process may use SCHED_FIFO (root or CAP_SYS_NICE / an rtprio limit)."""
-    import os
-
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-    except OSError:
-        return False
-    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    return True
 
 
 def _one(

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 
@@ -24,6 +23,7 @@ from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.executors import executor_kind, make_executor
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
 from motor_sim.ros.take import queued
+from motor_sim.scheduling import set_fifo
 
 PING, PONG = "/bench/ping", "/bench/pong"
 
@@ -91,7 +91,7 @@ def pong() -> dict:
 
 def probe(out: str, idle: float, limit: float = 120.0, ready: str = "", priority: int = 0) -> dict:
     if priority:  # measure at the plant's priority, or the probe's own latency dominates
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        set_fifo(priority)
     node = Node("bench_probe")
     states: dict[int, float] = {}
     commands: dict[int, float] = {}

@@ -8,7 +8,6 @@ tests check what holds on any machine.
 from __future__ import annotations
 
 import json
-import os
 from collections import Counter
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
+from motor_sim.scheduling import fifo_permitted
 from servo_sim import cli
 from servo_sim.paths import config_dir
 
@@ -46,15 +46,6 @@ def _stamps(bag: Path) -> dict[str, list[int]]:
                 s = reader.deserialize(raw, connection.msgtype).header.stamp
                 stamps[connection.topic].append(s.sec * 1_000_000_000 + s.nanosec)
     return stamps
-
-
-def _fifo_permitted() -> bool:
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-    except OSError:
-        return False
-    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    return True
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +87,7 @@ def test_realtime_commands_answer_published_states_once(realtime_run) -> None:
 
 def test_realtime_priority_is_applied_or_refused_with_a_warning(realtime_run) -> None:
     finished = _plant_finished(realtime_run)
-    if _fifo_permitted():
+    if fifo_permitted():
         assert finished["realtime_priority"] == 10
     else:
         assert finished["realtime_priority"] == 0

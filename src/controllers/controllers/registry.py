@@ -46,6 +46,14 @@ SIGNAL_NAMES = {
 #: r and y are the reference and the measurement, recorded anyway.
 DEFAULT_SIGNALS = ("e", "e_dot", "p", "i", "d", "s", "J_hat", "u_a", "u_s1", "u_s2")
 
+
+def default_signals(kind: str) -> dict[str, str]:
+    """Law signal -> published name of what a ``kind`` controller publishes by default, in the
+    law's order (the order of the names in ``/<node>/signals``)."""
+    law_cls, _ = law_kind(kind)
+    return {s: SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
+
+
 #: Allowed range of each numeric gain as declared to ROS (the law's own validate() adds the
 #: strict and relational checks: c > 0, u_min < u_max, J_min <= J_hat(0) <= J_max ...).
 GAIN_RANGES = {

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from controllers.registry import DEFAULT_SIGNALS, SIGNAL_NAMES, law_kind
+from controllers.registry import default_signals
 from motor_sim import topics
 from motor_sim.events import to_parameter
 from motor_sim.topics import REFERENCE
@@ -35,8 +35,7 @@ MODULES = {
 
 def published_signals(spec: ControllerSpec) -> dict[str, str]:
     """Law signal -> published name, in message order, of what ``/<node>/signals`` carries."""
-    law_cls, _ = law_kind(spec.kind)
-    return {s: SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
+    return default_signals(spec.kind)
 
 
 def recorded_topics(

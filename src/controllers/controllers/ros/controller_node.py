@@ -18,10 +18,10 @@ from rclpy.parameter import Parameter
 
 from controllers.base import GainError, Measurement, Reference
 from controllers.registry import (
-    DEFAULT_SIGNALS,
     GAIN_RANGES,
     SIGNAL_NAMES,
     default_gains,
+    default_signals,
     gain_descriptions,
     gains_from_parameters,
     law_kind,
@@ -65,7 +65,7 @@ class ControllerNode(LockstepNode):
             )
         self.declare_parameter(
             "signals",
-            [SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS],
+            list(default_signals(kind).values()),
             ParameterDescriptor(
                 description="Internal signals to publish, all in one message per step on "
                 "/<node>/signals.",

@@ -75,7 +75,6 @@ class LockstepNode(Node):
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
         self._skip_stale = self.get_parameter("skip_stale_steps").value
-        self.skipped_steps = 0
         self._newest_answered = -1
         self._stop_at: float | None = None
         self.counts: dict[str, int] = {}
@@ -159,7 +158,6 @@ class LockstepNode(Node):
         """Answer every complete step, in stamp order (with skip_stale_steps: the newest)."""
         steps = sorted(self._complete)
         if self._skip_stale and len(steps) > 1:
-            self.skipped_steps += len(steps) - 1
             self._answered += len(steps) - 1
             steps = steps[-1:]
         for ns in steps:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 
@@ -42,6 +41,7 @@ from motor_sim.ros.parameters import (
     parameter_values,
 )
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
+from motor_sim.scheduling import set_fifo
 
 # Settings that shape the run; changing them mid-run would break the step/stamp contract.
 _STRUCTURAL = (
@@ -408,8 +408,8 @@ class MotorSimNode(Node):
         if priority <= 0:
             return
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        except (PermissionError, OSError) as err:
+            set_fifo(priority)
+        except OSError as err:
             self.get_logger().warn(
                 f"realtime_priority {priority}: SCHED_FIFO refused ({err.strerror}); "
                 "running with the normal scheduler"
