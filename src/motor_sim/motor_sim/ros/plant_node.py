@@ -294,16 +294,18 @@ class MotorSimNode(Node):
         return self._command_for(stamp)
 
     def run_lockstep(self, executor) -> None:
-        """Publish step k, wait for its command, advance; until the duration is reached."""
-        while rclpy.ok(context=self.context) and not self.stop_requested:
-            self.publish_sample(self.plant.sample())
-            if self._done():
-                break
+        """Publish step k, wait for its command, advance; until the duration is reached.
+
+        Every state the plant steps into is published, also when a stop arrives during the
+        step that timed out (so /joint_states always counts steps + 1).
+        """
+        self.publish_sample(self.plant.sample())
+        while rclpy.ok(context=self.context) and not self.stop_requested and not self._done():
             stamp = self.plant.stamp_ns
             self._apply_events(stamp)
             self._apply_pending_changes()
             answer = self._wait_for_command(executor, stamp)
-            if answer is None and self.stop_requested:
+            if answer is None and (self.stop_requested or not rclpy.ok(context=self.context)):
                 break
             if answer is None:
                 answer = ("", self._enter_safe_state())
@@ -314,6 +316,7 @@ class MotorSimNode(Node):
                     del pending[old]
             self._msgs.voltage.header.frame_id = answer[0]
             self._step(answer[1])
+            self.publish_sample(self.plant.sample())
         self.finish()
 
     def _step(self, command: float) -> None:
