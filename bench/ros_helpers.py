@@ -14,13 +14,13 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from motor_sim import topics
 from motor_sim.ros import backpressure, messages, qos
-from motor_sim.ros.executors import executor_kind, make_executor
+from motor_sim.ros.executors import executor_kind, spinning
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
 from motor_sim.ros.take import queued
 from motor_sim.scheduling import set_fifo
@@ -44,26 +44,25 @@ def ping(n: int) -> dict:
     node.create_subscription(
         messages.Vector3Stamped, PONG, lambda m: got.append(int(m.vector.x)), qos.LOCKSTEP
     )
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    if not _wait(executor, lambda: pub.get_subscription_count() >= 1 and
-                 node.count_publishers(PONG) >= 1, 30.0):  # fmt: skip
-        raise RuntimeError("pong not matched within 30 s")
-    msg = messages.Vector3Stamped()
-    t0 = time.perf_counter()
-    for k in range(n):
-        msg.vector.x = float(k)
-        messages.set_stamp(msg.header.stamp, k * 1_000_000)
+    with spinning(node) as executor:
+        if not _wait(executor, lambda: pub.get_subscription_count() >= 1 and
+                     node.count_publishers(PONG) >= 1, 30.0):  # fmt: skip
+            raise RuntimeError("pong not matched within 30 s")
+        msg = messages.Vector3Stamped()
+        t0 = time.perf_counter()
+        for k in range(n):
+            msg.vector.x = float(k)
+            messages.set_stamp(msg.header.stamp, k * 1_000_000)
+            backpressure.publish(pub, msg)
+            deadline = time.monotonic() + 5.0
+            while not got or got[-1] != k:
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"round trip {k} timed out")
+                executor.spin_once(timeout_sec=1.0)
+        elapsed = time.perf_counter() - t0
+        msg.vector.x = -1.0
         backpressure.publish(pub, msg)
-        deadline = time.monotonic() + 5.0
-        while not got or got[-1] != k:
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"round trip {k} timed out")
-            executor.spin_once(timeout_sec=1.0)
-    elapsed = time.perf_counter() - t0
-    msg.vector.x = -1.0
-    backpressure.publish(pub, msg)
-    pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
     return {"event": "pingpong", "n": n, "seconds": elapsed, "rate": n / elapsed,
             "executor": executor_kind()}  # fmt: skip
 
@@ -81,11 +80,10 @@ def pong() -> dict:
         state["n"] += 1
 
     node.create_subscription(messages.Vector3Stamped, PING, on_ping, qos.LOCKSTEP)
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    while rclpy.ok() and not state["done"]:
-        executor.spin_once(timeout_sec=0.1)
-    pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
+    with spinning(node) as executor:
+        while rclpy.ok() and not state["done"]:
+            executor.spin_once(timeout_sec=0.1)
+        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=2.0))
     return {"event": "pong", "n": state["n"]}
 
 
@@ -110,28 +108,27 @@ def probe(out: str, idle: float, limit: float = 120.0, ready: str = "", priority
                                   qos.LOCKSTEP), on_command),
     ]  # fmt: skip
     # The wait-set executor: the probe takes its queues dry by hand (see LockstepNode).
-    executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    if ready:
-        with open(ready, "w") as f:
-            f.write("ready\n")
-    last_count, last_change = 0, time.monotonic()
-    give_up = time.monotonic() + limit
-    try:
-        while rclpy.ok() and time.monotonic() < give_up:
-            executor.spin_once(timeout_sec=0.05)
-            for sub, callback in subs:  # whatever queued meanwhile, stamped as it is taken
-                for msg in queued(sub):
-                    callback(msg)
-            if len(states) != last_count:
-                last_count, last_change = len(states), time.monotonic()
-            elif last_count and time.monotonic() - last_change > idle:
-                break
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    data = {"states": sorted(states.items()), "commands": sorted(commands.items())}
-    with open(out, "w") as f:
-        json.dump(data, f)
+    with spinning(node, "single") as executor:
+        if ready:
+            with open(ready, "w") as f:
+                f.write("ready\n")
+        last_count, last_change = 0, time.monotonic()
+        give_up = time.monotonic() + limit
+        try:
+            while rclpy.ok() and time.monotonic() < give_up:
+                executor.spin_once(timeout_sec=0.05)
+                for sub, callback in subs:  # whatever queued meanwhile, stamped as it is taken
+                    for msg in queued(sub):
+                        callback(msg)
+                if len(states) != last_count:
+                    last_count, last_change = len(states), time.monotonic()
+                elif last_count and time.monotonic() - last_change > idle:
+                    break
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        data = {"states": sorted(states.items()), "commands": sorted(commands.items())}
+        with open(out, "w") as f:
+            json.dump(data, f)
     return {"event": "probe", "states": len(states), "commands": len(commands)}
 
 
@@ -139,22 +136,21 @@ def publish(n: int, topic: str) -> dict:
     node = Node("bench_publisher")
     pub = node.create_publisher(messages.Vector3Stamped, topic, qos.LOCKSTEP)
     report = node.create_publisher(messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS)
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    if not _wait(executor, lambda: pub.get_subscription_count() >= 1 and
-                 report.get_subscription_count() >= 1, 30.0):  # fmt: skip
-        raise RuntimeError("recorder not matched within 30 s")
-    msg = messages.Vector3Stamped()
-    t_first = time.monotonic()
-    for k in range(n):
-        messages.set_stamp(msg.header.stamp, (k + 1) * 1_000_000)
-        msg.vector.x = float(k)
-        backpressure.publish(pub, msg)
-    t_last = time.monotonic()
-    pub.wait_for_all_acked(rclpy.duration.Duration(seconds=120.0))
-    t_acked = time.monotonic()
-    backpressure.publish(report, make_report(node.get_name(), {topic: n}))
-    report.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
+    with spinning(node) as executor:
+        if not _wait(executor, lambda: pub.get_subscription_count() >= 1 and
+                     report.get_subscription_count() >= 1, 30.0):  # fmt: skip
+            raise RuntimeError("recorder not matched within 30 s")
+        msg = messages.Vector3Stamped()
+        t_first = time.monotonic()
+        for k in range(n):
+            messages.set_stamp(msg.header.stamp, (k + 1) * 1_000_000)
+            msg.vector.x = float(k)
+            backpressure.publish(pub, msg)
+        t_last = time.monotonic()
+        pub.wait_for_all_acked(rclpy.duration.Duration(seconds=120.0))
+        t_acked = time.monotonic()
+        backpressure.publish(report, make_report(node.get_name(), {topic: n}))
+        report.wait_for_all_acked(rclpy.duration.Duration(seconds=5.0))
     return {"event": "published", "n": n, "t_first": t_first, "t_last": t_last,
             "t_acked": t_acked}  # fmt: skip
 

@@ -22,8 +22,42 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from process_guard import DEFAULT_DEADLINE, Deadline, descendants, describe, stop_leftovers
 
 DOMAIN_IDS = range(110, 231)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers",
+        f"deadline(seconds): fail the test after this many seconds (default {DEFAULT_DEADLINE:g}), "
+        "naming the processes still running",
+    )
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    """Every test runs under a deadline and must not leave child processes running."""
+    marker = item.get_closest_marker("deadline")
+    deadline = Deadline(float(marker.args[0]) if marker else DEFAULT_DEADLINE, item.nodeid)
+    item.stash[_BEFORE] = descendants()
+    deadline.arm()
+    try:
+        yield
+    finally:
+        deadline.disarm()
+
+
+@pytest.fixture(autouse=True)
+def _no_leftover_processes(request: pytest.FixtureRequest) -> Iterator[None]:
+    """Fail a test that leaves a child process running (the process is killed)."""
+    yield
+    left = stop_leftovers(request.node.stash[_BEFORE])
+    if left:
+        pytest.fail(f"{request.node.nodeid} left processes running (killed): {describe(left)}")
+
+
+_BEFORE = pytest.StashKey[set]()
 VENV_BIN = Path(sys.executable).parent
 LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_ros_domains"
 

@@ -27,6 +27,7 @@ from controllers.registry import (
     law_kind,
 )
 from motor_sim.ros import qos
+from motor_sim.ros.executors import release
 
 GAINS = {"c": 2.0, "k": 3.0, "inertia": 0.5, "u_min": -4.0, "u_max": 4.0}
 STAMP_NS = 7_000_000  # step 7 of a 1 ms run
@@ -98,6 +99,7 @@ def test_one_step_command_and_signals(start_process, rclpy_context, separate, wa
         time.sleep(0.3)
         executor.spin_once(timeout_sec=0.1)
     finally:
+        release(executor, node)
         node.destroy_node()
     assert proc.poll() is None
 

@@ -37,6 +37,7 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
     from sensor_msgs.msg import JointState
 
     from motor_sim.ros import messages, qos
+    from motor_sim.ros.executors import release
 
     args = [sys.executable, "-m", "motor_sim.ros.plant_node", "--ros-args"]
     base = {
@@ -97,6 +98,7 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
         got["events"] = events
         got["stderr"] = proc.stderr.read()
     finally:
+        release(executor, node)
         node.destroy_node()
     return got
 

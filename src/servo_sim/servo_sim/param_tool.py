@@ -188,8 +188,11 @@ class _Session:
     def __exit__(self, *exc: object) -> None:
         import rclpy
 
+        from motor_sim.ros.executors import release
+
         node = getattr(self, "node", None)
         if node is not None:
+            release(self.executor, node)
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import subprocess
@@ -13,6 +12,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from motor_sim import run_events
 
 
 @dataclass
@@ -30,6 +31,8 @@ class NodeProcess:
     events: list[dict] = field(default_factory=list)
     started: float = 0.0
     ended: float | None = None
+    #: the last signal :meth:`stop` had to send (None: it exited by itself)
+    stopped_by: str | None = None
     _threads: list[threading.Thread] = field(default_factory=list)
 
     def start(self) -> None:
@@ -67,12 +70,8 @@ class NodeProcess:
             for line in self.popen.stdout:
                 log.write(line)
                 log.flush()
-                text = line.strip()
-                if text.startswith("{"):
-                    try:
-                        event = json.loads(text)
-                    except json.JSONDecodeError:
-                        continue
+                event = run_events.parse(line)
+                if event is not None:
                     self.events.append(event)
                     if self.on_event is not None:
                         self.on_event(self.name, event)
@@ -114,6 +113,7 @@ class NodeProcess:
             if self.poll() is not None:
                 break
             self.send_signal(sig)
+            self.stopped_by = signal.Signals(sig).name
             self.wait(grace)
         for t in self._threads:
             t.join(timeout=2.0)

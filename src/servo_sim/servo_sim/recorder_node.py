@@ -40,7 +40,7 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -53,6 +53,8 @@ from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
+from motor_sim import run_events
+from motor_sim.ros.executors import spinning
 from motor_sim.ros.reports import (
     REPORT_QOS,
     REPORT_TOPIC,
@@ -359,7 +361,7 @@ class Recorder(Node):
         missing = self.missing()
         missing_reports = sorted(self.wait_for - self.reports.keys())
         return {
-            "event": "recorder_finished",
+            "event": run_events.RECORDER_FINISHED,
             "reason": reason,
             "complete": not missing and not missing_reports,
             "counts": dict(self.counts),
@@ -389,16 +391,15 @@ def main(args: list[str] | None = None) -> int:
             return EXIT_BAD_PARAMETERS
         # The EventsExecutor stops delivering raw keep-all samples here once about 5000 are
         # queued (seen at lockstep rates), so the recorder keeps the SingleThreadedExecutor.
-        executor = SingleThreadedExecutor()
-        executor.add_node(recorder)
         try:
-            # spin_once in a loop rather than spin_until_future_complete, whose per-call
-            # bookkeeping grew the recorder's memory by ~290 bytes per message (1e6-step soak).
-            while rclpy.ok(context=recorder.context) and not recorder.done.done():
-                executor.spin_once(timeout_sec=0.1)
-                if recorder.drain():
-                    time.sleep(BATCH_PAUSE)
-            recorder.drain()  # what arrived during the last pause goes into the bag too
+            with spinning(recorder, "single") as executor:
+                # spin_once in a loop rather than spin_until_future_complete, whose per-call
+                # bookkeeping grew the recorder's memory by ~290 bytes per message (1e6 soak).
+                while rclpy.ok(context=recorder.context) and not recorder.done.done():
+                    executor.spin_once(timeout_sec=0.1)
+                    if recorder.drain():
+                        time.sleep(BATCH_PAUSE)
+                recorder.drain()  # what arrived during the last pause goes into the bag too
             if recorder.done.done():
                 reason = recorder.done.result()
         except (KeyboardInterrupt, ExternalShutdownException):
@@ -406,9 +407,10 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if recorder is not None:
             summary = recorder.close(reason)
+            # The bag is closed: say so before the node is torn down.
+            print(json.dumps(summary), flush=True)
             recorder.destroy_node()
         rclpy.try_shutdown()
-    print(json.dumps(summary), flush=True)
     return EXIT_INCOMPLETE if reason == "timeout" else EXIT_OK
 
 

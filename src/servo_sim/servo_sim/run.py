@@ -12,10 +12,11 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from motor_sim import run_events
 from motor_sim.ros.backpressure import ACK_TIMEOUT
 from motor_sim.ros_params import write_node_parameters
 from servo_sim import run_files
@@ -25,6 +26,15 @@ from servo_sim.processes import NodeProcess
 from servo_sim.progress import Progress
 from servo_sim.split_hosts import SplitHosts
 from servo_sim.topology import MODULES, RECORDER_FINISH_TIMEOUT, RECORDER_NODE, node_parameters
+
+#: s a node may take to exit on its own once the plant finished and the bag is closed (drivers
+#: may still wait up to ACK_TIMEOUT for their report's acknowledgements).
+EXIT_GRACE = ACK_TIMEOUT + 1.0
+#: s the recorder may take, after the plant's final report, to collect every node's report and
+#: close the bag (its own finish timeout, the drivers' acknowledgements, and room to spare).
+BAG_CLOSE_TIMEOUT = RECORDER_FINISH_TIMEOUT + ACK_TIMEOUT + EXIT_GRACE
+#: s between the signals that stop a node which did not exit in its grace.
+STOP_GRACE = 2.0
 
 
 class RunError(RuntimeError):
@@ -95,6 +105,7 @@ def run_experiment(
             for name, module in modules.items()
         }
         interrupted = False
+        supervision = Supervision()
         failure: str | None = None
         previous = signal.getsignal(signal.SIGINT)
 
@@ -106,7 +117,8 @@ def run_experiment(
         try:
             for p in procs.values():
                 p.start()
-            failure = _supervise(procs, wall_timeout, lambda: interrupted, bar)
+            supervision = _supervise(procs, wall_timeout, lambda: interrupted, bar)
+            failure = supervision.failure
         finally:
             _stop(procs, exp.driver_nodes)
             signal.signal(signal.SIGINT, previous)
@@ -125,6 +137,8 @@ def run_experiment(
             interrupted=interrupted,
             failure=failure,
         )
+        summary["stopped_after_finish"] = supervision.stopped_after_finish
+        summary["exit_after_finish_s"] = supervision.exit_after_finish_s
     run_files.write_run_json(out, summary)
     if interrupted:
         raise RunError(f"interrupted: nodes stopped, bag closed at {bag}", exit_code=130)
@@ -147,29 +161,95 @@ def _sim_time(proc: NodeProcess, event: str) -> float | None:
     return found[-1] if found else None
 
 
+@dataclass
+class Supervision:
+    """How the nodes of a run ended: the failure (if any), who had to be stopped, exit times."""
+
+    failure: str | None = None
+    #: nodes that finished their work but did not exit within EXIT_GRACE, and how they ended
+    stopped_after_finish: list[dict[str, Any]] = field(default_factory=list)
+    #: s from the end of the run's work (plant finished, bag closed) to each node's exit
+    exit_after_finish_s: dict[str, float] = field(default_factory=dict)
+
+
+def _has_event(proc: NodeProcess, event: str) -> bool:
+    return any(e.get("event") == event for e in proc.events)
+
+
+def _work_done(procs: dict[str, NodeProcess]) -> bool:
+    """The plant finished and the recorder closed its bag (said so, or exited cleanly)."""
+    plant, recorder = procs["motor_sim"], procs[RECORDER_NODE]
+    return (plant.poll() == 0 or _has_event(plant, run_events.PLANT_FINISHED)) and (
+        recorder.poll() == 0 or _has_event(recorder, run_events.RECORDER_FINISHED)
+    )
+
+
 def _supervise(
     procs: dict[str, NodeProcess], wall_timeout: float | None, interrupted, bar: Progress
-) -> str | None:
-    """Wait until every node finished; on a failure, the message saying who and when."""
+) -> Supervision:
+    """Wait until every node finished; a node still running EXIT_GRACE s after the run's work
+    is done is stopped (SIGINT, SIGTERM, SIGKILL) and named, without failing the run."""
+    result = Supervision()
     deadline = None if wall_timeout is None else time.monotonic() + wall_timeout
     t0 = time.monotonic()
     order = list(procs)
     plant = procs["motor_sim"]
+    done_at: float | None = None
+    plant_done_at: float | None = None
     while True:
         if interrupted():
-            return None
+            return result
         for name in order:
             code = procs[name].poll()
             if code is not None and code != 0:
-                return _failure(procs, name, code, t0)
+                result.failure = _failure(procs, name, code, t0)
+                return result
+        if done_at is None and _work_done(procs):
+            done_at = time.monotonic()
+        if plant_done_at is None and _has_event(plant, run_events.PLANT_FINISHED):
+            plant_done_at = time.monotonic()
+        now = time.monotonic()
+        bag_late = plant_done_at is not None and now > plant_done_at + BAG_CLOSE_TIMEOUT
+        if done_at is None and bag_late:
+            result.failure = (
+                f"node '{RECORDER_NODE}' did not close its bag within "
+                f"{BAG_CLOSE_TIMEOUT:g} s after the plant finished"
+            )
+            return result
         if all(procs[n].poll() == 0 for n in order):
-            return None
+            break
         if deadline is not None and time.monotonic() > deadline:
             running = [n for n in order if procs[n].poll() is None]
-            return f"wall timeout of {wall_timeout} s reached with {', '.join(running)} running"
+            result.failure = (
+                f"wall timeout of {wall_timeout} s reached with {', '.join(running)} running"
+            )
+            return result
+        if done_at is not None and time.monotonic() > done_at + EXIT_GRACE:
+            for name in [n for n in order if procs[n].poll() is None]:
+                result.stopped_after_finish.append(_stop_finished(procs[name]))
+            break
         if plant.poll() is None and _sim_time(plant, "safe_state") is not None:
             bar.update(_sim_time(plant, "safe_state") or 0.0)
         time.sleep(0.05)
+    for name in order:
+        ended = procs[name].ended
+        if done_at is not None and ended is not None:
+            result.exit_after_finish_s[name] = round(max(0.0, ended - done_at), 3)
+    return result
+
+
+def _stop_finished(proc: NodeProcess) -> dict[str, Any]:
+    """Stop a node whose work is done but which did not exit; say which signal ended it."""
+    finished = _has_event(proc, run_events.NODE_FINISHED) or proc.name == RECORDER_NODE
+    proc.stop(grace=STOP_GRACE)
+    how = proc.stopped_by or "nothing (it exited as it was stopped)"
+    print(
+        f"servo-sim run: node '{proc.name}' "
+        + ("finished its work but " if finished else "")
+        + f"did not exit within {EXIT_GRACE:g} s after the run ended: stopped with {how}",
+        file=sys.stderr,
+    )
+    return {"node": proc.name, "signal": how, "finished_work": finished, "grace_s": EXIT_GRACE}
 
 
 def _failure(procs: dict[str, NodeProcess], name: str, code: int, t0: float) -> str:

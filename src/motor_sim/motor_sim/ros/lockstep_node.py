@@ -19,14 +19,13 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from motor_sim import topics
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
-from motor_sim.ros.executors import make_executor
+from motor_sim.ros.executors import spinning
 from motor_sim.ros.parameters import apply_event
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
 from motor_sim.ros.take import queued
@@ -212,28 +211,23 @@ class LockstepNode(Node):
         # Draining the inputs by hand is safe only with the wait-set executor: the EventsExecutor
         # keeps an event per message it was told about, and with thousands queued (a realtime
         # backlog) it stops delivering.
-        executor = (
-            SingleThreadedExecutor(context=self.context)
-            if self._skip_stale
-            else make_executor(self.context)
-        )
-        executor.add_node(self)
-        next_check = time.monotonic()
-        while rclpy.ok(context=self.context) and not self.finished:
-            executor.spin_once(timeout_sec=0.01)
-            if self._skip_stale:  # everything queued first, so only the newest step is answered
-                for sub, on_msg in self._inputs:
-                    for msg in queued(sub):
-                        on_msg(msg)
-            if self.has_pending and self.ready():
-                self.flush()
-            if self.stop_requested or (
-                self._stop_at is not None and time.monotonic() > self._stop_at
-            ):
-                self.finish()
-            elif time.monotonic() >= next_check:
-                next_check = time.monotonic() + 0.5
-                self._check_plant()
+        with spinning(self, "single" if self._skip_stale else None) as executor:
+            next_check = time.monotonic()
+            while rclpy.ok(context=self.context) and not self.finished:
+                executor.spin_once(timeout_sec=0.01)
+                if self._skip_stale:  # everything queued first, so only the newest is answered
+                    for sub, on_msg in self._inputs:
+                        for msg in queued(sub):
+                            on_msg(msg)
+                if self.has_pending and self.ready():
+                    self.flush()
+                if self.stop_requested or (
+                    self._stop_at is not None and time.monotonic() > self._stop_at
+                ):
+                    self.finish()
+                elif time.monotonic() >= next_check:
+                    next_check = time.monotonic() + 0.5
+                    self._check_plant()
 
     def _check_plant(self) -> None:
         """Stop when the plant disappeared (killed): its final report will never come."""

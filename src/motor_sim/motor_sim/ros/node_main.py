@@ -3,6 +3,11 @@
 SIGINT (Ctrl-C) shuts rclpy down at once, as rclpy does. SIGTERM asks the node to stop
 gracefully (``node.stop_requested``): it finishes the current step, publishes its report and
 waits for it to be acknowledged, which is how ``servo-sim run`` stops a run early.
+
+When ``spin`` returns, the node's work is done: it says so on stdout (``node_finished``), so
+``servo-sim run`` can stop a node whose teardown hangs without failing the run. ``spin`` must
+leave its executor through :func:`motor_sim.ros.executors.spinning`, so the node is destroyed
+only once no executor holds it.
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
+
+from motor_sim import run_events
 
 USER_ERROR = 2
 
@@ -31,6 +38,7 @@ def run_node(
         node = build()
         signal.signal(signal.SIGTERM, lambda signum, frame: setattr(node, "stop_requested", True))
         spin(node)
+        run_events.emit(run_events.NODE_FINISHED, node=name)
     except (InvalidParameterValueException, InvalidParameterTypeException, ValueError) as err:
         print(f"{name}: {err}", file=sys.stderr)
         code = USER_ERROR

@@ -7,7 +7,6 @@ wall-clock time (absolute deadlines) with the latest command held (zero-order ho
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -17,7 +16,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from motor_sim import topics
+from motor_sim import run_events, topics
 from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.plant import PlantError, PlantSample
@@ -32,7 +31,7 @@ from motor_sim.plant_settings import (
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
-from motor_sim.ros.executors import make_executor
+from motor_sim.ros.executors import spinning
 from motor_sim.ros.node_main import run_node
 from motor_sim.ros.parameters import (
     apply_event,
@@ -52,11 +51,6 @@ _STRUCTURAL = (
     "events",
     "realtime_priority",
 )
-
-
-def emit_event(event: str, **fields) -> None:
-    """One JSON line on stdout: how the orchestrator follows progress without another subscriber."""
-    print(json.dumps({"event": event, **fields}), flush=True)
 
 
 class MotorSimNode(Node):
@@ -217,7 +211,7 @@ class MotorSimNode(Node):
     def publish_sample(self, sample: PlantSample) -> None:
         """Publish /clock, then the state topics of one step, all stamped with its sim time."""
         if sample.step % self._progress_every == 0:
-            emit_event("progress", t=sample.t, step=sample.step)
+            run_events.emit(run_events.PROGRESS, t=sample.t, step=sample.step)
         m = self._msgs
         m.fill(sample)
         # What the controllers wait on goes first (the reference generator answers /clock one
@@ -354,13 +348,17 @@ class MotorSimNode(Node):
                 f"no valid command for {self.settings.command_timeout} s at step "
                 f"{self.plant.step_index}: safe state ({self.settings.safe_state})"
             )
-            emit_event("safe_state", t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index)
+            run_events.emit(
+                run_events.SAFE_STATE, t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index
+            )
         return self.plant.safe_voltage(self.settings.safe_state)
 
     def _leave_safe_state(self) -> None:
         self.status.safe_active = False
         self.get_logger().info(f"commands resumed at step {self.plant.step_index}")
-        emit_event("commands_resumed", t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index)
+        run_events.emit(
+            run_events.COMMANDS_RESUMED, t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index
+        )
 
     def _apply_events(self, stamp: int) -> None:
         """Apply the plant's events due at this step (swaps, parameters) and record them."""
@@ -427,8 +425,8 @@ class MotorSimNode(Node):
         self.finished = True
         self.publish_diagnostics()
         backpressure.publish(self._pub_report, make_report(self.get_name(), self._counts))
-        emit_event(
-            "plant_finished",
+        run_events.emit(
+            run_events.PLANT_FINISHED,
             t=self.plant.stamp_ns * 1e-9,
             steps=self.plant.step_index,
             command_timeouts=self.status.command_timeouts,
@@ -458,13 +456,12 @@ class MotorSimNode(Node):
 
 
 def _spin(node: MotorSimNode) -> None:
-    executor = make_executor(node.context)
-    executor.add_node(node)
-    node.wait_for_peers(executor)
-    if node.settings.timing_mode == "lockstep":
-        node.run_lockstep(executor)
-    else:
-        node.run_realtime(executor)
+    with spinning(node) as executor:
+        node.wait_for_peers(executor)
+        if node.settings.timing_mode == "lockstep":
+            node.run_lockstep(executor)
+        else:
+            node.run_realtime(executor)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,23 @@
+"""The stress script: short runs in a row beside a CPU hog, every node exits on its own."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "stress_runs.py"
+
+
+@pytest.mark.deadline(240)
+def test_short_runs_in_a_row_beside_a_hog_end_without_stopping_a_node(ros_env) -> None:
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--runs", "3", "--sweeps", "0", "--hog", "--timeout", "60"],
+        capture_output=True, text=True, env=ros_env, timeout=200,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "0 of 3 runs had a node that did not exit on its own" in done.stdout
+    # Every node's exit after the plant finished is reported, each within the grace.
+    assert "motor_sim" in done.stdout and "reference_generator" in done.stdout
