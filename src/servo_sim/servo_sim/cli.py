@@ -14,6 +14,7 @@ from pathlib import Path
 from motor_sim.bondgraph import BondGraphError
 from motor_sim.plant import PlantError
 from servo_sim.bag_reader import BagError
+from servo_sim.foxglove_bridge import BridgeError
 from servo_sim.run_files import OutputError
 from servo_sim.split_hosts import SplitHostsError
 from servo_sim.yaml_source import ConfigError
@@ -30,9 +31,11 @@ def _run_all(
     timeout: float | None,
     domain_id: int | None = None,
     split_hosts: bool = False,
+    foxglove: tuple[int, str] | None = None,
 ) -> list:
     """Run every variant of an experiment file; a sweep writes one run directory per value."""
     from servo_sim.experiment import load_experiments
+    from servo_sim.foxglove_bridge import bridge_observer
     from servo_sim.inprocess import run_in_process
     from servo_sim.run import run_experiment
 
@@ -54,6 +57,7 @@ def _run_all(
                     wall_timeout=timeout,
                     domain_id=domain_id,
                     split_hosts=split_hosts,
+                    observer=None if foxglove is None else bridge_observer(exp, *foxglove),
                 )
             )
     return results
@@ -76,6 +80,8 @@ def _summaries(results: list) -> str:
 def _cmd_run(args: argparse.Namespace) -> int:
     from servo_sim.run import describe_result
 
+    if args.foxglove is not None and args.in_process:
+        raise ValueError("--foxglove serves a ROS run: drop --in-process")
     results = _run_all(
         Path(args.experiment),
         Path(args.out),
@@ -85,6 +91,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         args.timeout,
         args.domain_id,
         args.split_hosts,
+        None if args.foxglove is None else (args.foxglove, args.foxglove_host),
     )
     for result in results:
         print(describe_result(result))
@@ -165,6 +172,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``servo-sim``."""
+    from servo_sim import foxglove_bridge
+
     parser = argparse.ArgumentParser(prog="servo-sim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -188,6 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="ROS domain of the run (default: a free one, reserved for the run)",
     )
+    foxglove_bridge.add_argument(run)
     run.set_defaults(func=_cmd_run)
 
     export = sub.add_parser("export", help="export a bag to CSV, one row per plant step")
@@ -250,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         BondGraphError,
         ValueError,
         SplitHostsError,
+        BridgeError,
     ) as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return USER_ERROR

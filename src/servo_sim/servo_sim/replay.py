@@ -19,6 +19,7 @@ on stderr, nothing published; 130 interrupted (without ``--loop``).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import math
 import sys
@@ -30,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from servo_sim.bag_reader import TYPESTORE, BagError, read_bag
+from servo_sim.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
 INTERRUPTED = 130
@@ -133,6 +135,9 @@ def add_subparser(subparsers: Any) -> None:
         default=None,
         help="ROS domain id (default: ROS_DOMAIN_ID of the environment, else 0)",
     )
+    from servo_sim import foxglove_bridge
+
+    foxglove_bridge.add_argument(p)
     p.set_defaults(func=run)
 
 
@@ -141,15 +146,17 @@ def run(args: argparse.Namespace) -> int:
     try:
         _check_options(args)
         plan = plan_replay(args.bag, args.topics, clock=args.clock)
-        result = replay(
-            plan,
-            rate=args.rate,
-            loop=args.loop,
-            wait_subscribers=args.wait_subscribers,
-            wait_timeout=args.wait_timeout,
-            domain_id=args.domain_id,
-        )
-    except (ReplayError, BagError) as err:
+        with _bridge(args, plan):
+            result = replay(
+                plan,
+                rate=args.rate,
+                loop=args.loop,
+                # The bridge is a subscriber: wait for it, or the first messages go to nobody.
+                wait_subscribers=max(args.wait_subscribers, getattr(args, "foxglove", None) and 1),
+                wait_timeout=args.wait_timeout,
+                domain_id=args.domain_id,
+            )
+    except (ReplayError, BagError, BridgeError) as err:
         print(f"servo-sim replay: {err}", file=sys.stderr)
         return USER_ERROR
     except ReplayStalledError as err:
@@ -159,6 +166,27 @@ def run(args: argparse.Namespace) -> int:
     if result.interrupted and not args.loop:
         return INTERRUPTED
     return 0
+
+
+def _bridge(args: argparse.Namespace, plan: ReplayPlan) -> Any:
+    """The Foxglove bridge of ``--foxglove`` over the replayed topics, else nothing."""
+    from servo_sim.foxglove_bridge import FoxgloveBridge, announce
+
+    if getattr(args, "foxglove", None) is None:
+        return contextlib.nullcontext()
+    topics = dict(plan.topics)
+    topics.setdefault("/clock", "rosgraph_msgs/msg/Clock")
+    bridge = FoxgloveBridge(
+        args.foxglove, args.foxglove_host, topics=topics, domain_id=args.domain_id
+    )
+
+    @contextlib.contextmanager
+    def announced() -> Iterator[FoxgloveBridge]:
+        with bridge:
+            announce(bridge)
+            yield bridge
+
+    return announced()
 
 
 def _check_options(args: argparse.Namespace) -> None:

@@ -12,6 +12,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -53,11 +54,19 @@ def run_experiment(
     wall_timeout: float | None = None,
     domain_id: int | None = None,
     split_hosts: bool = False,
+    observer: Callable[[int], AbstractContextManager] | None = None,
 ) -> RunResult:
-    """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure."""
+    """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure.
+
+    ``observer(domain_id)`` gives a context entered before the nodes start and left after they
+    stopped, for one more subscriber of every topic (the lab's live view, the Foxglove bridge);
+    the nodes wait for it as for the recorder.
+    """
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
-    params = node_parameters(exp, bag, run_files.plant_outputs(exp))
+    params = node_parameters(
+        exp, bag, run_files.plant_outputs(exp), observers=0 if observer is None else 1
+    )
     (out / "params").mkdir()
     (out / "logs").mkdir()
     for node, values in params.items():
@@ -103,12 +112,16 @@ def run_experiment(
             interrupted = True
 
         signal.signal(signal.SIGINT, on_sigint)
+        watching = observer(domain.domain_id) if observer is not None else nullcontext()
         try:
-            for p in procs.values():
-                p.start()
-            failure = _supervise(procs, wall_timeout, lambda: interrupted, bar)
+            with watching:
+                for p in procs.values():
+                    p.start()
+                try:
+                    failure = _supervise(procs, wall_timeout, lambda: interrupted, bar)
+                finally:
+                    _stop(procs, exp.driver_nodes)
         finally:
-            _stop(procs, exp.driver_nodes)
             signal.signal(signal.SIGINT, previous)
             bar.close()
             if hosts is not None:

@@ -65,17 +65,21 @@ def recorded_topics(
 
 
 def node_parameters(
-    exp: Experiment, bag: Path, plant_outputs: tuple[str, ...]
+    exp: Experiment, bag: Path, plant_outputs: tuple[str, ...], observers: int = 0
 ) -> dict[str, dict[str, Any]]:
-    """Parameters of every node of the run (what ``DIR/params/<node>.yaml`` holds)."""
+    """Parameters of every node of the run (what ``DIR/params/<node>.yaml`` holds).
+
+    ``observers`` subscribers of every topic besides the recorder (a live view, a bridge) are
+    waited for too, so one of them matched early cannot stand in for a missing controller.
+    """
     plant = dict(exp.plant_params)
     plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
     # /joint_states goes to the recorder and to the voltage source or every controller.
-    plant["wait_for_subscribers"] = 1 + (len(exp.controllers) if exp.closed_loop else 1)
+    plant["wait_for_subscribers"] = 1 + observers + (len(exp.controllers) if exp.closed_loop else 1)
     # /clock goes to the recorder and, in closed loop, to the reference generator.
-    plant["wait_for_clock_subscribers"] = 2 if exp.closed_loop else 1
+    plant["wait_for_clock_subscribers"] = (2 if exp.closed_loop else 1) + observers
     tach_fed = [c for c in exp.controllers if c.gains.get("feedback") == "tach_voltage"]
-    plant["wait_for_tach_subscribers"] = 1 + len(tach_fed)
+    plant["wait_for_tach_subscribers"] = 1 + len(tach_fed) + observers
     nodes: dict[str, dict[str, Any]] = {"motor_sim": plant}
     if exp.closed_loop:
         assert exp.reference is not None
@@ -83,14 +87,14 @@ def node_parameters(
             "profile": exp.reference.text,
             "quantity": exp.reference.quantity,
             "duration": exp.duration,
-            "wait_for_subscribers": len(exp.controllers) + 1,
+            "wait_for_subscribers": len(exp.controllers) + 1 + observers,
         }
         for spec in exp.controllers:
-            nodes[spec.node] = {**spec.gains, "wait_for_subscribers": 2}
+            nodes[spec.node] = {**spec.gains, "wait_for_subscribers": 2 + observers}
     else:
         nodes["voltage_source"] = {
             "profile": yaml_text(exp.voltage_spec),
-            "wait_for_subscribers": 2,
+            "wait_for_subscribers": 2 + observers,
         }
     realtime = exp.plant_settings.timing_mode == "realtime"
     for node, params in nodes.items():

@@ -1,0 +1,433 @@
+"""``--foxglove [PORT]``: a Foxglove WebSocket server beside a run or a replay.
+
+There is no ``foxglove_bridge`` among the PyPI ROS wheels, so this is a small one on
+``foxglove-sdk``: every topic of the ROS domain is forwarded as the raw CDR bytes the
+publisher sent, on a channel whose schema is the message definition (``ros2msg``, the text
+MCAP files carry); ``/clock`` drives the server's time; the parameters of the run's nodes
+are offered as ``/<node>.<name>`` with get and set, a set going through the node's own
+validation exactly as ``servo-sim param set`` does (a refusal comes back as a status message
+with the node's reason, the old value staying).
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from servo_sim.paths import config_dir
+
+DEFAULT_PORT = 8765
+LOOPBACK = "127.0.0.1"
+#: Seconds a parameter request waits for the node's answer.
+PARAMETER_TIMEOUT = 5.0
+#: Seconds between two looks at the graph for topics not yet forwarded.
+DISCOVERY_PERIOD = 0.5
+#: Topics not forwarded: ROS's own logging and parameter traffic.
+IGNORED_TOPICS = ("/rosout", "/parameter_events")
+LAYOUT_DIR = "foxglove"
+
+
+class BridgeError(RuntimeError):
+    """The bridge could not start (port in use) or a client it waited for never came."""
+
+
+def layout_files() -> list[Path]:
+    """The shipped Foxglove layouts (``config/foxglove/*.json``)."""
+    return sorted((config_dir() / LAYOUT_DIR).glob("*.json"))
+
+
+def message_definition(msgtype: str) -> str:
+    """The ``ros2msg`` definition of ``pkg/msg/Type`` with its dependencies (as in MCAP)."""
+    from servo_sim.bag_writer import TYPESTORE
+
+    text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
+    return text
+
+
+def warn_if_exposed(host: str, what: str) -> None:
+    """One line on stderr when a server is bound beyond loopback."""
+    if host not in (LOOPBACK, "localhost", "::1"):
+        print(
+            f"warning: {what} listens on {host}: anyone who can reach this machine can watch "
+            "the run and change its parameters",
+            file=sys.stderr,
+        )
+
+
+class FoxgloveBridge:
+    """Foxglove server and ROS node in one private rclpy context; use as a context manager.
+
+    ``topics`` (topic -> type) are subscribed at once, so a run started afterwards loses no
+    sample; topics appearing later are found by polling the graph. ``wait_for_subscription``
+    makes ``__enter__`` block until a client subscribed to each of those topics (a test, or a
+    user who wants the whole run in the viewer).
+    """
+
+    def __init__(
+        self,
+        port: int = DEFAULT_PORT,
+        host: str = LOOPBACK,
+        topics: dict[str, str] | None = None,
+        parameter_nodes: Iterable[str] = (),
+        domain_id: int | None = None,
+        wait_for_subscription: Iterable[str] = (),
+        wait_timeout: float = 30.0,
+        name: str = "servo-sim",
+    ) -> None:
+        self.port = port
+        self.host = host
+        self.topics = dict(topics or {})
+        self.parameter_nodes = [n.lstrip("/") for n in parameter_nodes]
+        self.domain_id = domain_id
+        self.wait_for_subscription = set(wait_for_subscription)
+        self.wait_timeout = wait_timeout
+        self.name = name
+        self.counts: dict[str, int] = {}
+        self._channels: dict[str, Any] = {}
+        self._subscribed: set[str] = set()
+        self._subscribed_changed = threading.Condition()
+        self._lock = threading.Lock()
+        self._clients: dict[str, Any] = {}
+        self._server: Any = None
+        self._thread: threading.Thread | None = None
+        self._stopping = threading.Event()
+
+    def for_domain(self, domain_id: int) -> FoxgloveBridge:
+        """This bridge on ``domain_id`` (what ``run_experiment``'s observer hook calls)."""
+        self.domain_id = domain_id
+        return self
+
+    # -- lifetime ----------------------------------------------------------------------------------
+    def __enter__(self) -> FoxgloveBridge:
+        import foxglove
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = Context()
+        kwargs: dict[str, Any] = {"context": self.context}
+        if self.domain_id is not None:
+            kwargs["domain_id"] = self.domain_id
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO, **kwargs)
+        try:
+            self.node = rclpy.create_node(
+                "foxglove_bridge", context=self.context, start_parameter_services=False
+            )
+            self.executor = SingleThreadedExecutor(context=self.context)
+            self.executor.add_node(self.node)
+            self._fox_context = foxglove.Context()
+            # Channels first: a client connecting now is told of all of them at once.
+            pending = [self._channel(t, m) for t, m in self.topics.items()]
+            try:
+                self._server = foxglove.start_server(
+                    name=self.name,
+                    host=self.host,
+                    port=self.port,
+                    capabilities=[foxglove.Capability.Parameters, foxglove.Capability.Time],
+                    server_listener=self,
+                    supported_encodings=["cdr"],
+                    context=self._fox_context,
+                    asset_handler=_layout_asset,
+                )
+            except Exception as err:  # foxglove raises its own RuntimeError for a bound port
+                raise BridgeError(
+                    f"--foxglove: cannot listen on {self.host}:{self.port}: {err}"
+                ) from err
+            self.port = self._server.port
+            warn_if_exposed(self.host, "the Foxglove bridge")
+            for args in pending:
+                if args is not None:
+                    self._subscribe(*args)
+            self.node.create_timer(DISCOVERY_PERIOD, self._discover)
+            self._thread = threading.Thread(target=self._spin, name="foxglove-bridge", daemon=True)
+            self._thread.start()
+            self._wait_for_clients()
+        except BaseException:
+            self.__exit__()
+            raise
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import rclpy
+
+        self._stopping.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+        node = getattr(self, "node", None)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    @property
+    def url(self) -> str:
+        """The WebSocket URL a viewer opens."""
+        return f"ws://{self.host}:{self.port}"
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            while not self._stopping.is_set() and self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+
+    def _wait_for_clients(self) -> None:
+        deadline = time.monotonic() + self.wait_timeout
+        with self._subscribed_changed:
+            while not self.wait_for_subscription <= self._subscribed:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    missing = sorted(self.wait_for_subscription - self._subscribed)
+                    raise BridgeError(
+                        f"no Foxglove client subscribed to {', '.join(missing)} "
+                        f"on {self.url} within {self.wait_timeout:g} s"
+                    )
+                self._subscribed_changed.wait(min(remaining, 0.1))
+
+    # -- topics ------------------------------------------------------------------------------------
+    def _forward(self, topic: str, msgtype: str) -> None:
+        """A channel for ``topic`` and a raw subscription logging into it."""
+        args = self._channel(topic, msgtype)
+        if args is not None:
+            self._subscribe(*args)
+
+    def _channel(self, topic: str, msgtype: str) -> tuple[str, str, Any] | None:
+        """The Foxglove channel of ``topic`` (None if it exists or is not forwarded)."""
+        import foxglove
+
+        if topic in self._channels or topic in IGNORED_TOPICS:
+            return None
+        schema = foxglove.Schema(
+            name=msgtype, encoding="ros2msg", data=message_definition(msgtype).encode()
+        )
+        channel = foxglove.Channel(
+            topic, schema=schema, message_encoding="cdr", context=self._fox_context
+        )
+        self._channels[topic] = channel
+        self.counts[topic] = 0
+        return topic, msgtype, channel
+
+    def _subscribe(self, topic: str, msgtype: str, channel: Any) -> None:
+        """A raw subscription of ``topic`` logging the CDR bytes into ``channel``."""
+        from servo_sim.replay import message_class, qos_for
+
+        is_clock = topic == "/clock"
+
+        def on_message(data: bytes) -> None:
+            now = self._now_ns
+            if is_clock:
+                now = _clock_ns(data)
+                self._now_ns = now
+                self._server.broadcast_time(now)
+            channel.log(bytes(data), log_time=now)
+            self.counts[topic] += 1
+
+        self.node.create_subscription(
+            message_class(msgtype, topic), topic, on_message, qos_for(topic), raw=True
+        )
+
+    _now_ns = 0
+
+    def _discover(self) -> None:
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic not in self._channels and topic not in IGNORED_TOPICS and types:
+                try:
+                    self._forward(topic, types[0])
+                except Exception as err:  # a type without Python classes: say so, go on
+                    self.node.get_logger().warning(f"{topic}: not forwarded ({err})")
+                    self._channels[topic] = None
+
+    # -- ServerListener ----------------------------------------------------------------------------
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        with self._subscribed_changed:
+            self._subscribed.add(channel.topic)
+            self._subscribed_changed.notify_all()
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        return None
+
+    def on_get_parameters(
+        self, client: Any, param_names: list[str], request_id: str | None = None
+    ) -> list[Any]:
+        wanted = _by_node(param_names, self.parameter_nodes)
+        return [p for node, names in wanted.items() for p in self._get(node, names)]
+
+    def on_set_parameters(
+        self, client: Any, parameters: list[Any], request_id: str | None = None
+    ) -> list[Any]:
+        import foxglove
+
+        out = []
+        changes: dict[str, list[tuple[str, Any]]] = {}
+        for p in parameters:
+            node, _, name = p.name.lstrip("/").partition(".")
+            if node in self.parameter_nodes and name:
+                changes.setdefault(node, []).append((name, p.get_value()))
+        for node, items in changes.items():
+            for name, value in items:
+                reason = self.set_parameter(node, name, value)
+                if reason is not None:
+                    self._server.publish_status(reason, foxglove.StatusLevel.Warning)
+            out.extend(self._get(node, [name for name, _ in items]))
+        return out
+
+    # -- parameters --------------------------------------------------------------------------------
+    def _client(self, node: str) -> Any:
+        from rclpy.parameter_client import AsyncParameterClient
+
+        with self._lock:
+            if node not in self._clients:
+                self._clients[node] = AsyncParameterClient(self.node, f"/{node}")
+            return self._clients[node]
+
+    def _call(self, future: Any) -> Any:
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(PARAMETER_TIMEOUT):
+            return None
+        return future.result()
+
+    def _get(self, node: str, names: list[str] | None) -> list[Any]:
+        """Current values of ``names`` (all when None) of ``node`` as Foxglove parameters."""
+        from rclpy.parameter import parameter_value_to_python
+
+        client = self._client(node)
+        if not client.services_are_ready():
+            return []
+        if names is None:
+            listed = self._call(client.list_parameters())
+            if listed is None:
+                return []
+            names = sorted(n for n in listed.result.names if n != "use_sim_time")
+        answer = self._call(client.get_parameters(names))
+        if answer is None:
+            return []
+        return [
+            _fox_parameter(f"/{node}.{name}", parameter_value_to_python(v))
+            for name, v in zip(names, answer.values, strict=False)
+            if v.type != 0
+        ]
+
+    def set_parameter(self, node: str, name: str, value: Any) -> str | None:
+        """Set one parameter as ``servo-sim param set`` does; None, or the refusal line."""
+        from rcl_interfaces.msg import ParameterType
+        from rclpy.parameter import Parameter
+
+        from servo_sim.param_tool import format_value
+
+        client = self._client(node)
+        current = self._call(client.get_parameters([name]))
+        if current is None or not current.values or current.values[0].type == 0:
+            return f"{node} has no parameter {name!r}"
+        if current.values[0].type == ParameterType.PARAMETER_DOUBLE and isinstance(value, int):
+            value = float(value)
+        try:
+            param = Parameter(name, value=value)
+        except (TypeError, ValueError) as err:
+            return f"value {value!r} cannot be a parameter value ({err})"
+        result = self._call(client.set_parameters([param]))
+        if result is None:
+            return f"{node} did not answer within {PARAMETER_TIMEOUT:g} s"
+        if result.results[0].successful:
+            return None
+        return f"{node} rejected {name} = {format_value(value)}: {result.results[0].reason}"
+
+
+def _by_node(param_names: list[str], nodes: list[str]) -> dict[str, list[str] | None]:
+    """Requested ``/<node>.<name>`` grouped by node; an empty request means everything."""
+    if not param_names:
+        return dict.fromkeys(nodes)
+    out: dict[str, list[str] | None] = {}
+    for full in param_names:
+        node, _, name = full.lstrip("/").partition(".")
+        if node in nodes and name:
+            names = out.setdefault(node, [])
+            assert names is not None
+            names.append(name)
+    return out
+
+
+def _fox_parameter(name: str, value: Any) -> Any:
+    import foxglove
+
+    if isinstance(value, float):
+        return foxglove.Parameter(name, value=value, type=foxglove.ParameterType.Float64)
+    if isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+        return foxglove.Parameter(name, value=value, type=foxglove.ParameterType.Float64Array)
+    return foxglove.Parameter(name, value=list(value) if isinstance(value, tuple) else value)
+
+
+def _clock_ns(data: bytes) -> int:
+    """Nanoseconds of a CDR ``rosgraph_msgs/Clock`` (4-byte header, int32 sec, uint32 nanosec)."""
+    sec = int.from_bytes(data[4:8], "little", signed=True)
+    nanosec = int.from_bytes(data[8:12], "little")
+    return sec * 1_000_000_000 + nanosec
+
+
+def _layout_asset(uri: str) -> bytes | None:
+    """``layouts/<name>.json``: the shipped Foxglove layouts, for clients that fetch assets."""
+    for path in layout_files():
+        if uri.rstrip("/").endswith(f"layouts/{path.name}"):
+            return path.read_bytes()
+    return None
+
+
+def add_argument(parser: Any) -> None:
+    """``--foxglove [PORT]`` and ``--foxglove-host`` on a subcommand."""
+    parser.add_argument(
+        "--foxglove",
+        nargs="?",
+        type=int,
+        const=DEFAULT_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"serve the run to Foxglove/Lichtblick on ws://{LOOPBACK}:PORT "
+        f"(default port {DEFAULT_PORT})",
+    )
+    parser.add_argument(
+        "--foxglove-host",
+        default=LOOPBACK,
+        help=f"address the Foxglove bridge binds to (default {LOOPBACK}; others warn)",
+    )
+
+
+def announce(bridge: FoxgloveBridge) -> None:
+    """Tell the user where to point the viewer and which layouts to import."""
+    layouts = ", ".join(str(p) for p in layout_files())
+    print(f"Foxglove bridge on {bridge.url} (layouts: {layouts})", file=sys.stderr)
+
+
+def bridge_observer(exp: Any, port: int, host: str = LOOPBACK) -> Any:
+    """``run_experiment``'s observer: a bridge on the run's domain with its topics and nodes."""
+    from servo_sim import run_files
+    from servo_sim.topology import recorded_topics
+
+    def observer(domain_id: int) -> FoxgloveBridge:
+        bridge = _AnnouncedBridge(
+            port,
+            host,
+            topics=recorded_topics(exp, run_files.plant_outputs(exp)),
+            parameter_nodes=["motor_sim", *exp.driver_nodes],
+            domain_id=domain_id,
+        )
+        return bridge
+
+    return observer
+
+
+class _AnnouncedBridge(FoxgloveBridge):
+    """A bridge that says where it listens once it does."""
+
+    def __enter__(self) -> FoxgloveBridge:
+        super().__enter__()
+        announce(self)
+        return self
