@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PACKAGES := src/motor_sim src/controllers src/servo_sim
 DEMO_OUT ?= runs/demo
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench clean browser
 
 setup: $(STAMP)
 
@@ -20,9 +20,15 @@ $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 demo: $(STAMP)
 	$(BIN)/servo-sim demo --out $(DEMO_OUT) --overwrite
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/ruff check src tests scripts bench
 	$(BIN)/python -m pytest -q tests
+
+# The lab's browser tests drive Debian's chromium through Playwright (which cannot download
+# its own browsers here); installed when missing and root, else the tests say what is missing.
+browser:
+	@command -v chromium >/dev/null || [ -n "$$SERVO_SIM_CHROMIUM" ] || [ "$$(id -u)" != 0 ] || \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null)
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests scripts bench

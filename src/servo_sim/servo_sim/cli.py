@@ -238,8 +238,10 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.set_defaults(func=func)
 
     from servo_sim import bench_cli, param_tool, replay
+    from servo_sim.lab import server as lab_server
 
     param_tool.add_subparser(sub)
+    lab_server.add_subparser(sub)
     replay.add_subparser(sub)
     bench_cli.add_subparser(sub)
     return parser

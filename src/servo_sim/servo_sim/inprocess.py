@@ -100,8 +100,10 @@ def run_in_process(
     overwrite: bool = False,
     progress: bool = True,
     on_progress: Callable[[float], None] | None = None,
+    observe: Callable[[int, Trace], None] | None = None,
 ) -> RunResult:
-    """Run ``exp`` in this process into ``out`` (bag and run.json, as a ROS run)."""
+    """Run ``exp`` in this process into ``out`` (bag and run.json, as a ROS run);
+    ``observe`` as in :func:`servo_sim.simulate.simulate`."""
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
     bar = Progress(exp.duration, enabled=progress and on_progress is None, label=exp.name)
@@ -114,7 +116,7 @@ def run_in_process(
             if on_progress is not None:
                 on_progress(t)
 
-    trace = simulate(exp, on_step=on_step)
+    trace = simulate(exp, on_step=on_step, observe=observe)
     bar.close()
     reported = write_trace(exp, trace, bag, run_files.plant_outputs(exp))
     recorded = reported.pop("_recorded")

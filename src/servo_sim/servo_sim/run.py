@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
@@ -55,12 +56,14 @@ def run_experiment(
     domain_id: int | None = None,
     split_hosts: bool = False,
     observer: Callable[[int], AbstractContextManager] | None = None,
+    stop_requested: Callable[[], bool] | None = None,
 ) -> RunResult:
     """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure.
 
     ``observer(domain_id)`` gives a context entered before the nodes start and left after they
     stopped, for one more subscriber of every topic (the lab's live view, the Foxglove bridge);
-    the nodes wait for it as for the recorder.
+    the nodes wait for it as for the recorder. ``stop_requested()`` true stops the run as
+    Ctrl-C does (a caller outside the main thread, where no signal handler can be set).
     """
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
@@ -111,18 +114,28 @@ def run_experiment(
             nonlocal interrupted
             interrupted = True
 
-        signal.signal(signal.SIGINT, on_sigint)
+        in_main = threading.current_thread() is threading.main_thread()
+        if in_main:
+            signal.signal(signal.SIGINT, on_sigint)
+
+        def stopping() -> bool:
+            nonlocal interrupted
+            if stop_requested is not None and stop_requested():
+                interrupted = True
+            return interrupted
+
         watching = observer(domain.domain_id) if observer is not None else nullcontext()
         try:
             with watching:
                 for p in procs.values():
                     p.start()
                 try:
-                    failure = _supervise(procs, wall_timeout, lambda: interrupted, bar)
+                    failure = _supervise(procs, wall_timeout, stopping, bar)
                 finally:
                     _stop(procs, exp.driver_nodes)
         finally:
-            signal.signal(signal.SIGINT, previous)
+            if in_main:
+                signal.signal(signal.SIGINT, previous)
             bar.close()
             if hosts is not None:
                 hosts.__exit__()

@@ -48,8 +48,13 @@ class Trace:
         return len(self.stamp_ns) - 1
 
 
-def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = None) -> Trace:
-    """Run ``exp`` in this process and return its trace."""
+def simulate(
+    exp: Experiment,
+    on_step: Callable[[int, float], None] | None = None,
+    observe: Callable[[int, Trace], None] | None = None,
+) -> Trace:
+    """Run ``exp`` in this process and return its trace; ``observe(k, trace)`` sees step k's
+    values as soon as they are in the trace (a live view)."""
     plant = build_plant(exp.plant_settings)
     steps = exp.steps
     n = steps + 1
@@ -114,6 +119,8 @@ def simulate(exp: Experiment, on_step: Callable[[int, float], None] | None = Non
                     column[k] = values[name]
         if on_step is not None:
             on_step(k, t)
+        if observe is not None:
+            observe(k, trace)
         if k == steps:
             break
         for event in schedules["motor_sim"].due(ns):

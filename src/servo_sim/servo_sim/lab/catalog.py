@@ -1,0 +1,147 @@
+"""What the lab page offers: scenarios, each law's gains and the plant's parameters, with the
+ranges and descriptions the nodes declare, and the nodes' own validation of a change.
+
+A gain is checked as a controller node checks it: first the declared range, with rclpy's
+message, then the law's validation of the whole gain set (``GainError``), so the page
+refuses exactly what ``servo-sim param set`` would, with the same words.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from controllers.base import GainError
+from controllers.registry import (
+    GAIN_RANGES,
+    LAWS,
+    default_gains,
+    gain_descriptions,
+    gains_from_parameters,
+)
+from servo_sim.experiment import Experiment, load_experiments
+from servo_sim.paths import config_dir
+
+#: Scenario file -> the figures it reproduces (the paper's views).
+SCENARIOS = {
+    "open_loop_step.yaml": "open-loop 6 V step",
+    "pid_speed_ki_sweep.yaml": "Figs 10/11: PID speed step",
+    "smc_general.yaml": "Fig 13: SMC, general model",
+    "arsmc_general.yaml": "Figs 14/15: ARSMC, general model",
+    "arsmc_motor.yaml": "Figs 17/18: ARSMC on the DC motor",
+}
+
+
+def scenario_files() -> dict[str, Path]:
+    """Name -> experiment file of the shipped paper scenarios."""
+    base = config_dir() / "experiments"
+    return {name: base / name for name in SCENARIOS if (base / name).is_file()}
+
+
+def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Experiment:
+    """The single run of a scenario; a sweep gives its first value (the lab sweeps by hand)."""
+    values = {**(overrides or {})}
+    runs = load_experiments(path, values)
+    return runs[0]
+
+
+def gain_fields(kind: str) -> list[dict[str, Any]]:
+    """The gains of ``kind`` as page fields: name, default, declared range, description."""
+    texts = gain_descriptions(kind)
+    fields = []
+    for name, default in default_gains(kind).items():
+        low, high = GAIN_RANGES.get(name, (None, None))
+        field: dict[str, Any] = {
+            "name": name,
+            "default": _json(default),
+            "description": texts.get(name, ""),
+            "type": type(default).__name__,
+        }
+        if isinstance(default, float) and low is not None:
+            field["min"], field["max"] = low, high
+        fields.append(field)
+    return fields
+
+
+def plant_fields(exp: Experiment) -> list[dict[str, Any]]:
+    """The plant model's parameters (``model.<name>``) with unit, range and value in ``exp``."""
+    from motor_sim import models
+
+    model = models.load(exp.plant_settings.model_file)
+    fields = []
+    for name, spec in model.parameters.items():
+        value = exp.plant_params.get(f"model.{name}", spec.default)
+        fields.append(
+            {
+                "name": f"model.{name}",
+                "value": float(value),
+                "unit": spec.unit,
+                "description": spec.description,
+                "min": spec.minimum,
+                "max": spec.maximum,
+            }
+        )
+    return fields
+
+
+def describe_scenario(name: str, path: Path) -> dict[str, Any]:
+    """What the page shows of a scenario: its controllers and gains, duration, plant."""
+    exp = load_scenario(path)
+    return {
+        "name": name,
+        "title": SCENARIOS.get(name, name),
+        "file": str(path),
+        "description": exp.description,
+        "duration": exp.duration,
+        "closed_loop": exp.closed_loop,
+        "controllers": [
+            {"kind": c.kind, "node": c.node, "gains": _json(c.gains)} for c in exp.controllers
+        ],
+        "plant": plant_fields(exp),
+    }
+
+
+def controllers() -> dict[str, list[dict[str, Any]]]:
+    """Every law's gain fields, by kind."""
+    return {kind: gain_fields(kind) for kind in LAWS}
+
+
+def check_gain(kind: str, gains: dict[str, Any], name: str, value: Any) -> str | None:
+    """None if ``name = value`` is accepted with the other ``gains``, else the node's reason."""
+    defaults = default_gains(kind)
+    if name not in defaults:
+        return f"{kind}_controller has no parameter {name!r}"
+    if isinstance(defaults[name], float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if isinstance(defaults[name], float) and isinstance(value, float) and name in GAIN_RANGES:
+        reason = _range_reason(name, value, *GAIN_RANGES[name])
+        if reason is not None:
+            return reason
+    proposed = {**defaults, **gains, name: value}
+    try:
+        gains_from_parameters(kind, proposed)
+    except (GainError, TypeError, ValueError) as err:
+        return str(err)
+    return None
+
+
+def _range_reason(name: str, value: float, low: float, high: float) -> str | None:
+    """rclpy's check of a FloatingPointRange (step 0), with its message."""
+    tol = 1e-6  # rclpy's Node.PARAM_REL_TOL
+    if math.isclose(value, low, rel_tol=tol) or math.isclose(value, high, rel_tol=tol):
+        return None
+    if not low < value < high:
+        return f"Parameter {name} out of range Min: {low}, Max: {high}, value: {value}"
+    return None
+
+
+def _json(value: Any) -> Any:
+    """Values as JSON can carry them (inf as a string, tuples as lists)."""
+    if isinstance(value, dict):
+        return {k: _json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value

@@ -1,0 +1,242 @@
+"""The lab's runs: one experiment in-process or through ROS, its samples as they come, its
+outputs (bag, CSV, metrics) when it ends, and parameter changes while it goes.
+
+A ROS run is the ``servo-sim run`` of the same experiment, with a monitor node subscribed
+best-effort to the plotted topics (a slow page never slows the loop), and a slider change is
+``servo-sim param set`` on the running node. The plotted values after the end are the bag's.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import math
+import shutil
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from servo_sim.experiment import Experiment
+from servo_sim.lab.catalog import check_gain
+
+#: Samples shown per run at most (the bag keeps every step).
+MAX_POINTS = 2000
+BASE_COLUMNS = ("t", "theta", "omega", "theta_ref", "omega_ref", "voltage")
+#: Controller signals plotted, by their published names.
+PLOTTED_SIGNALS = ("error", "error_rate", "sliding_surface", "inertia_estimate")
+
+
+@dataclass
+class LabRun:
+    """One run of the lab: what ran, the rows so far and how it ended."""
+
+    id: int
+    name: str
+    mode: str
+    exp: Experiment
+    out: Path
+    columns: list[str]
+    rows: list[list[float | None]] = field(default_factory=list)
+    status: str = "running"
+    message: str = ""
+    metrics: dict[str, Any] | None = None
+    domain_id: int | None = None
+    changes: list[dict[str, Any]] = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    stop: threading.Event = field(default_factory=threading.Event, repr=False)
+
+    @property
+    def node(self) -> str | None:
+        """The active controller's node name (None in open loop)."""
+        return self.exp.controllers[0].node if self.exp.controllers else None
+
+    @property
+    def every(self) -> int:
+        """Steps between two plotted samples."""
+        return max(1, math.ceil((self.exp.steps + 1) / MAX_POINTS))
+
+    def add(self, row: list[float | None]) -> None:
+        with self.lock:
+            self.rows.append(row)
+
+    def snapshot(self, since: int = 0) -> dict[str, Any]:
+        """What the page polls: status, columns and the rows from index ``since``."""
+        with self.lock:
+            rows = self.rows[since:]
+        return {
+            "id": self.id,
+            "name": self.name,
+            "mode": self.mode,
+            "status": self.status,
+            "message": self.message,
+            "columns": self.columns,
+            "since": since,
+            "rows": rows,
+            "metrics": self.metrics,
+            "changes": self.changes,
+        }
+
+
+def columns_of(exp: Experiment) -> list[str]:
+    """The plotted columns of ``exp``: state, reference, applied voltage, law signals."""
+    cols = list(BASE_COLUMNS)
+    if exp.controllers:
+        law_names = _law_signals(exp)
+        cols += [name for name in PLOTTED_SIGNALS if name in law_names.values()]
+    return cols
+
+
+def _law_signals(exp: Experiment) -> dict[str, str]:
+    from servo_sim.topology import published_signals
+
+    return published_signals(exp.controllers[0])
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+class Runner:
+    """Starts runs in threads and keeps them (the page's run history)."""
+
+    def __init__(self, out_dir: Path) -> None:
+        self.out_dir = out_dir
+        self.runs: dict[int, LabRun] = {}
+        self._ids = itertools.count(1)
+        self._threads: list[threading.Thread] = []
+
+    def start(self, exp: Experiment, mode: str, label: str) -> LabRun:
+        run_id = next(self._ids)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        out = self.out_dir / f"{stamp}-{run_id:03d}-{exp.name}"
+        run = LabRun(run_id, label, mode, exp, out, columns_of(exp))
+        self.runs[run_id] = run
+        target = self._in_process if mode == "in-process" else self._ros
+        thread = threading.Thread(target=self._guard, args=(target, run), daemon=True)
+        self._threads.append(thread)
+        thread.start()
+        return run
+
+    def stop_all(self, timeout: float = 30.0) -> None:
+        """Stop running ROS runs (their nodes stop as on Ctrl-C) and wait for the threads."""
+        for run in self.runs.values():
+            run.stop.set()
+        for thread in self._threads:
+            thread.join(timeout)
+
+    # -- running -----------------------------------------------------------------------------------
+    def _guard(self, target, run: LabRun) -> None:
+        from servo_sim.run import RunError
+
+        try:
+            target(run)
+            self._finish(run)
+        except RunError as err:
+            run.status, run.message = ("stopped" if err.exit_code == 130 else "failed"), str(err)
+        except Exception as err:  # shown on the page: a failed run must not take the lab down
+            run.status, run.message = "failed", f"{type(err).__name__}: {err}"
+
+    def _in_process(self, run: LabRun) -> None:
+        from servo_sim.inprocess import run_in_process
+
+        node = run.node
+        names = _law_signals(run.exp) if node else {}
+        wanted = [(law, pub) for law, pub in names.items() if pub in run.columns]
+        every = run.every
+
+        def observe(k: int, trace) -> None:
+            if k % every and k != run.exp.steps:
+                return
+            p, r = trace.plant, trace.reference
+            row = [
+                trace.stamp_ns[k] * 1e-9,
+                p["theta"][k],
+                p["omega"][k],
+                r["theta"][k] if r else math.nan,
+                r["omega"][k] if r else math.nan,
+                p["voltage"][k],
+            ]
+            row += [trace.signals[node][law][k] for law, _ in wanted]
+            run.add([_finite(v) for v in row])
+
+        run_in_process(run.exp, run.out, progress=False, observe=observe)
+
+    def _ros(self, run: LabRun) -> None:
+        from servo_sim.lab.monitor import Monitor
+        from servo_sim.run import run_experiment
+
+        monitor = Monitor(run)
+
+        def observer(domain_id: int) -> Monitor:
+            run.domain_id = domain_id
+            return monitor.for_domain(domain_id)
+
+        run_experiment(
+            run.exp,
+            run.out,
+            progress=False,
+            observer=observer,
+            stop_requested=run.stop.is_set,
+        )
+
+    def _finish(self, run: LabRun) -> None:
+        """Replace the live rows by the bag's, compute the metrics, write the CSV and zip."""
+        from servo_sim.export import export_csv
+        from servo_sim.runs import load_run, run_metrics, write_summary
+
+        loaded = load_run(run.out)
+        metrics = run_metrics(loaded)
+        write_summary(loaded, metrics)
+        table = loaded.table
+        rows = [
+            [_finite(table[col][k]) if col in table else None for col in run.columns]
+            for k in range(0, len(table["t"]), run.every)
+        ]
+        export_csv(run.out / "bag", run.out / "run.csv")
+        shutil.make_archive(str(run.out / "bag"), "zip", run.out, "bag")
+        with run.lock:
+            run.rows = rows
+        run.metrics = metrics
+        run.status = "done"
+        run.message = f"{run.exp.steps} steps, bag {run.out / 'bag'}"
+
+    # -- parameters --------------------------------------------------------------------------------
+    def set_gain(self, run: LabRun | None, kind: str, gains: dict, name: str, value: Any) -> dict:
+        """A slider change: ``servo-sim param set`` on a running ROS node, else the same
+        validation in this process. Returns ``{"ok": bool, "message": str}``."""
+        if run is None or run.mode != "ros" or run.status != "running" or run.domain_id is None:
+            reason = check_gain(kind, gains, name, value)
+            return {"ok": reason is None, "message": reason or f"{name} = {value}"}
+        from servo_sim import param_tool
+
+        args = _param_args(run.node, name, param_tool.format_value(value), run.domain_id)
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = param_tool.run(args)
+        line = (out.getvalue() + err.getvalue()).strip()
+        ok = code == 0
+        if ok:
+            run.changes.append({"name": name, "value": value, "t": _latest_t(run)})
+        return {"ok": ok, "message": line}
+
+
+def _latest_t(run: LabRun) -> float | None:
+    with run.lock:
+        return run.rows[-1][0] if run.rows else None
+
+
+def _param_args(node: str | None, name: str, value: str, domain_id: int) -> Any:
+    import argparse
+
+    return argparse.Namespace(
+        param_action="set",
+        node=node,
+        name=name,
+        value=value,
+        timeout=5.0,
+        domain_id=domain_id,
+        describe=False,
+    )

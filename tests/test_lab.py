@@ -1,0 +1,191 @@
+"""``servo-sim lab`` in headless Chromium (Playwright): the page a student uses, driven for real.
+
+The lab is started as the CLI starts it (a subprocess printing its URL); the browser is
+Debian's ``chromium`` (``make test`` installs it as root) or ``SERVO_SIM_CHROMIUM``. Without a
+browser these tests fail with one line saying so: they are never skipped.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from servo_sim.lab.catalog import check_gain
+
+REPO = Path(__file__).resolve().parents[1]
+SCREENSHOT = REPO / "docs" / "img" / "lab.png"
+START_TIMEOUT = 60.0
+RUN_TIMEOUT = 60_000  # ms, Playwright's unit
+
+
+def chromium_path() -> str:
+    path = os.environ.get("SERVO_SIM_CHROMIUM") or shutil.which("chromium")
+    if not path:
+        pytest.fail(
+            "no Chromium for the lab's browser tests: `apt-get install chromium` (make test "
+            "does it as root) or set SERVO_SIM_CHROMIUM",
+            pytrace=False,
+        )
+    return path
+
+
+def _children(pid: int) -> list[int]:
+    """Every descendant of ``pid`` (from /proc)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            text = (task / "children").read_text() if (task / "children").exists() else ""
+            kids = [int(c) for c in text.split()]
+            out += kids
+            todo += kids
+    return out
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory) -> Iterator[tuple[str, subprocess.Popen]]:
+    """A running ``servo-sim lab --port 0``: its URL and process."""
+    out = tmp_path_factory.mktemp("lab")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "servo_sim.cli", "lab", "--port", "0", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + START_TIMEOUT
+    line = ""
+    while "http://" not in line:
+        assert proc.poll() is None, f"servo-sim lab exited: {proc.stderr.read()}"
+        assert time.monotonic() < deadline, "servo-sim lab printed no URL in time"
+        line = proc.stdout.readline()
+    url = line.split()[3]
+    try:
+        yield url, proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium_path(), headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(browser, lab):
+    url, _ = lab
+    context = browser.new_context(viewport={"width": 1280, "height": 1000})
+    p = context.new_page()
+    p.goto(url)
+    p.wait_for_selector("body[data-ready='1']")
+    yield p
+    context.close()
+
+
+def _run(page) -> None:
+    page.click("#run")
+    page.wait_for_function(
+        "['done', 'failed', 'refused'].includes(document.body.dataset.runStatus)",
+        timeout=RUN_TIMEOUT,
+    )
+    assert page.get_attribute("body", "data-run-status") == "done", page.inner_text("#status")
+
+
+def _plot(page, plot: str, series: int) -> list[float]:
+    return page.evaluate(f"state.plots['{plot}'].u.data[{series}].filter(v => v !== null)")
+
+
+def test_turning_ki_changes_the_plotted_response(page) -> None:
+    """Fig 10 by hand: PID speed step, k_i 100 then 800 with the slider; the plotted speed
+    overshoots more with the larger k_i, and both runs stay in the history overlay."""
+    page.select_option("#scenario", "pid_speed_ki_sweep.yaml")
+    _run(page)
+    omega_100 = _plot(page, "omega", 1)
+    assert len(omega_100) > 100
+    slider = page.locator(".gain[data-name='ki'] input[type=range]")
+    slider.fill("800")
+    slider.dispatch_event("change")
+    page.wait_for_function("state.gains.ki === 800")
+    _run(page)
+    omega_800 = _plot(page, "omega", 1)
+    assert max(omega_800) > max(omega_100) + 0.1, (max(omega_100), max(omega_800))
+    overlay = _plot(page, "omega", 3)  # the previous run, drawn under the current one
+    assert max(overlay) == pytest.approx(max(omega_100))
+    assert page.locator("#metrics-table").is_visible()
+    assert page.get_attribute("#download-csv", "href").endswith("/run.csv")
+    page.wait_for_function("document.getElementById('graph').naturalWidth > 0")
+    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SCREENSHOT))
+
+
+@pytest.mark.parametrize(
+    ("scenario", "name", "value"),
+    [("pid_speed_ki_sweep.yaml", "ki", -1.0), ("smc_general.yaml", "c", 0.0)],
+)
+def test_an_invalid_gain_is_refused_with_the_nodes_message(page, scenario, name, value) -> None:
+    """Out of the declared range (rclpy's words) or against the law's rules (GainError): the
+    field is marked, the message is the node's, and Run is disabled."""
+    page.select_option("#scenario", scenario)
+    field = page.locator(f".gain[data-name='{name}'] input[type=text]")
+    field.fill(str(value))
+    field.dispatch_event("change")
+    message = page.locator(f".gain[data-name='{name}'] .message.error")
+    message.wait_for()
+    kind = page.input_value("#kind")
+    assert message.inner_text() == check_gain(kind, {}, name, value)
+    assert page.is_disabled("#run")
+
+
+def test_the_bond_graph_picture_and_equations_are_shown(page) -> None:
+    page.select_option("#scenario", "arsmc_motor.yaml")
+    page.wait_for_function("document.getElementById('graph').naturalWidth > 200")
+    page.wait_for_function("document.getElementById('equations').textContent.includes('=')")
+
+
+def test_ctrl_c_stops_the_lab_and_its_ros_run_with_no_orphan(browser, tmp_path) -> None:
+    """A ROS run started from the page, then Ctrl-C on the lab: it exits 0 and every node
+    process it had started is gone."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "servo_sim.cli", "lab", "--port", "0", "--out", str(tmp_path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    line = ""
+    deadline = time.monotonic() + START_TIMEOUT
+    while "http://" not in line:
+        assert time.monotonic() < deadline and proc.poll() is None, "lab did not start"
+        line = proc.stdout.readline()
+    context = browser.new_context()
+    page = context.new_page()
+    try:
+        page.goto(line.split()[3])
+        page.wait_for_selector("body[data-ready='1']")
+        page.select_option("#scenario", "arsmc_motor.yaml")
+        page.check("input[name=mode][value=ros]")
+        page.click("#run")
+        deadline = time.monotonic() + START_TIMEOUT
+        while len(_children(proc.pid)) < 4:
+            assert time.monotonic() < deadline, "the ROS run started no nodes"
+            time.sleep(0.1)
+        nodes = _children(proc.pid)
+    finally:
+        context.close()
+        proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    alive = [p for p in nodes if Path(f"/proc/{p}").exists()]
+    assert not alive, f"orphan processes after Ctrl-C: {alive}"
