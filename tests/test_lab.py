@@ -129,6 +129,7 @@ def test_turning_ki_changes_the_plotted_response(page) -> None:
     assert page.get_attribute("#download-csv", "href").endswith("/run.csv")
     page.wait_for_function("document.getElementById('graph').naturalWidth > 0")
     SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
+    page.evaluate("window.scrollTo(0, 0)")
     page.screenshot(path=str(SCREENSHOT))
 
 
@@ -189,3 +190,30 @@ def test_ctrl_c_stops_the_lab_and_its_ros_run_with_no_orphan(browser, tmp_path) 
     assert proc.wait(timeout=60) == 0, proc.stderr.read()
     alive = [p for p in nodes if Path(f"/proc/{p}").exists()]
     assert not alive, f"orphan processes after Ctrl-C: {alive}"
+
+
+def test_a_slider_during_a_ros_run_sets_the_nodes_parameter(page) -> None:
+    """Through ROS, a gain change is ``servo-sim param set`` on the running node: accepted
+    with its line, an out-of-range one refused with the node's reason, the run completes."""
+    page.select_option("#scenario", "pid_speed_ki_sweep.yaml")
+    page.fill("#duration", "3")
+    page.check("input[name=mode][value=ros]")
+    page.click("#run")
+    page.wait_for_function("state.current && state.current.rows.length > 50", timeout=RUN_TIMEOUT)
+    field = page.locator(".gain[data-name='ki'] input[type=text]")
+    message = page.locator(".gain[data-name='ki'] .message")
+    field.fill("250")
+    field.dispatch_event("change")
+    page.wait_for_function(
+        "document.querySelector(\".gain[data-name='ki'] .message\").textContent.startsWith('set')"
+    )
+    assert message.inner_text() == "set pid_controller ki = 250.0"
+    field.fill("-1")
+    field.dispatch_event("change")
+    page.locator(".gain[data-name='ki'] .message.error").wait_for()
+    reason = check_gain("pid", {}, "ki", -1.0)
+    assert message.inner_text() == f"pid_controller rejected ki = -1.0: {reason}"
+    page.wait_for_function(
+        "['done', 'failed'].includes(document.body.dataset.runStatus)", timeout=RUN_TIMEOUT
+    )
+    assert page.get_attribute("body", "data-run-status") == "done", page.inner_text("#status")

@@ -93,6 +93,16 @@ class Monitor:
                 keep("signals", lambda m: dict(zip(m.name, m.position, strict=False))),
                 qos,
             )
+        # The nodes wait for one more subscriber of everything (run_experiment's observer):
+        # the topics not plotted are subscribed too, their messages dropped.
+        from rosgraph_msgs.msg import Clock
+
+        for msg_type, topic in (
+            (Clock, topics.CLOCK),
+            (Vector3Stamped, topics.TACH_VOLTAGE),
+            (Vector3Stamped, topics.VOLTAGE_COMMAND),
+        ):
+            self.node.create_subscription(msg_type, topic, lambda _: None, qos)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="lab-monitor", daemon=True)

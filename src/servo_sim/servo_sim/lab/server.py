@@ -200,10 +200,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"servo-sim lab on http://{args.host}:{port} (Ctrl-C to stop)", flush=True)
 
     server.startup = startup
-    try:
+    with contextlib.suppress(KeyboardInterrupt):  # uvicorn re-raises Ctrl-C after shutdown
         server.run()
-    except KeyboardInterrupt:  # uvicorn re-raises Ctrl-C once it has shut down cleanly
-        pass
     if not server.started:
         print(f"servo-sim lab: cannot listen on {args.host}:{args.port}", file=sys.stderr)
         return 2
