@@ -48,16 +48,28 @@ def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
         deadline.disarm()
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_fixture_setup(fixturedef: pytest.FixtureDef, request: pytest.FixtureRequest):
+    """Processes a module or session fixture starts (a browser) outlive the test that set it up."""
+    if fixturedef.scope == "function":
+        yield
+        return
+    before = descendants()
+    yield
+    _LONG_LIVED.update(descendants() - before)
+
+
 @pytest.fixture(autouse=True)
 def _no_leftover_processes(request: pytest.FixtureRequest) -> Iterator[None]:
     """Fail a test that leaves a child process running (the process is killed)."""
     yield
-    left = stop_leftovers(request.node.stash[_BEFORE])
+    left = stop_leftovers(request.node.stash[_BEFORE], _LONG_LIVED)
     if left:
         pytest.fail(f"{request.node.nodeid} left processes running (killed): {describe(left)}")
 
 
 _BEFORE = pytest.StashKey[set]()
+_LONG_LIVED: set[int] = set()
 VENV_BIN = Path(sys.executable).parent
 LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_ros_domains"
 

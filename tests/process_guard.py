@@ -95,13 +95,27 @@ class Deadline:
             signal.signal(signal.SIGALRM, self._previous)
 
 
-def stop_leftovers(before: set[int], wait: float = 5.0) -> set[int]:
+def _ancestors(pid: int, parents: dict[int, int]) -> set[int]:
+    found = set()
+    while pid in parents and pid not in found:
+        found.add(pid)
+        pid = parents[pid]
+    return found
+
+
+def stop_leftovers(before: set[int], keep: set[int], wait: float = 5.0) -> set[int]:
     """Children started since ``before`` that are still running after ``wait`` s: killed, and
-    returned (a test must not leave processes behind)."""
+    returned (a test must not leave processes behind). Processes of ``keep`` (started by module
+    or session fixtures) and their descendants live on."""
+
+    def left() -> set[int]:
+        parents = _parents()
+        return {p for p in descendants() - before if not _ancestors(p, parents) & keep}
+
     deadline = time.monotonic() + wait
-    while (left := descendants() - before) and time.monotonic() < deadline:
+    while (running := left()) and time.monotonic() < deadline:
         time.sleep(0.1)
-    for pid in left:
+    for pid in running:
         with contextlib.suppress(ProcessLookupError):
             os.kill(pid, signal.SIGKILL)
-    return left
+    return running

@@ -152,7 +152,9 @@ def run(args: argparse.Namespace) -> int:
                 rate=args.rate,
                 loop=args.loop,
                 # The bridge is a subscriber: wait for it, or the first messages go to nobody.
-                wait_subscribers=max(args.wait_subscribers, getattr(args, "foxglove", None) and 1),
+                wait_subscribers=max(
+                    args.wait_subscribers, 0 if getattr(args, "foxglove", None) is None else 1
+                ),
                 wait_timeout=args.wait_timeout,
                 domain_id=args.domain_id,
             )
