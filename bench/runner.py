@@ -17,12 +17,13 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from bench import batch_sweep, lockstep, offline, realtime, recorder, scaling
+from bench import batch_sweep, lockstep, nonlinear, offline, realtime, recorder, scaling
 from bench.common import BENCH_DIR, ROOT, Row, Section, machine
 
-SECTIONS = (offline, batch_sweep, lockstep, realtime, recorder, scaling)
-KEYS = {"offline": "offline", "batch_sweep": "batch", "lockstep": "lockstep",
-        "realtime": "realtime", "recorder": "recorder", "scaling": "scaling"}  # fmt: skip
+SECTIONS = (offline, batch_sweep, lockstep, realtime, recorder, scaling, nonlinear)
+KEYS = {"offline": "offline", "nonlinear": "nonlinear", "batch_sweep": "batch",
+        "lockstep": "lockstep", "realtime": "realtime", "recorder": "recorder",
+        "scaling": "scaling"}  # fmt: skip
 COLUMNS = ("scenario", "this project", "alternative", "ratio", "accuracy")
 
 
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command", default=None, help="command line to record in the header")
     parser.add_argument("--only", default="",
                         help="comma-separated section keys to re-run; the others are read from "
-                             "the existing results.json (offline,batch,lockstep,realtime,"
+                             "the existing results.json (offline,nonlinear,batch,lockstep,realtime,"
                              "recorder,scaling)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.out:

@@ -6,10 +6,10 @@ import json
 
 from servo_sim import bench_cli
 
-SECTIONS = ("## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.")
+SECTIONS = ("## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "## 7.")
 
 
-def test_quick_suite_writes_all_six_sections(tmp_path):
+def test_quick_suite_writes_all_sections(tmp_path):
     parser = __import__("argparse").ArgumentParser()
     bench_cli.add_subparser(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["bench", "--quick", "--out", str(tmp_path)])
@@ -21,4 +21,4 @@ def test_quick_suite_writes_all_six_sections(tmp_path):
     assert "## Findings" in text
     assert "FAILED" not in text
     raw = json.loads((tmp_path / "results.json").read_text())
-    assert len(raw["sections"]) == 6
+    assert len(raw["sections"]) == len(SECTIONS)

@@ -12,6 +12,12 @@ Over a step of length h with the input held, ``x(h) = Phi(h) x + Gamma(h) u`` is
   tolerance, as long as at most one event per element falls in a substep; a second one is handled
   at the next substep boundary, which bounds the extra error in the element's momentum state by
   ``level * |effort_gain| * h_sub``.
+* Speed: per stick/slip mode the maps over 1..``substeps`` substeps and the rows giving every
+  element's event function at every substep end are cached, so a period without an event costs
+  one stacked product (the check) and one map, exactly as stepping the substeps one by one would
+  give up to round-off. Between events off the substep grid the exact solution is a Taylor
+  polynomial of the augmented exponential (when ``|M h_sub|_1 <= 1``, else ``expm``), so locating
+  an event is root finding on a polynomial, not one ``expm`` per trial point.
 * Other static laws are held at their value at the start of each substep (explicit, first order):
   the local error is bounded by ``0.5 * h_sub * |d effort / d flow| * |d flow / dt| * h_sub``.
 """
@@ -26,6 +32,8 @@ from scipy.linalg import expm
 from motor_sim.statespace import StateEquations
 
 _ROOT_XTOL = 1e-15
+# Taylor polynomials of exp(M tau) are used for |M tau|_1 <= 1, with terms up to r^K / K! < this.
+_TAYLOR_TOL = 1e-18
 
 
 def zoh_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -62,7 +70,9 @@ class ExactStepper:
         nonlinear elements the step is exact whatever this value.
     """
 
-    def __init__(self, eqs: StateEquations, period: float, substeps: int = 1) -> None:
+    def __init__(
+        self, eqs: StateEquations, period: float, substeps: int = 1, skip_quiet: bool = True
+    ) -> None:
         if not period > 0.0 or not np.isfinite(period):
             raise ValueError(f"period: must be a finite number > 0 s, got {period!r}")
         if substeps < 1:
@@ -104,6 +114,11 @@ class ExactStepper:
         # Per Coulomb element: +1 or -1 while slipping in that direction, 0 while stuck.
         self.mode: dict[int, int] = {}
         self.events = 0
+        self._skip_quiet = skip_quiet and bool(self._coulomb) and not self._other
+        self._quiet: dict[frozenset[int], tuple] = {}
+        self._period_maps: dict[tuple[int, ...], tuple] = {}
+        self._coulomb_indices = tuple(c.index for c in self._coulomb)
+        self._augmented: dict[frozenset[int], tuple[np.ndarray, bool]] = {}
 
     def reset(self) -> None:
         """Forget the stick/slip modes (call when the state is set from outside)."""
@@ -139,9 +154,42 @@ class ExactStepper:
             if stuck not in self._full_substep:
                 self._full_substep[stuck] = zoh_matrices(*self._dynamics(stuck), h)
             phi, gamma = self._full_substep[stuck]
-        else:
-            phi, gamma = zoh_matrices(*self._dynamics(stuck), h)
-        return phi @ x + gamma @ v
+            return phi @ x + gamma @ v
+        return self._propagator(x, v, stuck)(h)
+
+    def _propagator(self, x: np.ndarray, v: np.ndarray, stuck: frozenset[int]):
+        """``tau -> x(tau)`` for ``0 <= tau <= h_sub``: the exact solution from ``x``, ``v`` held.
+
+        With ``|M h_sub|_1 <= 1`` (M the augmented matrix) it is the Taylor polynomial of
+        ``exp(M tau) [x; v]`` to round-off, built once per start point, else ``expm`` per call.
+        """
+        if stuck not in self._augmented:
+            A, B = self._dynamics(stuck)
+            n, m = B.shape
+            M = np.zeros((n + m, n + m))
+            M[:n, :n] = A
+            M[:n, n:] = B
+            r = float(np.abs(M).sum(axis=0).max()) * self.h_sub
+            self._augmented[stuck] = (M, _taylor_terms(r) if r <= 1.0 else 0)
+        M, n_terms = self._augmented[stuck]
+        if not n_terms:
+            return lambda tau: _expm_advance(self._dynamics(stuck), x, v, tau)
+        n = len(x)
+        z = np.concatenate([x, v])
+        terms = np.empty((n_terms, n))
+        for k in range(n_terms):
+            terms[k] = z[:n]
+            z = (M @ z) / (k + 1)
+        coefficients = terms[::-1]
+
+        def at(tau: float) -> np.ndarray:
+            out = coefficients[0].copy()
+            for c in coefficients[1:]:
+                out *= tau
+                out += c
+            return out
+
+        return at
 
     def _hold_stuck(self, x: np.ndarray, u: np.ndarray, stuck: frozenset[int]) -> np.ndarray:
         """Remove the round-off flow the projected dynamics leave in stuck elements (exactly 0)."""
@@ -179,17 +227,17 @@ class ExactStepper:
         from scipy.optimize import brentq  # here: only friction models need it (0.3 s import)
 
         best = None
+        at = self._propagator(x0, v, stuck)
         for c in self._coulomb:
             direction = self.mode[c.index]
             if direction == 0:
 
                 def f(tau: float, c: _Coulomb = c) -> float:
-                    xt = self._advance(x0, v, tau, stuck)
-                    return c.level - abs(self._needed_friction(c, xt, v))
+                    return c.level - abs(self._needed_friction(c, at(tau), v))
             else:
 
                 def f(tau: float, c: _Coulomb = c, d: int = direction) -> float:
-                    return d * self._flow(c, self._advance(x0, v, tau, stuck), v[: self._n_inputs])
+                    return d * self._flow(c, at(tau), v[: self._n_inputs])
 
             f_end = f(h)
             if f_end >= 0.0:
@@ -246,13 +294,166 @@ class ExactStepper:
         """State after one period from ``x`` with the input vector ``u`` held over the period."""
         if self._linear:
             return self._phi_period @ x + self._gamma_period @ u
-        for c in self._coulomb:
-            if c.index not in self.mode:
-                flow = self._flow(c, x, u)
-                self.mode[c.index] = int(np.sign(flow)) if flow != 0.0 else 0
-        for c in self._coulomb:
-            if self.mode[c.index] == 0 and self._flow(c, x, u) == 0.0:
-                self.mode[c.index] = self._settle(c, x, u)
-        for _ in range(self.substeps):
-            x = self._substep(x, u)
+        if len(self.mode) < len(self._coulomb):
+            for c in self._coulomb:
+                if c.index not in self.mode:
+                    flow = self._flow(c, x, u)
+                    self.mode[c.index] = int(np.sign(flow)) if flow != 0.0 else 0
+        if 0 in self.mode.values():
+            for c in self._coulomb:
+                if self.mode[c.index] == 0 and self._flow(c, x, u) == 0.0:
+                    self.mode[c.index] = self._settle(c, x, u)
+        if self._skip_quiet:
+            quiet = self._quiet_period(x, u)
+            if quiet is not None:
+                return quiet
+        else:
+            for _ in range(self.substeps):
+                x = self._substep(x, u)
+            return x
+        left = self.substeps
+        while left:
+            quiet = self._quiet_substeps(x, u, left)
+            if quiet:
+                x = self._advance_quiet(x, u, quiet)
+                left -= quiet
+            if left:
+                x = self._substep(x, u)
+                left -= 1
         return x
+
+    # -- runs of substeps without an event -------------------------------------------------------
+    def _quiet_period(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """The state after a period without any event, or None if one falls in it.
+
+        Per mode (each element's direction, 0 = stuck) the check is ``lower <= R_x x + R_u u + r
+        <= upper`` at every substep end, and the step ``Phi x + Gamma_u u + g``: the held
+        efforts of the mode are folded into the constants.
+        """
+        key = tuple(map(self.mode.__getitem__, self._coulomb_indices))
+        maps = self._period_maps.get(key)
+        if maps is None:
+            maps = self._period_maps[key] = self._build_period_maps(key)
+        stacked, offset, n_checks, hold = maps
+        out = stacked @ np.concatenate((x, u)) + offset
+        if min(out[:n_checks].tolist()) < 0.0:
+            return None
+        x = out[n_checks:]
+        for gain, flow_x, flow_u in hold:
+            x = x - gain * (flow_x @ x + flow_u @ u)
+        return x
+
+    def _build_period_maps(self, key: tuple[int, ...]) -> tuple:
+        """The constants of :meth:`_quiet_period` for one mode."""
+        stuck = frozenset(c.index for c, d in zip(self._coulomb, key, strict=True) if d == 0)
+        phis, gammas, rx, rv = self._quiet_maps(stuck)
+        m = self._n_inputs
+        efforts = np.zeros(len(self.eqs.nonlinear))
+        for c, d in zip(self._coulomb, key, strict=True):
+            efforts[c.index] = c.level * d
+        n_sub = self.substeps
+        lower = np.concatenate(
+            [
+                np.full(n_sub, -c.level if d == 0 else (0.0 if d > 0 else -np.inf))
+                for c, d in zip(self._coulomb, key, strict=True)
+            ]
+        )
+        upper = np.concatenate(
+            [
+                np.full(n_sub, c.level if d == 0 else (np.inf if d > 0 else 0.0))
+                for c, d in zip(self._coulomb, key, strict=True)
+            ]
+        )
+        hold = [
+            (c.gain, c.flow_state / c.gain_flow, c.flow_input / c.gain_flow)
+            for c in self._coulomb
+            if c.index in stuck
+        ]
+        gamma = gammas[n_sub]
+        # One product gives the checks (values >= lower, -values >= -upper) and the next state.
+        finite = np.isfinite(upper)
+        stacked = np.vstack(
+            [
+                np.hstack([rx, rv[:, :m]]),
+                -np.hstack([rx, rv[:, :m]])[finite],
+                np.hstack([phis[n_sub], gamma[:, :m]]),
+            ]
+        )
+        r0 = rv[:, m:] @ efforts
+        # The bounds are folded into the offsets: a period is quiet when every check is >= 0.
+        offset = np.concatenate([r0 - lower, upper[finite] - r0[finite], gamma[:, m:] @ efforts])
+        return stacked, offset, len(lower) + int(finite.sum()), hold
+
+    def _quiet_maps(self, stuck: frozenset[int]) -> tuple:
+        """Per stuck set: maps over 1..substeps substeps and the event rows at every substep end.
+
+        Row ``(c, j)`` gives element ``c``'s flow (slipping) or needed friction (stuck) after
+        ``j + 1`` substeps as ``Rx @ x + Rv @ v``: linear in the start state and held inputs.
+        """
+        if stuck not in self._quiet:
+            A, B = self._dynamics(stuck)
+            phi, gamma = self._full_substep.get(stuck) or zoh_matrices(A, B, self.h_sub)
+            self._full_substep[stuck] = (phi, gamma)
+            n, m = B.shape
+            phis, gammas = [np.eye(n)], [np.zeros((n, m))]
+            for _ in range(self.substeps):
+                phis.append(phi @ phis[-1])
+                gammas.append(phi @ gammas[-1] + gamma)
+            rows_x, rows_v = [], []
+            for c in self._coulomb:
+                if c.index in stuck:
+                    # needed = -(F (A x + B_all v_free)) / gain_flow, with x = x(t_j).
+                    fa = -(c.flow_state @ self.eqs.A) / c.gain_flow
+                    fb = -(c.flow_state @ self._B_all) / c.gain_flow
+                    fb = fb.copy()
+                    fb[self._n_inputs + c.index] = 0.0
+                else:
+                    fa = c.flow_state
+                    fb = np.concatenate([c.flow_input, np.zeros(m - self._n_inputs)])
+                for j in range(1, self.substeps + 1):
+                    rows_x.append(fa @ phis[j])
+                    rows_v.append(fa @ gammas[j] + fb)
+            k = len(self._coulomb)
+            self._quiet[stuck] = (
+                phis,
+                gammas,
+                np.array(rows_x).reshape(k * self.substeps, n),
+                np.array(rows_v).reshape(k * self.substeps, m),
+            )
+        return self._quiet[stuck]
+
+    def _quiet_substeps(self, x: np.ndarray, u: np.ndarray, left: int) -> int:
+        """How many of the next ``left`` substeps end without any element's event."""
+        stuck = frozenset(i for i, m in self.mode.items() if m == 0)
+        _, _, rx, rv = self._quiet_maps(stuck)
+        values = (rx @ x + rv @ self._extended_input(x, u)).reshape(len(self._coulomb), -1)
+        first = left
+        for row, c in zip(values, self._coulomb, strict=True):
+            d = self.mode[c.index]
+            g = c.level - np.abs(row[:left]) if d == 0 else d * row[:left]
+            bad = np.flatnonzero(g < 0.0)
+            if bad.size:
+                first = min(first, int(bad[0]))
+        return first
+
+    def _advance_quiet(self, x: np.ndarray, u: np.ndarray, count: int) -> np.ndarray:
+        """State after ``count`` substeps without an event: one cached map."""
+        stuck = frozenset(i for i, m in self.mode.items() if m == 0)
+        phis, gammas, _, _ = self._quiet_maps(stuck)
+        v = self._extended_input(x, u)
+        return self._hold_stuck(phis[count] @ x + gammas[count] @ v, u, stuck)
+
+
+def _expm_advance(dynamics: tuple[np.ndarray, np.ndarray], x, v, tau: float) -> np.ndarray:
+    """Exact solution after ``tau`` s by one matrix exponential (large ``|M h|`` only)."""
+    phi, gamma = zoh_matrices(*dynamics, tau)
+    return phi @ x + gamma @ v
+
+
+def _taylor_terms(r: float) -> int:
+    """Number of Taylor terms of ``exp(M tau)`` for ``|M tau| <= r <= 1`` to reach the tolerance."""
+    k, term = 1, 1.0
+    while term > _TAYLOR_TOL:
+        term *= r / k
+        k += 1
+    return max(k, 2)
