@@ -122,6 +122,11 @@ def report(node_name: str, counts: dict[str, int]) -> Any:
     )
 
 
+def serialize(msg: Any, msgtype: str) -> bytes:
+    """CDR bytes of ``msg`` by rosbags (for the messages written one at a time)."""
+    return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
+
+
 class SimBagWriter:
     """A rosbag2 writer (mcap) for the loop's topics; counts what it wrote per topic."""
 
@@ -133,6 +138,18 @@ class SimBagWriter:
             for topic, msgtype in topic_types.items()
         }
         self.counts = dict.fromkeys(topic_types, 0)
+
+    @property
+    def channel_ids(self) -> dict[str, int]:
+        """Topic -> the bag's connection id (what :class:`RecordStream` messages carry)."""
+        return {topic: conn.id for topic, conn in self._conns.items()}
+
+    def write_stream(self, stream: Any) -> None:
+        """Write a :class:`servo_sim.bag_bulk.RecordStream` in one pass and count its messages."""
+        before = dict(self._writer.counts)
+        stream.write_to(self._writer)
+        for topic, conn in self._conns.items():
+            self.counts[topic] += self._writer.counts[conn.id] - before.get(conn.id, 0)
 
     def write(self, topic: str, log_ns: int, msg: Any) -> None:
         """Serialize ``msg`` and write it at log time ``log_ns`` (simulation time)."""

@@ -70,7 +70,7 @@ def _summaries(results: list) -> str:
 
     table = {}
     for result in results:
-        run = load_run(result.out)
+        run = load_run(result.out, data=result.data)
         metrics = run_metrics(run)
         write_summary(run, metrics)
         table[run.name] = metrics

@@ -101,7 +101,7 @@ def _run_all(
                 result = run_experiment(exp, target, progress=False, on_progress=on_progress)
             done += exp.duration
             bar.update(done)
-            run = load_run(result.out)
+            run = load_run(result.out, data=result.data)
             write_summary(run, compute_metrics(run.table, run.info))
             runs[name].append(run)
     bar.close()

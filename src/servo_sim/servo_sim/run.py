@@ -54,6 +54,8 @@ class RunResult:
     out: Path
     bag: Path
     summary: dict[str, Any]
+    #: What reading the bag back gives, when the run has it in memory (in-process runs).
+    data: Any = None
 
 
 def run_experiment(

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from servo_sim.bag_reader import BagError, read_bag
+from servo_sim.bag_reader import BagError, RunData, read_bag
 from servo_sim.export import build_table
 from servo_sim.metrics import compute_metrics
 from servo_sim.run_files import RUN_JSON, write_json_atomic
@@ -39,12 +39,17 @@ class LoadedRun:
         return f"{name} {exp['variant']}" if exp.get("variant") else name
 
 
-def load_run(path: str | Path) -> LoadedRun:
-    """Load a run directory or a bag; raises :class:`BagError` naming the file."""
+def load_run(path: str | Path, data: RunData | None = None) -> LoadedRun:
+    """Load a run directory or a bag; raises :class:`BagError` naming the file.
+
+    ``data``: the bag's contents when the caller has them in memory (an in-process run just
+    written, see :mod:`servo_sim.trace_data`), so the bag is not read back.
+    """
     path = Path(path)
     bag = path / "bag" if (path / "bag").is_dir() else path
     run_dir = bag.parent if bag.name == "bag" or (bag.parent / RUN_JSON).is_file() else bag
-    data = read_bag(bag)
+    if data is None:
+        data = read_bag(bag)
     table = build_table(data)
     info: dict[str, Any] = {}
     run_json = run_dir / RUN_JSON
