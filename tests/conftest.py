@@ -79,6 +79,21 @@ def _claim_domain_id() -> tuple[int, Any]:
 
 
 @pytest.fixture(scope="session", autouse=True)
+def model_cache_dir() -> Iterator[Path]:
+    """A private derived-model cache (motor_sim.model_cache) for the session, removed after."""
+    saved = os.environ.get("SERVO_SIM_CACHE")
+    with tempfile.TemporaryDirectory(prefix="servo_sim_cache_") as directory:
+        os.environ["SERVO_SIM_CACHE"] = directory
+        try:
+            yield Path(directory)
+        finally:
+            if saved is None:
+                os.environ.pop("SERVO_SIM_CACHE", None)
+            else:
+                os.environ["SERVO_SIM_CACHE"] = saved
+
+
+@pytest.fixture(scope="session", autouse=True)
 def ros_domain_id() -> Iterator[int]:
     """This test process's ROS_DOMAIN_ID, exported to os.environ with LOCALHOST discovery."""
     domain_id, lock = _claim_domain_id()

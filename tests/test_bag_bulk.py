@@ -93,3 +93,18 @@ def test_bulk_bag_is_byte_equal_to_the_message_by_message_bag(tmp_path: Path) ->
         a = (tmp_path / "fast" / "bag" / name).read_bytes()
         assert a == (tmp_path / "slow" / "bag" / name).read_bytes(), name
     assert len(a := (tmp_path / "fast" / "bag" / "bag.mcap").read_bytes()) > 3 * 2**20, len(a)
+
+
+def test_event_and_report_bytes_equal_rosbags_serializer() -> None:
+    from motor_sim.events import Event
+
+    event = Event(0.25, "parameter", "smc_controller", "k", 2.0, "smc k -> 2")
+    for result in ("applied", "rejected: k must be > 0"):
+        msg = bw.event_record(250_000_000, "smc_controller", event, result)
+        assert bw.event_bytes(250_000_000, "smc_controller", event, result) == _rosbags(
+            msg, "diagnostic_msgs/msg/DiagnosticArray"
+        )
+    counts = {"/joint_states": 10001, "/clock": 10001, "/motor/voltage": 7}
+    assert bw.report_bytes("motor_sim", counts) == _rosbags(
+        bw.report("motor_sim", counts), bw.REPORT_TYPE
+    )

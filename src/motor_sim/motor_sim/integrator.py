@@ -27,8 +27,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
+from motor_sim import model_cache
 from motor_sim.statespace import StateEquations
 
 _ROOT_XTOL = 1e-15
@@ -36,13 +36,19 @@ _ROOT_XTOL = 1e-15
 _TAYLOR_TOL = 1e-18
 
 
-def zoh_matrices(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Return ``(Phi, Gamma)`` of the exact zero-order-hold discretisation over ``h`` seconds."""
+def zoh_matrices(
+    A: np.ndarray, B: np.ndarray, h: float, cache: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(Phi, Gamma)`` of the exact zero-order-hold discretisation over ``h`` seconds.
+
+    ``cache``: take the exponential from :mod:`motor_sim.model_cache` (for the fixed step
+    lengths of a plant, not for the one-off lengths of an event search).
+    """
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
-    E = expm(M * h)
+    E = model_cache.zoh_exponential(M, h, lambda: _expm(M * h)) if cache else _expm(M * h)
     return E[:n, :n], E[:n, n:]
 
 
@@ -88,7 +94,7 @@ class ExactStepper:
             else np.zeros((eqs.n_states, 0))
         )
         self._B_all = np.hstack([eqs.B, G])
-        self._phi, self._gamma = zoh_matrices(eqs.A, self._B_all, self.h_sub)
+        self._phi, self._gamma = zoh_matrices(eqs.A, self._B_all, self.h_sub, cache=True)
         self._full_substep = {frozenset(): (self._phi, self._gamma)}
         # A Coulomb element of level zero exerts no effort at all: leave it out.
         self._coulomb = [
@@ -110,7 +116,9 @@ class ExactStepper:
         # linear: one exact map over the whole period, whatever the substeps.
         self._linear = not self._coulomb and not self._other
         if self._linear:
-            self._phi_period, self._gamma_period = zoh_matrices(eqs.A, eqs.B, self.period)
+            self._phi_period, self._gamma_period = zoh_matrices(
+                eqs.A, eqs.B, self.period, cache=True
+            )
         # Per Coulomb element: +1 or -1 while slipping in that direction, 0 while stuck.
         self.mode: dict[int, int] = {}
         self.events = 0
@@ -152,7 +160,7 @@ class ExactStepper:
         """Exact solution after ``h`` s from ``x`` with the extended input ``v`` held."""
         if h == self.h_sub:
             if stuck not in self._full_substep:
-                self._full_substep[stuck] = zoh_matrices(*self._dynamics(stuck), h)
+                self._full_substep[stuck] = zoh_matrices(*self._dynamics(stuck), h, cache=True)
             phi, gamma = self._full_substep[stuck]
             return phi @ x + gamma @ v
         return self._propagator(x, v, stuck)(h)
@@ -392,7 +400,7 @@ class ExactStepper:
         """
         if stuck not in self._quiet:
             A, B = self._dynamics(stuck)
-            phi, gamma = self._full_substep.get(stuck) or zoh_matrices(A, B, self.h_sub)
+            phi, gamma = self._full_substep.get(stuck) or zoh_matrices(A, B, self.h_sub, cache=True)
             self._full_substep[stuck] = (phi, gamma)
             n, m = B.shape
             phis, gammas = [np.eye(n)], [np.zeros((n, m))]
@@ -457,3 +465,10 @@ def _taylor_terms(r: float) -> int:
         term *= r / k
         k += 1
     return max(k, 2)
+
+
+def _expm(M: np.ndarray) -> np.ndarray:
+    """scipy's matrix exponential, imported here: 0.3-0.8 s a cached plant does not need."""
+    from scipy.linalg import expm
+
+    return expm(M)

@@ -213,7 +213,7 @@ def resolve_settings(params: Mapping[str, Any], base_dir: Path | None = None) ->
         parse_profile_text("load_torque_profile", values["load_torque_profile"])
     except ProfileError as err:
         raise PlantError(str(err)) from err
-    model = models.load(path)
+    model = models.summary(path)
     model_values = models.resolve_values(model, model_overrides, prefix=MODEL_PREFIX)
     return PlantSettings(values=values, model_values=model_values)
 

@@ -17,6 +17,16 @@ EffortLaw = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
+class CoulombLaw:
+    """``level * sign(flow)`` as a picklable object of this sympy-free module (for the cache)."""
+
+    level: float
+
+    def __call__(self, flow: np.ndarray) -> np.ndarray:
+        return self.level * np.sign(flow)
+
+
+@dataclass(frozen=True)
 class NonlinearResistor:
     """A static nonlinear R element: ``effort = law(flow)`` with ``flow = F_row @ x + H_row @ u``.
 

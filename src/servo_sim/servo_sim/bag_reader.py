@@ -9,27 +9,39 @@ is a :class:`BagError` with a one-line message naming the file.
 from __future__ import annotations
 
 import binascii
+import functools
 import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from lz4.frame import decompress as lz4_decompress
-from rosbags.highlevel import AnyReader
-from rosbags.typesys import Stores, get_typestore
-from rosbags.typesys.store import Typestore
 
-from motor_sim.ros.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_report
-from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT
+from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT, PUBLICATION_REPORT
 
-try:
-    from compression import zstd  # Python >= 3.14
-except ImportError:  # pragma: no cover - depends on the interpreter
-    from backports import zstd
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
-TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
+# rosbags' readers and type store, rclpy's report parser and the decompressors are imported
+# where a bag is read: the in-process run and `servo-sim --help` use this module's types only.
+REPORT_TOPIC = PUBLICATION_REPORT
+REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+
+
+@functools.lru_cache(maxsize=1)
+def jazzy_typestore() -> Typestore:
+    """rosbags' ROS 2 Jazzy type store (built on first use)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "TYPESTORE":  # the module constant of earlier versions, now built on first use
+        return jazzy_typestore()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -142,7 +154,7 @@ class RunData:
         return self.series.get(CLOCK)
 
 
-def read_bag(path: str | Path, typestore: Typestore = TYPESTORE) -> RunData:
+def read_bag(path: str | Path, typestore: Typestore | None = None) -> RunData:
     """Read a rosbag2 bag (directory, ``.mcap`` or ``.db3``) into a :class:`RunData`.
 
     Raises
@@ -154,6 +166,8 @@ def read_bag(path: str | Path, typestore: Typestore = TYPESTORE) -> RunData:
     path = Path(path)
     if not path.exists():
         raise BagError(f"{path}: does not exist")
+    if typestore is None:
+        typestore = jazzy_typestore()
     storage_file = _storage_file(path)
     truncated = False
     try:
@@ -206,6 +220,8 @@ def _read_with_rosbags(
 ) -> tuple[list[tuple[str, str]], _Messages]:
     # A directory without metadata.yaml (recorder killed) is read through its storage file.
     source = path if path.is_dir() and (path / "metadata.yaml").exists() else storage_file
+    from rosbags.highlevel import AnyReader
+
     with AnyReader([source], default_typestore=typestore) as reader:
         connections = [(c.topic, c.msgtype) for c in reader.connections]
         wanted = [c for c in reader.connections if c.msgtype in SUPPORTED_TYPES]
@@ -258,8 +274,14 @@ def _chunk_payload(body: bytes) -> bytes:
     (csize,) = struct.unpack_from("<Q", body, 32 + clen)
     payload = body[40 + clen : 40 + clen + csize]
     if compression == "zstd":
+        try:
+            from compression import zstd  # Python >= 3.14
+        except ImportError:  # pragma: no cover - depends on the interpreter
+            from backports import zstd
         payload = zstd.decompress(payload)
     elif compression == "lz4":
+        from lz4.frame import decompress as lz4_decompress
+
         payload = lz4_decompress(payload)
     elif compression:
         raise ValueError(f"unsupported chunk compression {compression!r}")
@@ -313,6 +335,8 @@ def _collect(
     for topic, msgtype in wanted.items():
         items = per_topic[topic]
         if msgtype == REPORT_TYPE:
+            from motor_sim.ros.reports import ReportError, parse_report
+
             if topic != REPORT_TOPIC:
                 continue  # a DiagnosticStatus elsewhere is no publication report
             for _, msg in items:

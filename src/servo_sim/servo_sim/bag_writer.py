@@ -6,19 +6,50 @@ export, plots and metrics read both kinds of run the same way.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
-from motor_sim import topics
+from motor_sim import model_cache, topics
+from servo_sim import cdr_bulk as cdr
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-_T = TYPESTORE.types
 REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+
+
+@functools.lru_cache(maxsize=1)
+def jazzy_typestore() -> Any:
+    """rosbags' ROS 2 Jazzy type store: 0.2-0.5 s to build, so only on first use."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_JAZZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "TYPESTORE":  # the module constant of earlier versions, now built on first use
+        return jazzy_typestore()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class _Types:
+    def __getitem__(self, msgtype: str) -> Any:
+        return jazzy_typestore().types[msgtype]
+
+
+_T = _Types()
+
+
+def definition(msgtype: str) -> tuple[str, str]:
+    """``(msgdef, rihs01)`` of a message type, as rosbags computes them (cached on disk)."""
+    from importlib.metadata import version
+
+    def compute() -> tuple[str, str]:
+        store = jazzy_typestore()
+        return store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)
+
+    return model_cache.cached("msgdef", model_cache.key(version("rosbags"), msgtype), compute)
 
 
 def _time(ns: int) -> Any:
@@ -91,52 +122,62 @@ def wrench_torque(ns: int, torque_z: float) -> Any:
     )
 
 
+def _event_fields(node: str, event: Any, result: str) -> tuple:
+    values = [("kind", event.kind), ("name", event.name), ("value", str(event.value)),
+              ("t", repr(event.t)), ("result", result)]  # fmt: skip
+    return 0 if result == "applied" else 1, node, event.label, values
+
+
+def _report_fields(node_name: str, counts: dict[str, int]) -> tuple:
+    return 0, node_name, "final", [(t, str(c)) for t, c in sorted(counts.items())]
+
+
+def _status(level: int, name: str, message: str, values: list) -> Any:
+    kv = _T["diagnostic_msgs/msg/KeyValue"]
+    return _T[REPORT_TYPE](level=level, name=name, message=message, hardware_id="",
+                           values=[kv(key=k, value=v) for k, v in values])  # fmt: skip
+
+
 def event_record(ns: int, node: str, event: Any, result: str) -> Any:
     """The DiagnosticArray a node publishes when it applies a scheduled event."""
-    kv = _T["diagnostic_msgs/msg/KeyValue"]
-    status = _T[REPORT_TYPE](
-        level=0 if result == "applied" else 1,
-        name=node,
-        message=event.label,
-        hardware_id="",
-        values=[
-            kv(key="kind", value=event.kind),
-            kv(key="name", value=event.name),
-            kv(key="value", value=str(event.value)),
-            kv(key="t", value=repr(event.t)),
-            kv(key="result", value=result),
-        ],
-    )
+    status = _status(*_event_fields(node, event, result))
     return _T["diagnostic_msgs/msg/DiagnosticArray"](header=_header(ns), status=[status])
 
 
 def report(node_name: str, counts: dict[str, int]) -> Any:
     """The publication report a node publishes when it finishes (see the recorder)."""
-    kv = _T["diagnostic_msgs/msg/KeyValue"]
-    return _T[REPORT_TYPE](
-        level=0,
-        name=node_name,
-        message="final",
-        hardware_id="",
-        values=[kv(key=t, value=str(c)) for t, c in sorted(counts.items())],
-    )
+    return _status(*_report_fields(node_name, counts))
 
 
 def serialize(msg: Any, msgtype: str) -> bytes:
     """CDR bytes of ``msg`` by rosbags (for the messages written one at a time)."""
-    return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
+    return bytes(jazzy_typestore().serialize_cdr(msg, msgtype))
+
+
+def event_bytes(ns: int, node: str, event: Any, result: str) -> bytes:
+    """:func:`event_record` serialized, without rosbags' type store."""
+    return cdr.diagnostic_array(ns, *_event_fields(node, event, result))
+
+
+def report_bytes(node_name: str, counts: dict[str, int]) -> bytes:
+    """:func:`report` serialized, without rosbags' type store."""
+    return cdr.diagnostic_status(*_report_fields(node_name, counts))
 
 
 class SimBagWriter:
     """A rosbag2 writer (mcap) for the loop's topics; counts what it wrote per topic."""
 
     def __init__(self, path: Path, topic_types: dict[str, str]) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
         self._writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
-        self._conns = {
-            topic: self._writer.add_connection(topic, msgtype, typestore=TYPESTORE)
-            for topic, msgtype in topic_types.items()
-        }
+        self._conns = {}
+        for topic, msgtype in topic_types.items():
+            msgdef, rihs01 = definition(msgtype)
+            self._conns[topic] = self._writer.add_connection(
+                topic, msgtype, msgdef=msgdef, rihs01=rihs01
+            )
         self.counts = dict.fromkeys(topic_types, 0)
 
     @property
@@ -154,7 +195,7 @@ class SimBagWriter:
     def write(self, topic: str, log_ns: int, msg: Any) -> None:
         """Serialize ``msg`` and write it at log time ``log_ns`` (simulation time)."""
         conn = self._conns[topic]
-        self._writer.write(conn, log_ns, TYPESTORE.serialize_cdr(msg, conn.msgtype))
+        self._writer.write(conn, log_ns, jazzy_typestore().serialize_cdr(msg, conn.msgtype))
         self.counts[topic] += 1
 
     def close(self) -> None:

@@ -33,6 +33,10 @@ class Layout:
         self._buf += np.array([value], dtype=dtype).tobytes()
         return self
 
+    def u8(self, name: str | None, value: int = 0) -> Layout:
+        """An unsigned byte."""
+        return self._number(name, "<u1", 1, value)
+
     def i32(self, name: str | None, value: int = 0) -> Layout:
         """A signed 32-bit integer (``name`` None: the constant ``value``)."""
         return self._number(name, "<i4", 4, value)
@@ -131,3 +135,22 @@ def wrench_torque() -> Layout:
     for _ in range(5):
         layout.f64(None)
     return layout.f64("torque_z")
+
+
+def _status(layout: Layout, level: int, name: str, message: str, values) -> Layout:
+    layout.u8(None, level).string(name).string(message).string("")
+    layout.u32(None, len(values))
+    for key, value in values:
+        layout.string(key).string(value)
+    return layout
+
+
+def diagnostic_status(level: int, name: str, message: str, values) -> bytes:
+    """One diagnostic_msgs/DiagnosticStatus (empty hardware id) with ``(key, value)`` pairs."""
+    return _status(Layout(), level, name, message, values).fill(1, {})[0].tobytes()
+
+
+def diagnostic_array(ns: int, level: int, name: str, message: str, values) -> bytes:
+    """A diagnostic_msgs/DiagnosticArray at ``ns`` holding one status."""
+    layout = _status(header(Layout()).u32(None, 1), level, name, message, values)
+    return layout.fill(1, stamps(np.array([ns])))[0].tobytes()

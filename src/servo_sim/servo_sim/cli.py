@@ -11,13 +11,8 @@ import json
 import sys
 from pathlib import Path
 
-from motor_sim.bondgraph import BondGraphError
-from motor_sim.plant import PlantError
-from servo_sim.bag_reader import BagError
 from servo_sim.foxglove_bridge import BridgeError
-from servo_sim.run_files import OutputError
 from servo_sim.split_hosts import SplitHostsError
-from servo_sim.yaml_source import ConfigError
 
 USER_ERROR = 2
 
@@ -37,7 +32,6 @@ def _run_all(
     from servo_sim.experiment import load_experiments
     from servo_sim.foxglove_bridge import bridge_observer
     from servo_sim.inprocess import run_in_process
-    from servo_sim.run import run_experiment
 
     exps = load_experiments(experiment)
     if len(exps) > 1:
@@ -48,6 +42,8 @@ def _run_all(
         if in_process:
             results.append(run_in_process(exp, target, overwrite, progress=progress))
         else:
+            from servo_sim.run import run_experiment  # rclpy: only for runs through ROS
+
             results.append(
                 run_experiment(
                     exp,
@@ -78,7 +74,7 @@ def _summaries(results: list) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from servo_sim.run import describe_result
+    from servo_sim.run_result import describe_result
 
     if args.foxglove is not None and args.in_process:
         raise ValueError("--foxglove serves a ROS run: drop --in-process")
@@ -249,21 +245,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``servo-sim``."""
-    from servo_sim.run import RunError
+    from servo_sim.run_result import RunError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (
-        ConfigError,
-        OutputError,
-        BagError,
-        PlantError,
-        BondGraphError,
-        ValueError,
-        SplitHostsError,
-        BridgeError,
-    ) as err:
+    # ConfigError, OutputError, BagError, PlantError and BondGraphError are ValueErrors, caught
+    # as such: their modules pull in yaml, numpy, rosbags and sympy, which `--help` does not need.
+    except (ValueError, SplitHostsError, BridgeError) as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return USER_ERROR
     except RunError as err:

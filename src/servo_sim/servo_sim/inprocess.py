@@ -20,7 +20,7 @@ from servo_sim import run_files
 from servo_sim.bag_bulk import RecordStream
 from servo_sim.experiment import Experiment
 from servo_sim.progress import Progress
-from servo_sim.run import RunResult
+from servo_sim.run_result import RunResult
 from servo_sim.simulate import Trace, simulate
 from servo_sim.topology import published_signals, recorded_topics
 from servo_sim.trace_data import trace_run_data
@@ -43,7 +43,7 @@ def write_trace(
         stream = RecordStream()
         last = int(trace.stamp_ns[-1])
         for seq, (node, node_counts) in enumerate(reported.items()):
-            data = bw.serialize(bw.report(node, node_counts), types[topics.PUBLICATION_REPORT])
+            data = bw.report_bytes(node, node_counts)
             cid = writer.channel_ids[topics.PUBLICATION_REPORT]
             stream.add_bytes(cid, last, len(trace.stamp_ns), 0, seq, data)
         writer.write_stream(stream)
@@ -101,7 +101,7 @@ def trace_stream(
     event_slot = next(slot)
     index = {int(v): k for k, v in enumerate(ns.tolist())} if trace.events else {}
     for seq, (ens, node, event, result) in enumerate(trace.events):
-        data = bw.serialize(bw.event_record(ens, node, event, result), types[topics.EVENTS])
+        data = bw.event_bytes(ens, node, event, result)
         stream.add_bytes(channels[topics.EVENTS], ens, index[ens], event_slot, seq, data)
     if trace.load_torque is not None:
         add(topics.APPLIED_LOAD_TORQUE, cdr.wrench_torque(),

@@ -16,7 +16,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import control
 import numpy as np
 
 MetricValue = float | str | None
@@ -215,6 +214,8 @@ def _step_metrics(
             "no rise, settling or overshoot"
         )
         return out
+    import control  # here: 1-2 s of imports (scipy.signal, matplotlib) only step metrics need
+
     info = control.step_info(
         shifted,
         T,

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from servo_sim.bag_reader import TYPESTORE, BagError, read_bag
+from servo_sim.bag_reader import BagError, jazzy_typestore, read_bag
 from servo_sim.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
@@ -272,7 +272,7 @@ def _rosbags_can_open(source: Path) -> bool:
     from rosbags.highlevel import AnyReader
 
     try:
-        with AnyReader([source], default_typestore=TYPESTORE):
+        with AnyReader([source], default_typestore=jazzy_typestore()):
             return True
     except Exception:  # rosbags raises several unrelated types for a cut file
         return False
@@ -281,7 +281,7 @@ def _rosbags_can_open(source: Path) -> bool:
 def _message_counts(source: Path, topics: dict[str, str]) -> dict[str, int]:
     from rosbags.highlevel import AnyReader
 
-    with AnyReader([source], default_typestore=TYPESTORE) as reader:
+    with AnyReader([source], default_typestore=jazzy_typestore()) as reader:
         counts = dict.fromkeys(topics, 0)
         for c in reader.connections:
             if c.topic in counts:
@@ -319,7 +319,7 @@ def _messages(source: Path, topics: dict[str, str]) -> Iterator[tuple[str, int, 
     """(topic, log time ns, CDR bytes) of the selected topics in log-time order."""
     from rosbags.highlevel import AnyReader
 
-    with AnyReader([source], default_typestore=TYPESTORE) as reader:
+    with AnyReader([source], default_typestore=jazzy_typestore()) as reader:
         wanted = [c for c in reader.connections if c.topic in topics]
         for connection, log_time, data in reader.messages(connections=wanted):
             yield connection.topic, log_time, bytes(data)

@@ -26,6 +26,7 @@ from servo_sim.experiment import Experiment
 from servo_sim.isolation import reserve_domain
 from servo_sim.processes import NodeProcess
 from servo_sim.progress import Progress
+from servo_sim.run_result import RunError, RunResult
 from servo_sim.split_hosts import SplitHosts
 from servo_sim.topology import MODULES, RECORDER_FINISH_TIMEOUT, RECORDER_NODE, node_parameters
 
@@ -37,25 +38,6 @@ EXIT_GRACE = ACK_TIMEOUT + 1.0
 BAG_CLOSE_TIMEOUT = RECORDER_FINISH_TIMEOUT + ACK_TIMEOUT + EXIT_GRACE
 #: s between the signals that stop a node which did not exit in its grace.
 STOP_GRACE = 2.0
-
-
-class RunError(RuntimeError):
-    """A run could not complete; the message says which node failed and when."""
-
-    def __init__(self, message: str, exit_code: int = 1) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
-
-
-@dataclass
-class RunResult:
-    """Where a run's outputs are and how it ended."""
-
-    out: Path
-    bag: Path
-    summary: dict[str, Any]
-    #: What reading the bag back gives, when the run has it in memory (in-process runs).
-    data: Any = None
 
 
 def run_experiment(
@@ -318,22 +300,3 @@ def _stop(procs: dict[str, NodeProcess], drivers: list[str]) -> None:
     if recorder.poll() is None:
         recorder.wait(RECORDER_FINISH_TIMEOUT + 5.0)
     recorder.stop()
-
-
-def _counts_line(summary: dict[str, Any]) -> str:
-    counts = summary.get("message_counts", {})
-    return ", ".join(f"{t} {c}" for t, c in sorted(counts.items()))
-
-
-def describe_result(result: RunResult) -> str:
-    """Lines telling the user where the outputs are."""
-    s = result.summary
-    lines = [
-        f"run '{s['experiment']['name']}' ({s['mode']}): {s['steps']} steps, "
-        f"{s['sim_time']:.3f} s simulated in {s['wall_time']:.1f} s",
-        f"  bag:      {result.bag}",
-        f"  run.json: {result.out / 'run.json'}",
-    ]
-    if s.get("message_counts"):
-        lines.append(f"  recorded: {_counts_line(s)}")
-    return "\n".join(lines)

@@ -1,0 +1,86 @@
+"""Derived models come from the disk cache while the model file and code are unchanged, and are
+derived again when either changes."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from motor_sim import model_cache, models
+
+INERTIA = Path(__file__).resolve().parents[1] / "config" / "models" / "inertia.yaml"
+
+
+@pytest.fixture
+def model(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    monkeypatch.setenv(model_cache.CACHE_ENV, str(tmp_path / "cache"))
+    path = tmp_path / "inertia.yaml"
+    shutil.copy(INERTIA, path)
+    return path
+
+
+def _fresh(path: Path):
+    """Equations and summary with the in-memory caches emptied: only the disk cache is left."""
+    models._equations.cache_clear()
+    models._load.cache_clear()
+    summary = models.summary(path)
+    return models.equations(path, summary.defaults()), summary
+
+
+def _derivations(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Count calls of the bond graph loader (what a cache hit skips)."""
+    import motor_sim.bondgraph as bondgraph
+
+    calls: list[str] = []
+    real = bondgraph.load_model
+
+    def counting(path):
+        calls.append(str(path))
+        return real(path)
+
+    monkeypatch.setattr(bondgraph, "load_model", counting)
+    return calls
+
+
+def test_unchanged_model_is_read_from_the_cache(model: Path, monkeypatch) -> None:
+    first, _ = _fresh(model)
+    assert sorted(p.name.split("-")[0] for p in (model.parent / "cache").iterdir()) == [
+        "equations",
+        "summary",
+    ]
+    calls = _derivations(monkeypatch)
+    again, _ = _fresh(model)
+    assert calls == []
+    np.testing.assert_array_equal(again.A, first.A)
+    assert again.nonlinear[0].coulomb_level == first.nonlinear[0].coulomb_level == 1.5
+    assert float(again.nonlinear[0].law(np.array(-2.0))) == -1.5
+
+
+def test_editing_the_model_file_invalidates_the_cache(model: Path, monkeypatch) -> None:
+    before, summary = _fresh(model)
+    assert summary.defaults()["viscous_friction"] == 0.5
+    text = model.read_text()
+    model.write_text(text.replace("{value: 0.5, unit: N m s/rad", "{value: 0.9, unit: N m s/rad"))
+    calls = _derivations(monkeypatch)
+    after, summary = _fresh(model)
+    assert calls, "the edited model file was not derived again"
+    assert summary.defaults()["viscous_friction"] == 0.9
+    w = before.state_names.index(next(n for n in before.state_names if "theta" not in n))
+    assert before.A[w, w] == pytest.approx(-0.5) and after.A[w, w] == pytest.approx(-0.9)
+
+
+def test_a_change_of_the_deriving_code_invalidates_the_cache(model: Path, monkeypatch) -> None:
+    _fresh(model)
+    monkeypatch.setattr(model_cache, "code_version", lambda: "another version of the code")
+    calls = _derivations(monkeypatch)
+    _fresh(model)
+    assert calls
+
+
+def test_cache_off_stores_nothing(model: Path, monkeypatch) -> None:
+    monkeypatch.setenv(model_cache.CACHE_ENV, "off")
+    _fresh(model)
+    assert not (model.parent / "cache").exists()
