@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from servo_sim.bag_reader import BagError, jazzy_typestore, read_bag
 from servo_sim.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
@@ -156,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
                 wait_timeout=args.wait_timeout,
                 domain_id=args.domain_id,
             )
-    except (ReplayError, BagError, BridgeError) as err:
+    except (ReplayError, ValueError, BridgeError) as err:  # ValueError: a BagError
         print(f"servo-sim replay: {err}", file=sys.stderr)
         return USER_ERROR
     except ReplayStalledError as err:
@@ -225,6 +224,8 @@ def plan_replay(
         message on the selected topics.
     """
     bag = Path(bag)
+    from servo_sim.bag_reader import read_bag  # numpy and rosbags: not for --help
+
     run = read_bag(bag)  # one-line BagError naming the file for every unreadable bag
     source = _source(bag)
     if run.truncated and source.suffix == ".mcap" and not _rosbags_can_open(source):
@@ -271,6 +272,8 @@ def _source(bag: Path) -> Path:
 def _rosbags_can_open(source: Path) -> bool:
     from rosbags.highlevel import AnyReader
 
+    from servo_sim.bag_reader import jazzy_typestore
+
     try:
         with AnyReader([source], default_typestore=jazzy_typestore()):
             return True
@@ -280,6 +283,8 @@ def _rosbags_can_open(source: Path) -> bool:
 
 def _message_counts(source: Path, topics: dict[str, str]) -> dict[str, int]:
     from rosbags.highlevel import AnyReader
+
+    from servo_sim.bag_reader import jazzy_typestore
 
     with AnyReader([source], default_typestore=jazzy_typestore()) as reader:
         counts = dict.fromkeys(topics, 0)
@@ -318,6 +323,8 @@ def qos_for(topic: str) -> Any:
 def _messages(source: Path, topics: dict[str, str]) -> Iterator[tuple[str, int, bytes]]:
     """(topic, log time ns, CDR bytes) of the selected topics in log-time order."""
     from rosbags.highlevel import AnyReader
+
+    from servo_sim.bag_reader import jazzy_typestore
 
     with AnyReader([source], default_typestore=jazzy_typestore()) as reader:
         wanted = [c for c in reader.connections if c.topic in topics]
