@@ -17,13 +17,22 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from bench import batch_sweep, lockstep, nonlinear, offline, realtime, recorder, scaling
+from bench import (
+    batch_sweep,
+    end_to_end,
+    lockstep,
+    nonlinear,
+    offline,
+    realtime,
+    recorder,
+    scaling,
+)
 from bench.common import BENCH_DIR, ROOT, Row, Section, machine
 
-SECTIONS = (offline, batch_sweep, lockstep, realtime, recorder, scaling, nonlinear)
-KEYS = {"offline": "offline", "nonlinear": "nonlinear", "batch_sweep": "batch",
-        "lockstep": "lockstep", "realtime": "realtime", "recorder": "recorder",
-        "scaling": "scaling"}  # fmt: skip
+SECTIONS = (end_to_end, offline, batch_sweep, lockstep, realtime, recorder, scaling, nonlinear)
+KEYS = {"end_to_end": "end_to_end", "offline": "offline", "nonlinear": "nonlinear",
+        "batch_sweep": "batch", "lockstep": "lockstep", "realtime": "realtime",
+        "recorder": "recorder", "scaling": "scaling"}  # fmt: skip
 COLUMNS = ("scenario", "this project", "alternative", "ratio", "accuracy")
 
 
@@ -146,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--command", default=None, help="command line to record in the header")
     parser.add_argument("--only", default="",
                         help="comma-separated section keys to re-run; the others are read from "
-                             "the existing results.json (offline,nonlinear,batch,lockstep,realtime,"
-                             "recorder,scaling)")  # fmt: skip
+                             "the existing results.json (end_to_end,offline,nonlinear,batch,"
+                             "lockstep,realtime,recorder,scaling)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.out:
         out_md, out_json = Path(args.out) / "BENCHMARKS.md", Path(args.out) / "results.json"

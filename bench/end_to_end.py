@@ -1,0 +1,199 @@
+"""Section 0: what a user runs, end to end, against a naive loop written here independently.
+
+"This project" is the wall time of the full command in a child process (``servo-sim run FILE
+--in-process``, ``servo-sim run FILE`` through ROS, ``servo-sim reproduce``): start-up, loop,
+recording, summary and metrics. The naive loop is what one would write by hand: the model's
+hand-written ODE (``motor_sim.ode``, with ``np.sign`` for Coulomb friction), one ``solve_ivp``
+RK45 call per control period (rtol 1e-8) with the command held, the same law class, nothing
+recorded; it is timed in this process, so its imports and start-up are not counted.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from bench.common import EXPERIMENTS, ROOT, Row, Section, fmt_time, python
+from controllers.base import Measurement
+from controllers.registry import make_law
+from motor_sim import models
+from motor_sim.plant_settings import build_plant
+from servo_sim.bag_reader import read_bag
+from servo_sim.experiment import Experiment, load_experiments
+
+#: The experiment files of `servo-sim reproduce` (its open-loop ODE variant is the same file).
+FILES = ("open_loop_step", "pid_speed_ki_sweep", "smc_general", "arsmc_general", "arsmc_motor")
+RTOL = 1e-8
+
+
+def naive_loop(exp: Experiment) -> np.ndarray:
+    """Angles of the naive closed loop at every step (see the module docstring)."""
+    plant = build_plant(exp.plant_settings)  # only for the initial state and voltage limit
+    eqs = models.equations(exp.plant_settings.model_file, exp.plant_settings.model_values, "ode")
+    x = plant.x.copy()
+    vmax = plant.voltage_max
+    period = plant.period
+    theta_row = eqs.C[eqs.output_index("theta")]
+    omega_row = eqs.C[eqs.output_index("omega")]
+    has_tach = "tach_voltage" in eqs.output_names
+    tach_row = eqs.C[eqs.output_index("tach_voltage")] if has_tach else None
+    spec = next((c for c in exp.controllers if c.node == exp.active), None)
+    law = make_law(spec.kind, spec.gains) if spec else None
+    reference = exp.reference.generator() if exp.reference is not None else None
+    i_v, i_l = eqs.input_index("voltage"), eqs.input_index("load_torque")
+    atol = RTOL * np.maximum(1.0, np.abs(x))
+    thetas = np.empty(exp.steps + 1)
+    for k in range(exp.steps + 1):
+        t = k * period
+        theta, omega = float(theta_row @ x), float(omega_row @ x)
+        thetas[k] = theta
+        if k == exp.steps:
+            break
+        if law is None:
+            command = exp.voltage_profile(t).value
+        else:
+            tach = float(tach_row @ x) if tach_row is not None else math.nan
+            command = law.update(t, Measurement(theta, omega, tach), reference(t))
+        u = np.zeros(len(eqs.input_names))
+        u[i_v] = min(max(command, -vmax), vmax) if math.isfinite(command) else 0.0
+        u[i_l] = 0.0
+
+        def f(_t: float, z: np.ndarray, u: np.ndarray = u) -> np.ndarray:
+            return eqs.derivative(z, u)
+
+        x = solve_ivp(f, (0.0, period), x, method="RK45", rtol=RTOL, atol=atol).y[:, -1]
+    return thetas
+
+
+def _command(args: list[str], env: dict[str, str]) -> float:
+    """Wall time of ``servo-sim ARGS`` in a child process; raises if it fails."""
+    t0 = time.perf_counter()
+    done = subprocess.run(
+        [python(), "-m", "servo_sim.cli", *args], env=env, capture_output=True, text=True,
+        check=False, timeout=900,
+    )  # fmt: skip
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        raise RuntimeError(f"servo-sim {' '.join(args)}: exit {done.returncode}: "
+                           f"{done.stderr.strip()[-300:]}")  # fmt: skip
+    return wall
+
+
+def _theta_error(out: Path, exps: list[Experiment], naive: list[np.ndarray]) -> float:
+    """max |θ| difference between the in-process run's bag(s) and the naive loop."""
+    worst = 0.0
+    for exp, ref in zip(exps, naive, strict=True):
+        bag = (out / exp.variant if len(exps) > 1 else out) / "bag"
+        theta = read_bag(bag).series["/joint_states"]["position"]
+        worst = max(worst, float(np.max(np.abs(theta - ref))))
+    return worst
+
+
+def _import_seconds(args: list[str], env: dict[str, str]) -> float:
+    """Seconds of top-level imports of ``python -X importtime ARGS`` (nested ones included)."""
+    done = subprocess.run(
+        [python(), "-X", "importtime", *args], env=env, capture_output=True, text=True,
+        check=False, timeout=300,
+    )  # fmt: skip
+    total = 0
+    for line in done.stderr.splitlines():
+        parts = line.split("|")
+        top = len(parts) == 3 and parts[2].startswith(" ") and not parts[2].startswith("  ")
+        if line.startswith("import time:") and top and parts[1].strip().isdigit():
+            total += int(parts[1])
+    return total * 1e-6
+
+
+def run(quick: bool) -> Section:
+    sec = Section("end_to_end", "0. End to end: the commands users run vs a naive solve_ivp loop")
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    files = FILES[:1] if quick else FILES
+    repeats = 1 if quick else 3
+    tmp = Path(tempfile.mkdtemp(prefix="bench_e2e_"))
+    raw: dict[str, Any] = {}
+    try:
+        for name in files:
+            path = EXPERIMENTS / f"{name}.yaml"
+            exps = load_experiments(path)
+            sim = sum(e.duration for e in exps)
+            out = tmp / name
+            args = ["run", str(path), "--in-process", "--out", str(out), "--overwrite",
+                    "--no-progress"]  # fmt: skip
+            _command(args, env)  # warm the model cache, as a user's second run finds it
+            walls = [_command(args, env) for _ in range(repeats)]
+            t_in = float(np.median(walls))
+            t0 = time.perf_counter()
+            naive = [naive_loop(e) for e in exps]
+            t_naive = time.perf_counter() - t0
+            err = _theta_error(out, exps, naive)
+            ros_out = tmp / f"{name}_ros"
+            t_ros = _command(["run", str(path), "--out", str(ros_out), "--no-progress"], env)
+            ratio = t_naive / t_in
+            label = f"{name} ({len(exps)} runs, " if len(exps) > 1 else f"{name} ("
+            sec.rows.append(Row(
+                f"{label}{sim:g} s simulated)",
+                f"in-process {fmt_time(t_in)} (RTF {sim / t_in:.1f}); through ROS "
+                f"{fmt_time(t_ros)} (RTF {sim / t_ros:.2f})",
+                f"naive loop {fmt_time(t_naive)}",
+                f"in-process {ratio:.1f}x faster than naive; ROS {t_naive / t_ros:.2f}x",
+                f"max|Δθ| vs naive {err:.1e} rad",
+            ))  # fmt: skip
+            raw[name] = {"in_process_s": t_in, "in_process_all_s": walls, "ros_s": t_ros,
+                         "naive_s": t_naive, "sim_s": sim, "max_dtheta": err}  # fmt: skip
+        if not quick:
+            rep = ["reproduce", "--in-process", "--out", str(tmp / "rep"), "--overwrite",
+                   "--no-progress"]  # fmt: skip
+            t_rep = _command(rep, env)
+            naive_all = sum(v["naive_s"] for v in raw.values())
+            t_rep_ros = _command(["reproduce", "--out", str(tmp / "rep_ros"), "--overwrite",
+                                  "--no-progress"], env)  # fmt: skip
+            sec.rows.append(Row(
+                "servo-sim reproduce (every scenario, figures, REPORT.md)",
+                f"--in-process {fmt_time(t_rep)}; through ROS {fmt_time(t_rep_ros)}",
+                f"naive loops of the runs above {fmt_time(naive_all)}",
+                f"in-process {naive_all / t_rep:.1f}x; target < 10 s: "
+                f"{'met' if t_rep < 10 else 'missed'}",
+                "figures and report included in this project's time",
+            ))  # fmt: skip
+            raw["reproduce"] = {"in_process_s": t_rep, "ros_s": t_rep_ros,
+                                "naive_s": naive_all}  # fmt: skip
+        one_s = tmp / "one_second.yaml"
+        text = (EXPERIMENTS / "arsmc_motor.yaml").read_text().replace("duration: 10.0",
+                                                                      "duration: 1.0")  # fmt: skip
+        one_s.write_text(text.replace("../", str(ROOT / "config") + "/"))
+        run_args = ["run", str(one_s), "--in-process", "--out", str(tmp / "one"), "--overwrite",
+                    "--no-progress"]  # fmt: skip
+        cli = ["-m", "servo_sim.cli"]
+        imports = {"--help": _import_seconds([*cli, "--help"], env),
+                   "1 s run": _import_seconds([*cli, *run_args], env)}  # fmt: skip
+        t_numpy = _import_seconds(["-c", "import numpy"], env)
+        sec.rows.append(Row(
+            "start-up: imports (python -X importtime, warm model cache)",
+            f"--help {fmt_time(imports['--help'])}; 1 s arsmc_motor --in-process "
+            f"{fmt_time(imports['1 s run'])}",
+            f"`import numpy` alone {fmt_time(t_numpy)}",
+            f"1 s run = {imports['1 s run'] / t_numpy:.1f}x numpy's import; target < 0.5 s: "
+            f"{'met' if imports['1 s run'] < 0.5 else 'missed'}",
+            "no sympy, scipy, rclpy or python-control imported (cached model)",
+        ))  # fmt: skip
+        raw["imports"] = {**imports, "numpy": t_numpy}
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    sec.notes.append(
+        "Wall times of the full commands in child processes (median of the repeats for "
+        "in-process, one ROS run each), the naive loop timed once in the suite's process on the "
+        "same experiments; all in one run on the shared 2-core VM, so compare the ratios. The "
+        "model cache (motor_sim.model_cache) is warm, as on a user's second run. RTF = simulated "
+        "time over wall time."
+    )
+    sec.raw = raw
+    return sec
