@@ -14,8 +14,41 @@ def _get(sections: list[Section], key: str) -> dict[str, Any]:
     return {}
 
 
+def _end_to_end(sections: list[Section]) -> list[str]:
+    """Headline lines: the full commands against the naive loop, and the nonlinear step."""
+    out = []
+    e2e = _get(sections, "end_to_end")
+    for name, r in e2e.items():
+        if isinstance(r, dict) and "sim_s" in r:
+            out.append(
+                f"End to end, `servo-sim run {name}.yaml`: in-process {r['in_process_s']:.2f} s "
+                f"= {r['naive_s'] / r['in_process_s']:.1f}x faster than the naive solve_ivp loop "
+                f"({r['naive_s']:.2f} s, no recording, start-up not counted); through ROS "
+                f"{r['ros_s']:.1f} s (real-time factor {r['sim_s'] / r['ros_s']:.2f})."
+            )
+    if "reproduce" in e2e:
+        r = e2e["reproduce"]
+        out.append(f"`servo-sim reproduce --in-process`: {r['in_process_s']:.1f} s (target < 10 s: "
+                   f"{'met' if r['in_process_s'] < 10 else 'missed'}); through ROS "
+                   f"{r['ros_s']:.0f} s.")  # fmt: skip
+    if "imports" in e2e:
+        i = e2e["imports"]
+        out.append(f"Start-up imports: --help {i['--help']:.2f} s, a 1 s in-process run "
+                   f"{i['1 s run']:.2f} s against {i['numpy']:.2f} s for `import numpy` alone in "
+                   "the same run (target < 0.5 s).")  # fmt: skip
+    nl = _get(sections, "nonlinear")
+    if "ratio" in nl:
+        per = nl["per_step_s"]
+        out.append(f"Coulomb stick-slip Plant.step {per['coulomb'] * 1e6:.1f} µs = "
+                   f"{nl['ratio']:.2f}x the linear model's {per['linear'] * 1e6:.1f} µs "
+                   f"(target <= 2x: {'met' if nl['ratio'] <= 2 else 'missed'}); the closed loop "
+                   f"{nl['loop_ratio']:.2f}x; max|Δθ| {nl['max_abs_dtheta']:.1e} rad against "
+                   "stepping every substep.")  # fmt: skip
+    return out
+
+
 def findings(sections: list[Section]) -> list[str]:
-    out: list[str] = []
+    out: list[str] = _end_to_end(sections)
     off = _get(sections, "offline")
     for label, raw in off.items():
         if not isinstance(raw, dict) or "alternatives" not in raw:
