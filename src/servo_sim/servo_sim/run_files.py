@@ -118,6 +118,9 @@ def summary(
         "command_timeouts": plant_end.get("command_timeouts"),
         "rejected_commands": plant_end.get("rejected_commands"),
         "clamped_commands": plant_end.get("clamped_commands"),
+        # realtime runs: steps more than a period late, and the plant's own step wake-up jitter
+        "late_steps": plant_end.get("late_steps"),
+        "wake_jitter_us": plant_end.get("wake_jitter_us"),
         "published_counts": plant_end.get("counts", {}),
         "message_counts": recorder_end.get("counts", {}),
         "recording_complete": recorder_end.get("complete", False),

@@ -10,13 +10,14 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from motor_sim import run_events, topics
+from motor_sim import realtime_loop, run_events, topics
 from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.plant import PlantError, PlantSample
@@ -40,7 +41,6 @@ from motor_sim.ros.parameters import (
     parameter_values,
 )
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
-from motor_sim.scheduling import set_fifo
 
 # Settings that shape the run; changing them mid-run would break the step/stamp contract.
 _STRUCTURAL = (
@@ -107,6 +107,8 @@ class MotorSimNode(Node):
         self._last_valid_command = time.monotonic()
         self.finished = False
         self.late_steps = 0
+        # realtime: when each of the last steps started (monotonic s), for the jitter report
+        self._wake_times: deque[float] = deque(maxlen=1_000_000)
         self.realtime_priority_applied = 0
         steps = round(self.settings.duration / self.plant.period)
         self._last_step = steps if self.settings.duration > 0.0 else None
@@ -377,17 +379,21 @@ class MotorSimNode(Node):
         commands until the next deadline; a step that is late runs at once, so simulated time
         stays locked to wall time, and is counted in ``late_steps``.
         """
-        self._raise_priority()
+        prepared = self._raise_priority()
         self.publish_sample(self.plant.sample())
         period = self.plant.period
         self._last_valid_command = time.monotonic()  # the watchdog starts with the steps
         due = time.monotonic() + period
         while rclpy.ok(context=self.context) and not self._done() and not self.stop_requested:
             remaining = due - time.monotonic()
-            if remaining > 0.0:
-                executor.spin_once(timeout_sec=min(remaining, 0.1))
+            if remaining > realtime_loop.SPIN_S:
+                # Take commands until shortly before the deadline, then spin on the clock:
+                # a sleep wakes up late by the scheduler's latency, a spin does not.
+                executor.spin_once(timeout_sec=min(remaining - realtime_loop.SPIN_S, 0.1))
                 continue
-            if -remaining > period:
+            now = realtime_loop.wait_until(due, spin_s=0.0) if remaining > 0.0 else time.monotonic()
+            self._wake_times.append(now)
+            if now - due > period:
                 self.late_steps += 1
             self._apply_events(self.plant.stamp_ns)
             self._apply_pending_changes()
@@ -401,23 +407,24 @@ class MotorSimNode(Node):
             self._step(command)
             self.publish_sample(self.plant.sample())
             due += period
+        realtime_loop.release(prepared)
         self.finish()
 
-    def _raise_priority(self) -> None:
-        """SCHED_FIFO for this (the stepping) thread when ``realtime_priority`` asks for it."""
+    def _raise_priority(self) -> realtime_loop.Prepared:
+        """SCHED_FIFO, locked memory and no garbage collection in the loop when
+        ``realtime_priority`` asks for it (each where permitted)."""
         priority = self.settings.realtime_priority
         if priority <= 0:
-            return
-        try:
-            set_fifo(priority)
-        except OSError as err:
-            self.get_logger().warn(
-                f"realtime_priority {priority}: SCHED_FIFO refused ({err.strerror}); "
-                "running with the normal scheduler"
-            )
-            return
-        self.realtime_priority_applied = priority
-        self.get_logger().info(f"realtime_priority {priority}: stepping with SCHED_FIFO")
+            return realtime_loop.Prepared()
+        prepared = realtime_loop.prepare(priority)
+        for refusal in prepared.refused:
+            self.get_logger().warn(f"realtime_priority {priority}: {refusal}")
+        self.realtime_priority_applied = prepared.fifo_priority
+        self.get_logger().info(
+            f"realtime_priority {priority}: SCHED_FIFO {prepared.fifo_priority}, memory locked "
+            f"{prepared.memory_locked}, garbage collector off in the loop"
+        )
+        return prepared
 
     def finish(self) -> None:
         """Report what was published, then give reliable subscribers up to 5 s to acknowledge
@@ -434,6 +441,7 @@ class MotorSimNode(Node):
             rejected_commands=self.plant.rejected_commands,
             clamped_commands=self.plant.clamped_commands,
             late_steps=self.late_steps,
+            wake_jitter_us=realtime_loop.jitter_us(self._wake_times, self.plant.period),
             realtime_priority=self.realtime_priority_applied,
             counts=self._counts,
         )
