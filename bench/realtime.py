@@ -8,6 +8,7 @@ period, latency the command's arrival after the state of the same stamp (both at
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -62,6 +63,8 @@ def run(quick: bool) -> Section:
             sec.raw[key] = {"error": f"{type(err).__name__}: {err}"[:400]}
             sec.rows.append(Row(label, "failed", "—", "—",
                                 f"{type(err).__name__}: {err}"[:200]))  # fmt: skip
+    for priority in (0, *((fifo,) if fifo else ())):
+        _floor(sec, duration, priority)
     if not fifo:
         sec.notes.append("SCHED_FIFO is not permitted here, so only the normal scheduler ran.")
     sec.notes.append(
@@ -73,6 +76,43 @@ def run(quick: bool) -> Section:
 
 
 FIFO_PRIORITY = 80
+_FLOOR = """
+import json, sys
+from motor_sim import realtime_loop as rl
+prepared = rl.prepare(priority=int(sys.argv[1]), cpu=int(sys.argv[2]))
+wake = rl.idle_loop(1e-3, int(sys.argv[3]))
+print(json.dumps({"jitter_us": rl.jitter_us(wake[len(wake) // 10:], 1e-3),
+                  "fifo": prepared.fifo_priority, "cpu": prepared.cpu,
+                  "memory_locked": prepared.memory_locked, "refused": prepared.refused}))
+"""
+
+
+def _floor(sec: Section, duration: float, priority: int) -> None:
+    """The idle loop's own jitter at 1 kHz on one CPU: the floor any loop here starts from."""
+    import subprocess
+    import sys
+
+    cpu = max(os.sched_getaffinity(0))
+    done = subprocess.run([sys.executable, "-c", _FLOOR, str(priority), str(cpu),
+                           str(int(duration * 1000))], capture_output=True, text=True,
+                          check=False, timeout=60)  # fmt: skip
+    key = "floor" + (f"_fifo{priority}" if priority else "")
+    try:
+        r = json.loads(done.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        sec.rows.append(Row(f"idle loop floor, {key}", "failed", "—", "—", done.stderr[-200:]))
+        return
+    sec.raw[key] = r
+    j = r["jitter_us"]
+    sec.rows.append(Row(
+        f"idle loop floor: sleep then spin the last 200 µs, 1000 Hz, {duration:g} s, CPU {cpu}"
+        + (f", SCHED_FIFO {priority}" if priority else ", normal scheduler"),
+        f"jitter p50/p99/max {j['p50']:.0f}/{j['p99']:.0f}/{j['max']:.0f} µs",
+        "period 1000 µs (p99 target <= 200 µs)",
+        f"p99 = {j['p99'] / 1000:.0%} of period",
+        f"no ROS, no work: this machine's floor (memory locked {r['memory_locked']}, "
+        f"GC off; refused: {', '.join(r['refused']) or 'nothing'})",
+    ))  # fmt: skip
 
 
 def _one(
@@ -115,8 +155,18 @@ def _one(
             f"p99 = {st['jitter_p99_s'] / period:.0%} of period ({'met' if ok else 'missed'})",
             f"state→command latency p50/p99/max {st['latency_p50_s'] * 1e6:.0f}/"
             f"{st['latency_p99_s'] * 1e6:.0f}/{st['latency_max_s'] * 1e6:.0f} µs"
+            + _plant_own(run_info)
             + (f"; RUN FAILED: {failure.split(' [')[0]}" if failure else ""))
     )  # fmt: skip
+
+
+def _plant_own(run_info: dict) -> str:
+    """The plant's own step wake-up jitter and late steps (no probe in it), when reported."""
+    j = run_info.get("wake_jitter_us") or {}
+    if not j:
+        return ""
+    return (f"; plant's own wake-up jitter p50/p99/max {j['p50']:.0f}/{j['p99']:.0f}/"
+            f"{j['max']:.0f} µs, late steps {run_info.get('late_steps')}")  # fmt: skip
 
 
 def reserve_env(domain_id: int) -> dict[str, str]:

@@ -151,6 +151,8 @@ def ros_run(
             "run_json_wall_time": summary.get("wall_time"),
             "command_timeouts": summary.get("command_timeouts"),
             "recording_complete": summary.get("recording_complete"),
+            "late_steps": summary.get("late_steps"),
+            "wake_jitter_us": summary.get("wake_jitter_us"),
             **watcher.rate(),
         }
         res["real_time_factor"] = res["steps_per_s"] * e.plant_settings.period
