@@ -94,8 +94,7 @@ class RecordStream:
             rec[:, 15:23] = _u8(log_ns.astype(np.uint64), 8)
             rec[:, 23:31] = rec[:, 15:23]
             rec[:, 31:] = payloads
-            where = start_of[first : first + n]
-            stream[where[:, None] + np.arange(width + _RECORD_HEADER)] = rec
+            _scatter(stream, start_of[first : first + n], rec)
             first += n
         return stream, cid[order], ts[order], starts_sorted, ends
 
@@ -134,6 +133,26 @@ class RecordStream:
             prefix = b""
             pos, i0 = int(ends[last]), last + 1
         storage.chunk = PendingChunk(2**63 - 1, 0, BytesIO(), defaultdict(list))
+
+
+def _scatter(stream: np.ndarray, where: np.ndarray, rec: np.ndarray) -> None:
+    """``stream[where[i] : where[i] + width] = rec[i]`` for every i, as strided copies.
+
+    A topic's records usually sit at a constant distance (one step's records); each run of
+    constant distance is one strided view, instead of an index array of every byte.
+    """
+    n, width = rec.shape
+    if n == 1:
+        stream[where[0] : where[0] + width] = rec[0]
+        return
+    d = np.diff(where)
+    breaks = (np.flatnonzero(d[1:] != d[:-1]) + 1).tolist()
+    for a, b in zip([0, *breaks], [*breaks, n - 1], strict=True):  # runs a..b, inclusive
+        start, stride = int(where[a]), int(d[a])
+        view = np.lib.stride_tricks.as_strided(
+            stream[start:], shape=(b - a + 1, width), strides=(stride, 1), writeable=True
+        )
+        view[:] = rec[a : b + 1]
 
 
 def _u8(values: np.ndarray, width: int) -> np.ndarray:
