@@ -189,6 +189,41 @@ def test_time_in_saturation_of_a_synthetic_clamp() -> None:
     assert compute_metrics(table, info)["saturation_time"] == 0.0
 
 
+def test_time_at_limit_counts_a_clamp_in_the_law_that_the_drive_never_sees() -> None:
+    """The law clamps 2 sin t to its own u_max = -u_min = 1 V = the drive limit: the drive
+    passes every command unchanged (saturation_time 0) yet u sits at the limit 4 pi/3 s."""
+    t = np.linspace(0.0, 2.0 * math.pi, 200001)
+    unsat = 2.0 * np.sin(t)
+    command = np.clip(unsat, -1.0, 1.0)
+    table = {"t": t, "theta": t, "omega": t, "voltage_command": command, "voltage": command}
+    info = {
+        "parameters": {"motor_sim": {"voltage_max": 1.0, "saturation_enabled": True}},
+        "controller": {"type": "arsmc", "gains": {"u_min": -1.0, "u_max": 1.0}},
+    }
+    m = compute_metrics(table, info)
+    expected = 4.0 * math.pi / 3.0
+    assert m["saturation_time"] == 0.0
+    assert m["time_at_law_limit"] == pytest.approx(expected, abs=1e-4)
+    assert m["time_at_drive_limit"] == pytest.approx(expected, abs=1e-4)
+    assert m["time_at_limit"] == pytest.approx(expected, abs=1e-4)
+    # Without the limits in run_info, the recorded unsaturated command still shows the clamp.
+    table["command_unsaturated"] = unsat
+    m = compute_metrics(table, {})
+    assert m["time_at_law_limit"] == pytest.approx(expected, abs=1e-4)
+    assert m["time_at_drive_limit"] == 0.0  # no drive limit known
+    # A law limit above the drive's: the drive clamps, the law never does.
+    del table["command_unsaturated"]
+    table["voltage_command"] = unsat
+    table["voltage"] = command
+    info["controller"]["gains"] = {"u_min": -5.0, "u_max": 5.0}
+    m = compute_metrics(table, info)
+    assert m["time_at_law_limit"] == 0.0
+    assert m["time_at_limit"] == pytest.approx(expected, abs=1e-4) == m["saturation_time"]
+    # Nothing clamped anywhere: zero.
+    table["voltage"] = table["voltage_command"] = 0.4 * unsat
+    assert compute_metrics(table, info)["time_at_limit"] == 0.0
+
+
 def test_final_inertia_estimate_and_its_error() -> None:
     t = np.linspace(0.0, 5.0, 501)
     j_hat = 1.36 + 0.5 * np.exp(-t)

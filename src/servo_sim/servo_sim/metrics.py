@@ -56,6 +56,9 @@ METRIC_UNITS: Mapping[str, str] = {
     "max_abs_voltage": "V",
     "voltage_max": "V",
     "saturation_time": "s",
+    "time_at_limit": "s",
+    "time_at_law_limit": "s",
+    "time_at_drive_limit": "s",
     "chattering": "V/s",
     "duration": "s",
     "inertia_estimate_final": "J",
@@ -152,6 +155,16 @@ def voltage_limit(run_info: Mapping[str, Any] | None) -> float | None:
     if not bool(plant.get("saturation_enabled", True)):
         return None
     return finite_float(plant.get("voltage_max"))
+
+
+def law_limits(run_info: Mapping[str, Any] | None) -> tuple[float, float]:
+    """The active law's own output clamp ``(u_min, u_max)`` from run.json (infinite if none)."""
+    gains = lookup(run_info, "controller", "gains")
+    if not isinstance(gains, Mapping):
+        return -math.inf, math.inf
+    low = finite_float(gains.get("u_min"))
+    high = finite_float(gains.get("u_max"))
+    return (-math.inf if low is None else low), (math.inf if high is None else high)
 
 
 def true_inertia(run_info: Mapping[str, Any] | None) -> float | None:
@@ -333,6 +346,7 @@ def compute_metrics(
         metrics.update(_integrals(t, error))
 
     metrics.update(_effort_metrics(table, t, voltage_limit(run_info)))
+    metrics.update(_limit_metrics(table, t, voltage_limit(run_info), law_limits(run_info)))
     metrics.update(_inertia_metrics(table, run_info))
     return metrics
 
@@ -388,6 +402,58 @@ def _effort_metrics(
     return out
 
 
+def _held_time(t: np.ndarray, flags: np.ndarray) -> float:
+    """Total time of the flagged samples, each holding until the next one (zero-order hold)."""
+    dt = np.diff(t)
+    held = flags[:-1] & np.isfinite(dt)
+    return float(np.sum(dt[held]))
+
+
+def _limit_metrics(
+    table: Mapping[str, np.ndarray],
+    t: np.ndarray,
+    vmax: float | None,
+    law: tuple[float, float],
+) -> dict[str, MetricValue]:
+    """Time at a limit, whoever clamps: the law's own u_min/u_max or the drive's voltage_max.
+
+    A law that clamps its command to the drive's limit hides the limit from the drive
+    (``saturation_time`` stays 0), so the law clamp is counted from the command itself: the
+    recorded ``command_unsaturated`` when published, else a command sitting exactly on
+    ``u_min``/``u_max`` (the clamp returns the limit itself).
+    """
+    out: dict[str, MetricValue] = dict.fromkeys(
+        ("time_at_limit", "time_at_law_limit", "time_at_drive_limit")
+    )
+    command = finite_column(table, "voltage_command")
+    u = finite_column(table, "voltage")
+    if command is None and u is None:
+        return out
+    law_clamped = np.zeros(len(t), dtype=bool)
+    if command is not None:
+        unsat = finite_column(table, "command_unsaturated")
+        if unsat is not None:
+            gap = np.abs(unsat - command) > 1e-12 * np.maximum(1.0, np.abs(command))
+            law_clamped |= np.isfinite(unsat) & np.isfinite(command) & gap
+        low, high = law
+        law_clamped |= (math.isfinite(low) & (command == low)) | (
+            math.isfinite(high) & (command == high)
+        )
+    drive_clamped = np.zeros(len(t), dtype=bool)
+    if vmax is not None:
+        if command is not None:
+            drive_clamped |= np.abs(np.nan_to_num(command)) > vmax
+        if u is not None:
+            drive_clamped |= np.abs(np.nan_to_num(u)) >= vmax * (1.0 - 1e-12)
+    if command is not None and u is not None:
+        both = np.isfinite(command) & np.isfinite(u)
+        drive_clamped |= both & (np.abs(u - command) > 1e-12 * np.maximum(1.0, np.abs(command)))
+    out["time_at_law_limit"] = _held_time(t, law_clamped)
+    out["time_at_drive_limit"] = _held_time(t, drive_clamped)
+    out["time_at_limit"] = _held_time(t, law_clamped | drive_clamped)
+    return out
+
+
 def _inertia_metrics(
     table: Mapping[str, np.ndarray], run_info: Mapping[str, Any] | None
 ) -> dict[str, MetricValue]:
@@ -421,6 +487,7 @@ _TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("itae", "ITAE [e s²]"),
     ("max_abs_voltage", "max|u| [V]"),
     ("saturation_time", "sat [s]"),
+    ("time_at_limit", "at limit [s]"),
     ("chattering", "TV(u)/T [V/s]"),
     ("inertia_estimate_final", "Ĵ final"),
     ("inertia_error", "Ĵ - J"),
