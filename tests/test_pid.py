@@ -195,6 +195,27 @@ def test_first_call_has_no_integral_or_derivative_and_dt_zero_holds() -> None:
     assert pid.integral == held_integral
 
 
+@pytest.mark.parametrize("tau", [1e-3, 1e-2])
+def test_filter_started_at_rest_gives_the_continuous_kick(tau: float) -> None:
+    """A constant error e0 from t = 0: through kd s/(T s + 1) started from rest (its input
+    jumping from 0 to e0) the derivative term is kd e0/T exp(-t/T) at every sample; started
+    charged (the default, the block PID) it is 0 throughout."""
+    kd, e0 = 0.5, 2.0
+    t = np.arange(0.0, 0.02, 1e-4)
+    errors = np.full_like(t, e0)
+    rest = Pid(
+        PidGains(
+            kp=0.0,
+            kd=kd,
+            derivative_time_constant=tau,
+            derivative_filter_start="rest",
+            feedback="theta",
+        )
+    )
+    np.testing.assert_allclose(_drive(rest, t, errors), kd * e0 / tau * np.exp(-t / tau), rtol=1e-9)
+    assert np.all(_drive(_derivative_only(tau, kd), t, errors) == 0.0)
+
+
 def test_negative_dt_and_bad_time_raise() -> None:
     pid = Pid(PidGains(feedback="omega"))
     pid.update(1.0, Measurement(omega=0.0), Reference(omega=1.0))
@@ -241,6 +262,11 @@ def test_non_finite_input_returns_nan_and_leaves_state_alone() -> None:
         ({"tracking_time_constant": 0.0}, ["tracking_time_constant"]),
         ({"kp": 0.0, "ki": 1.0}, ["tracking_time_constant"]),
         ({"kp": "1.0"}, ["kp", "real number"]),
+        ({"derivative_filter_start": "warm"}, ["derivative_filter_start", "charged", "rest"]),
+        (
+            {"derivative_filter_start": "rest", "derivative_time_constant": 0.0},
+            ["derivative_filter_start", "derivative_time_constant > 0"],
+        ),
     ],
 )
 def test_invalid_gains_are_rejected_and_old_gains_kept(changes: dict, names: list[str]) -> None:

@@ -5,7 +5,7 @@
 # [0.5, 1.5] times it. Readings (docs/controllers.md, "Figs 17/18"):
 # * rate: the paper's LabVIEW loop is a continuous simulation whose step must be shorter than
 #   L/R = 0.106 ms (section 2.1); 10 kHz is that, and it keeps the sampled s-loop of the
-#   linear reaching gain g = k_s + k/phi = 80 V s/rad at pole 0.60 (stable for T < 0.50 ms,
+#   linear reaching gain g = k_s + k/phi = 80 V s/rad at pole 0.59 (stable for T < 0.50 ms,
 #   non-oscillating for T < 0.24 ms). At 1 kHz the same gains chatter: arsmc_motor_1khz.yaml.
 # * "with saturation": the saturation function sat(s/phi) replacing sign(s) (the standard
 #   chattering remedy of the book the paper follows), phi = 0.5 rad/s: 5x the smallest phi

@@ -5,7 +5,9 @@ change of ``ki`` does not bump the output) and ``d`` the derivative term through
 ``kd s / (T s + 1)``. The filter is discretised exactly for an input that is linear between
 samples (first-order hold): ``a = exp(-dt/T)``, ``x_k = a x_{k-1} + (1 - a)(e_k - e_{k-1})/dt``;
 ``T = 0`` gives the plain backward difference. The integral is a backward rectangle
-``i_k = i_{k-1} + ki dt e_k`` on the measured ``dt``.
+``i_k = i_{k-1} + ki dt e_k`` on the measured ``dt``. The filter's state at the first sample is
+an explicit choice (``derivative_filter_start``): charged to the first input (no derivative kick,
+the block PID) or at rest (the kick ``kd e(0)/T`` of a continuous PID switched on from rest).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from controllers.base import NAN, ControlLaw, GainError, Gains, Measurement, Ref
 ANTIWINDUP_MODES = ("back_calculation", "conditional", "none")
 DERIVATIVE_SOURCES = ("error", "measurement")
 FEEDBACK_CHANNELS = ("tach_voltage", "omega", "theta")
+DERIVATIVE_FILTER_STARTS = ("charged", "rest")
 
 
 @dataclass(frozen=True)
@@ -33,6 +36,11 @@ class PidGains(Gains):
         T of the derivative low-pass ``kd s/(T s + 1)`` in s, >= 0 (paper: 1 ms; 0 = unfiltered).
     derivative_on
         ``"error"`` or ``"measurement"`` (``d = -kd dy/dt``: no kick on a reference step).
+    derivative_filter_start
+        State of the derivative low-pass at the first sample: ``"charged"`` (its input has
+        always been the first value: no derivative at t = 0, the block PID) or ``"rest"``
+        (zero, as a continuous PID switched on from rest: the input's jump from 0 gives the
+        kick ``kd x(0)/T``, decaying with T; needs T > 0).
     u_min, u_max
         Output clamp, ``u_min < u_max`` (infinite allowed).
     antiwindup
@@ -54,6 +62,7 @@ class PidGains(Gains):
     kd: float = 0.01
     derivative_time_constant: float = 1e-3
     derivative_on: str = "error"
+    derivative_filter_start: str = "charged"
     u_min: float = -math.inf
     u_max: float = math.inf
     antiwindup: str = "back_calculation"
@@ -69,6 +78,13 @@ class PidGains(Gains):
         for name in ("kp", "ki", "kd", "derivative_time_constant"):
             self._nonnegative(name)
         self._choice("derivative_on", DERIVATIVE_SOURCES)
+        self._choice("derivative_filter_start", DERIVATIVE_FILTER_STARTS)
+        if self.derivative_filter_start == "rest" and self.derivative_time_constant == 0.0:
+            self._fail(
+                "derivative_filter_start",
+                "rest",
+                "needs derivative_time_constant > 0 (an unfiltered kick is an impulse)",
+            )
         self._ordered("u_min", "u_max")
         self._choice("antiwindup", ANTIWINDUP_MODES)
         if self.tracking_time_constant is not None:
@@ -149,6 +165,11 @@ class Pid(ControlLaw[PidGains]):
         if dt > 0.0:
             self._e_dot = self._filter(self._e_dot, e - self._e_prev, dt)
             self._y_dot = self._filter(self._y_dot, y - self._y_prev, dt)
+        elif math.isnan(self._e_prev) and g.derivative_filter_start == "rest":
+            # The filter s/(T s + 1) from rest, its input stepping from 0 to its first value.
+            tau = g.derivative_time_constant
+            self._e_dot = e / tau
+            self._y_dot = y / tau
         p = g.kp * e
         d = g.kd * (self._e_dot if g.derivative_on == "error" else -self._y_dot)
         i = self._i
@@ -188,6 +209,7 @@ class Pid(ControlLaw[PidGains]):
 
 __all__ = [
     "ANTIWINDUP_MODES",
+    "DERIVATIVE_FILTER_STARTS",
     "DERIVATIVE_SOURCES",
     "FEEDBACK_CHANNELS",
     "GainError",
