@@ -8,14 +8,13 @@ the paper next to what was measured, judged true or false with the numbers.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from servo_sim import paths, plots
+from servo_sim import claims, paths, plots
+from servo_sim.claims import Claim
+from servo_sim.digital_study import Study, plot_study, run_study, table_rows
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.metrics import compute_metrics, format_table
 from servo_sim.progress import Progress
@@ -30,29 +29,39 @@ FIGURES = (
     "fig15_arsmc_control.png",
     "fig17_arsmc_motor_tracking.png",
     "fig18_arsmc_motor_control.png",
+    "fig18_digital_rates.png",
     "bond_graph_vs_ode.png",
 )
 
 #: Scenario -> (experiment file, overrides). The comparison runs the open-loop step twice.
 SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
     "pid_speed_ki_sweep": ("pid_speed_ki_sweep.yaml", {}),
+    "pid_speed_ki_sweep_rest": (
+        "pid_speed_ki_sweep.yaml",
+        {"controllers.0.gains.derivative_filter_start": "rest"},
+    ),
     "smc_general": ("smc_general.yaml", {}),
     "arsmc_general": ("arsmc_general.yaml", {}),
     "arsmc_motor": ("arsmc_motor.yaml", {}),
+    "arsmc_motor_ros": ("arsmc_motor.yaml", {"duration": 0.5}),
     "open_loop_bond_graph": ("open_loop_step.yaml", {"plant.plant_equations": "bond_graph"}),
     "open_loop_ode": ("open_loop_step.yaml", {"plant.plant_equations": "ode"}),
 }
-QUICK_DURATION = {"smc_general": 3.0, "arsmc_general": 3.0, "arsmc_motor": 3.0}
-
-
-@dataclass
-class Claim:
-    """One statement of the paper and what the runs show."""
-
-    figure: str
-    claim: str
-    holds: bool
-    measured: str
+#: Scenarios run in-process even when the others go through ROS: the 10 kHz Figs 17/18 run is
+#: 100k lockstep steps, about 2.5 min through ROS on two cores (its first 0.5 s, run through
+#: ROS as ``arsmc_motor_ros``, is checked sample for sample against it), and the PID side study
+#: of the derivative filter's start only re-runs Fig 10.
+IN_PROCESS = frozenset({"arsmc_motor", "pid_speed_ki_sweep_rest"})
+QUICK_DURATION = {
+    "smc_general": 3.0,
+    "arsmc_general": 3.0,
+    "arsmc_motor": 3.0,
+    "arsmc_motor_ros": 0.1,
+}
+#: Duration of the teaching runs in ``--quick`` (the full run: the experiment's 10 s).
+QUICK_STUDY_DURATION = 3.0
+#: Columns compared between the ROS and the in-process 10 kHz run.
+COMPARED_COLUMNS = ("theta", "omega", "voltage", "voltage_command", "inertia_estimate")
 
 
 @dataclass
@@ -63,6 +72,7 @@ class Reproduction:
     figures: dict[str, plots.PlotResult] = field(default_factory=dict)
     claims: list[Claim] = field(default_factory=list)
     runs: dict[str, list[LoadedRun]] = field(default_factory=dict)
+    study: Study | None = None
     report: Path | None = None
 
 
@@ -95,7 +105,7 @@ def _run_all(
             def on_progress(t: float, base=done) -> None:
                 return bar.update(base + t)
 
-            if in_process:
+            if in_process or name in IN_PROCESS:
                 result = run_in_process(exp, target, progress=False, on_progress=on_progress)
             else:
                 result = run_experiment(exp, target, progress=False, on_progress=on_progress)
@@ -113,124 +123,53 @@ def _labelled(runs: list[LoadedRun]) -> list[plots.Run]:
     return [(label, r.table, r.info) for label, r in zip(labels, runs, strict=True)]
 
 
-def _after(run: LoadedRun, t0: float) -> np.ndarray:
-    return run.table["t"] >= t0
+def _ki(run: LoadedRun) -> float:
+    return float(run.info["controller"]["gains"]["ki"])
 
 
-def _max_abs(values: np.ndarray, mask: np.ndarray) -> float:
-    return float(np.nanmax(np.abs(values[mask])))
+def _overshoot(run: LoadedRun) -> float:
+    return compute_metrics(run.table, run.info)["overshoot"] or 0.0
 
 
-def evaluate_claims(runs: dict[str, list[LoadedRun]]) -> list[Claim]:
-    """The paper's claims for each figure, judged on the recorded runs."""
-    claims: list[Claim] = []
+def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None) -> list[Claim]:
+    """The paper's claims for each figure (and ours, marked), judged on the recorded runs."""
     pid = runs["pid_speed_ki_sweep"]
-    ki = [r.info["controller"]["gains"]["ki"] for r in pid]
-    overshoot = [compute_metrics(r.table, r.info)["overshoot"] or 0.0 for r in pid]
-    claims.append(
-        Claim(
-            "Fig 10",
-            "The overshoot of the step response increases with k_i (k_p = 1, k_d = 0.01).",
-            all(b > a for a, b in itertools.pairwise(overshoot)),
-            ", ".join(f"k_i = {k:g}: {o:.2f} %" for k, o in zip(ki, overshoot, strict=True)),
+    tables = [r.table for r in pid]
+    ki = [_ki(r) for r in pid]
+    arsmc, motor = runs["arsmc_general"][0], runs["arsmc_motor"][0]
+    found = [
+        claims.overshoot_increases(ki, [_overshoot(r) for r in pid]),
+        claims.trajectories_converge(tables),
+        claims.excursion_increases(ki, tables),
+        claims.smc_worse_than_arsmc(runs["smc_general"][0].table, arsmc.table),
+        claims.arsmc_tracks(arsmc.table),
+        claims.projection_bounds(arsmc.table, arsmc.info["controller"]["gains"]),
+        claims.motor_position_tracks(motor.table),
+        claims.motor_speed_smooth(motor.table),
+        claims.less_oscillation(motor.table, arsmc.table),
+        claims.small_control(motor.table, motor.info),
+    ]
+    if study is not None:
+        found.append(
+            claims.bound_predicts_chattering(
+                [r.rate_run() for r in study.runs], study.max_period, study.k, study.v_max
+            )
+        )
+    if "arsmc_motor_ros" in runs:
+        found.append(
+            claims.same_samples(runs["arsmc_motor_ros"][0].table, motor.table, COMPARED_COLUMNS)
+        )
+    found.append(
+        claims.bond_graph_equals_ode(
+            runs["open_loop_bond_graph"][0].table, runs["open_loop_ode"][0].table
         )
     )
-    final_e = [abs(float(r.table["error"][-1])) for r in pid]
-    final_de = [abs(float(r.table["error_rate"][-1])) for r in pid]
-    claims.append(
-        Claim(
-            "Fig 11",
-            "All e / e-dot trajectories converge to the origin.",
-            max(final_e) < 1e-3 and max(final_de) < 1e-2,
-            f"largest final |e| = {max(final_e):.2e} V, |e'| = {max(final_de):.2e} V/s",
-        )
-    )
-    excursion = [float(-np.nanmin(r.table["error"])) for r in pid]
-    claims.append(
-        Claim(
-            "Fig 11",
-            "The error excursion increases with k_i (the paper: 'the position error "
-            "increases with k_i'; for this speed loop, the overshoot of e past zero).",
-            all(b > a for a, b in itertools.pairwise(excursion)),
-            ", ".join(f"k_i = {k:g}: {x:.3f} V" for k, x in zip(ki, excursion, strict=True)),
-        )
-    )
-
-    smc, arsmc = runs["smc_general"][0], runs["arsmc_general"][0]
-    e_smc = _max_abs(smc.table["theta"] - smc.table["theta_ref"], _after(smc, 2.0))
-    e_arsmc = _max_abs(arsmc.table["theta"] - arsmc.table["theta_ref"], _after(arsmc, 2.0))
-    w_smc = _max_abs(smc.table["omega"] - smc.table["omega_ref"], _after(smc, 2.0))
-    w_arsmc = _max_abs(arsmc.table["omega"] - arsmc.table["omega_ref"], _after(arsmc, 2.0))
-    claims.append(
-        Claim(
-            "Fig 13",
-            "The simple SMC tracks sin t unsatisfactorily, speed especially, even from "
-            "the right initial speed (it is worse than the ARSMC of Fig 14).",
-            e_smc > e_arsmc and w_smc > w_arsmc,
-            f"max |e| after 2 s: SMC {e_smc:.3g} rad vs ARSMC {e_arsmc:.3g} rad; speed error "
-            f"SMC {w_smc:.3g} vs ARSMC {w_arsmc:.3g} rad/s",
-        )
-    )
-    claims.append(
-        Claim(
-            "Fig 14",
-            "The ARSMC tracks position and speed well (|e| < 1e-3 rad after 2 s).",
-            e_arsmc < 1e-3,
-            f"max |e| after 2 s = {e_arsmc:.3g} rad",
-        )
-    )
-    j_hat = arsmc.table["inertia_estimate"]
-    gains = arsmc.info["controller"]["gains"]
-    within = bool(np.all((j_hat >= gains["inertia_min"]) & (j_hat <= gains["inertia_max"])))
-    u_general = float(np.nanmax(np.abs(arsmc.table["voltage_command"])))
-    claims.append(
-        Claim(
-            "Fig 15",
-            "The projection keeps J_hat within [J_min, J_max], which bounds u.",
-            within,
-            f"J_hat in [{np.nanmin(j_hat):.3f}, {np.nanmax(j_hat):.3f}] within "
-            f"[{gains['inertia_min']}, {gains['inertia_max']}]; max |u| = {u_general:.1f}",
-        )
-    )
-
-    motor = runs["arsmc_motor"][0]
-    e_motor = np.abs(motor.table["theta"] - motor.table["theta_ref"])
-    reached = motor.table["t"][np.argmax(e_motor < 0.05)] if np.any(e_motor < 0.05) else np.inf
-    claims.append(
-        Claim(
-            "Fig 17",
-            "On the real motor the position tracks the ideal one within a short time.",
-            bool(reached < 1.0),
-            f"|e| < 0.05 rad from t = {reached:.3f} s; max |e| after 2 s = "
-            f"{_max_abs(e_motor, _after(motor, 2.0)):.3g} rad",
-        )
-    )
-    u_motor = float(np.nanmax(np.abs(motor.table["voltage"])))
-    v_max = motor.info["parameters"]["motor_sim"].get("voltage_max", 12.0)
-    claims.append(
-        Claim(
-            "Fig 18",
-            "With saturation the motor's control signal is smaller than Fig 15's.",
-            u_motor <= v_max and u_motor < u_general,
-            f"max |u| = {u_motor:.2f} V (limit {v_max:g} V) vs {u_general:.1f} in Fig 15",
-        )
-    )
-
-    bg, ode = runs["open_loop_bond_graph"][0], runs["open_loop_ode"][0]
-    scale = float(np.nanmax(np.abs(ode.table["omega"])))
-    diff = float(np.nanmax(np.abs(bg.table["omega"] - ode.table["omega"])))
-    claims.append(
-        Claim(
-            "Section 3",
-            "The bond graph and the ODE give the same simulation.",
-            diff <= 1e-9 * scale,
-            f"max |omega_BG - omega_ODE| = {diff:.2e} rad/s ({diff / scale:.1e} of the peak)",
-        )
-    )
-    return claims
+    return found
 
 
-def draw_figures(runs: dict[str, list[LoadedRun]], out: Path) -> dict[str, plots.PlotResult]:
+def draw_figures(
+    runs: dict[str, list[LoadedRun]], out: Path, study: Study | None = None
+) -> dict[str, plots.PlotResult]:
     """The figure files of the reproduction."""
     pid = _labelled(runs["pid_speed_ki_sweep"])
     figs = {
@@ -248,6 +187,8 @@ def draw_figures(runs: dict[str, list[LoadedRun]], out: Path) -> dict[str, plots
             figs[control] = plots.plot_control(run, out / control)
             inertia = control.replace("control", "inertia")
             figs[inertia] = plots.plot_inertia_estimate(run, out / inertia)
+    if study is not None:
+        figs["fig18_digital_rates.png"] = plot_study(study, out / "fig18_digital_rates.png")
     bg, ode = runs["open_loop_bond_graph"][0], runs["open_loop_ode"][0]
     figs["bond_graph_vs_ode.png"] = plots.plot_comparison(
         bg.table["t"],
@@ -261,34 +202,121 @@ def draw_figures(runs: dict[str, list[LoadedRun]], out: Path) -> dict[str, plots
     return figs
 
 
+def _rows_table(rows: list[dict[str, Any]]) -> list[str]:
+    """A Markdown table of dict rows (numbers with 4 significant digits)."""
+    keys = list(rows[0])
+    lines = ["| " + " | ".join(keys) + " |", "|" + " --- |" * len(keys)]
+    for row in rows:
+        cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in row.values()]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _pid_start_section(rep: Reproduction) -> list[str]:
+    """Fig 10 with the derivative filter charged (the block PID) and at rest (a kick)."""
+    charged = {_ki(r): _overshoot(r) for r in rep.runs["pid_speed_ki_sweep"]}
+    rest = {_ki(r): _overshoot(r) for r in rep.runs.get("pid_speed_ki_sweep_rest", [])}
+    if not rest:
+        return []
+    rows = [
+        {
+            "k_i": f"{k:g}",
+            "overshoot, filter charged [%]": charged[k],
+            "overshoot, filter at rest [%]": rest[k],
+        }
+        for k in sorted(charged)
+    ]
+    return [
+        "",
+        "## Fig 10 at the first sample: the derivative filter charged or at rest",
+        "",
+        "The block PID starts its derivative filter charged to e(0) (`derivative_filter_start: "
+        "charged`, the default): no derivative action at t = 0. A continuous PID switched on "
+        "from rest, as the paper's LabVIEW simulation of the op-amp PID of Fig 8 starts, sees "
+        "e jump from 0 to 1 V and gives the kick k_d e(0)/T_f = 10 V decaying with T_f = 1 ms "
+        "(`derivative_filter_start: rest`). The two closed loops do not converge to each other "
+        "as the period shrinks (tests/test_closed_form.py); the figures above use the charged "
+        "start. Overshoot for each k_i both ways (the rest runs are in-process):",
+        "",
+        *_rows_table(rows),
+    ]
+
+
+def _study_section(rep: Reproduction) -> list[str]:
+    """The teaching figure and its explanation, with the numbers of the study."""
+    study = rep.study
+    if study is None:
+        return []
+    sign, sat = study.bounds["sign"], study.bounds["sat"]
+    by = {(r.rate_hz, r.boundary_layer): r for r in study.runs}
+    slow, fast = (
+        by[(min(r.rate_hz for r in study.runs), "sign")],
+        by[(max(r.rate_hz for r in study.runs), "sat")],
+    )
+    return [
+        "",
+        "## Digital Figs 17/18: why sliding mode chatters on a 1 kHz drive",
+        "",
+        "![fig18_digital_rates.png](fig18_digital_rates.png)",
+        "",
+        f"Held for one period T, the law's linear reaching gain g acts on the voltage-referred "
+        f"inertia J_v like a discrete integrator with pole 1 - g T/J_v: the s-loop is stable "
+        f"only for T < (2 J_v/b_v) artanh(b_v/g), {sign.max_stable_period * 1e3:.3g} ms "
+        f"({sign.min_stable_rate:.0f} Hz) for g = k_s = {sign.gain:g} V s/rad with sign(s) "
+        f"and {sat.max_stable_period * 1e3:.3g} ms ({sat.min_stable_rate:.0f} Hz) for "
+        f"g = k_s + k/phi = {sat.gain:.4g} V s/rad with sat(s/phi). At 1 kHz both are past "
+        f"it, and with sign(s) the switching gain k = {study.k:g} V alone exceeds the "
+        f"{study.v_max:g} V limit at every rate, so u is bang-bang: {slow.label} is at the "
+        f"limit {slow.metrics['time_at_limit']:.3g} s of {slow.metrics['duration']:.3g} s with "
+        f"TV(u)/T = {slow.metrics['chattering']:.3g} V/s. A boundary layer and a rate inside "
+        f"the bound remove it ({fast.label}: max |u| = {fast.metrics['max_abs_voltage']:.3g} V, "
+        f"TV(u)/T = {fast.metrics['chattering']:.3g} V/s); this is the default `arsmc_motor`, "
+        "and `arsmc_motor_1khz.yaml` is the chattering drive. The runs are in-process.",
+        "",
+        *_rows_table(table_rows(study)),
+    ]
+
+
 def write_report(rep: Reproduction) -> Path:
-    """``REPORT.md``: figures, metrics tables and the claims with what was measured."""
+    """``REPORT.md``: figures, metrics tables and the claims with their criteria and numbers."""
     lines = [
         "# The paper reproduced",
         "",
-        "Generated by `servo-sim reproduce`. Each claim of the paper is stated next to what "
-        "these runs measured.",
+        "Generated by `servo-sim reproduce`. Each claim of the paper (and ours, marked) is stated "
+        "with the quantitative criterion that decides it and what these runs measured; "
+        "tests/test_claims.py runs every criterion on a configuration where its claim is false "
+        "and checks that it says false.",
         "",
         "## Claims",
         "",
-        "| figure | the paper says | holds | measured |",
-        "| --- | --- | --- | --- |",
+        "| figure | the paper says | criterion | holds | measured |",
+        "| --- | --- | --- | --- | --- |",
     ]
     for c in rep.claims:
         lines.append(
-            f"| {c.figure} | {c.claim} | {'true' if c.holds else 'false'} | {c.measured} |"
+            f"| {c.figure} | {c.claim} | {c.criterion} | {'true' if c.holds else 'false'} "
+            f"| {c.measured} |"
         )
+    motor_note = (
+        "Read as the paper describes it (docs/controllers.md): 10 kHz, near continuous for "
+        "these gains, sat(s/phi) with phi = 0.5 rad/s for 'with saturation', the 12 V drive "
+        "limit kept. This 10 s run is in-process (100k lockstep steps, about 2.5 min through "
+        "ROS on two cores); `arsmc_motor_ros` runs its first part through ROS and the claim "
+        "'same samples' compares the two."
+    )
     sections = (
         (
             "Fig 10/11: PID speed loop, k_i swept",
             "pid_speed_ki_sweep",
             ("fig10_pid_ki_sweep.png", "fig11_pid_phase.png"),
+            "",
         ),
-        ("Fig 13: simple SMC on the general model", "smc_general", ("fig13_smc_tracking.png",)),
+        ("Fig 13: simple SMC on the general model", "smc_general", ("fig13_smc_tracking.png",), ""),
         (
             "Fig 14/15: ARSMC on the general model",
             "arsmc_general",
             ("fig14_arsmc_tracking.png", "fig15_arsmc_control.png", "fig15_arsmc_inertia.png"),
+            "",
         ),
         (
             "Fig 17/18: ARSMC on the real motor",
@@ -298,14 +326,21 @@ def write_report(rep: Reproduction) -> Path:
                 "fig18_arsmc_motor_control.png",
                 "fig18_arsmc_motor_inertia.png",
             ),
+            motor_note,
         ),
-        ("Bond graph vs ODE", "open_loop_bond_graph", ("bond_graph_vs_ode.png",)),
+        ("Bond graph vs ODE", "open_loop_bond_graph", ("bond_graph_vs_ode.png",), ""),
     )
-    for title, scenario, files in sections:
+    for title, scenario, files, note in sections:
         lines += ["", f"## {title}", ""]
+        if note:
+            lines += [note, ""]
         lines += [f"![{f}]({f})" for f in files if f in rep.figures]
         table = {r.name: compute_metrics(r.table, r.info) for r in rep.runs[scenario]}
         lines += ["", "```", format_table(table), "```"]
+        if scenario == "pid_speed_ki_sweep":
+            lines += _pid_start_section(rep)
+        if scenario == "arsmc_motor":
+            lines += _study_section(rep)
     path = rep.out / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -318,12 +353,16 @@ def reproduce(
     quick: bool = False,
     progress: bool = True,
 ) -> Reproduction:
-    """Run every scenario, draw the figures and write REPORT.md into ``out``."""
+    """Run every scenario and the digital study, draw the figures and write REPORT.md."""
     exps = _experiments(quick)
     out = prepare_output(out, overwrite, marker="REPORT.md")
     rep = Reproduction(out=out)
     rep.runs = _run_all(exps, out, in_process, progress)
-    rep.figures = draw_figures(rep.runs, out)
-    rep.claims = evaluate_claims(rep.runs)
+    rep.study = run_study(
+        paths.config_dir() / "experiments" / "arsmc_motor.yaml",
+        duration=QUICK_STUDY_DURATION if quick else None,
+    )
+    rep.figures = draw_figures(rep.runs, out, rep.study)
+    rep.claims = evaluate_claims(rep.runs, rep.study)
     rep.report = write_report(rep)
     return rep

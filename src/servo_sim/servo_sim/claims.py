@@ -1,0 +1,330 @@
+"""The paper's claims as quantitative criteria on recorded tables (pure numpy, no ROS).
+
+Each function states one claim, the criterion that decides it (written into REPORT.md next to
+it) and what was measured. A criterion must be able to fail: ``tests/test_claims.py`` runs
+every one on a configuration where its claim is false (the 1 kHz sign(s) drive for Figs 17/18,
+a reversed sweep, a swapped pair, a changed parameter) and checks that it says so.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from servo_sim.metrics import compute_metrics
+
+Table = Mapping[str, np.ndarray]
+
+#: Thresholds of the criteria, in SI units; REPORT.md prints them with each claim.
+TRACKING_TOLERANCE = 1e-3  # rad, Fig 14 after 2 s
+SETTLE_FROM = 2.0  # s, start of the "after the transient" window
+MOTOR_REACH_BAND, MOTOR_REACH_TIME = 0.05, 1.0  # rad, s: Fig 17 "in a very short period"
+MOTOR_POSITION_TOLERANCE = 0.01  # rad, Fig 17 after 2 s (1 % of the sine's amplitude)
+SPEED_RMS_MAX = 0.02  # rad/s, Fig 17 "no oscillation": 2 % of the reference speed amplitude
+SPEED_RIPPLE_MAX = 0.1  # rad/s^2: total variation of omega - omega_d per second
+SMALL_U_FRACTION = 0.5  # Fig 18 "small control signal": max |u| <= this times V_max
+LIMIT_TIME_FRACTION = 0.01  # ... and at a limit at most this fraction of the run
+CHATTER_LIMIT_FRACTION = 0.5  # the teaching runs: "chatters" = at a limit over half the run
+
+
+@dataclass
+class Claim:
+    """One statement (of the paper, or ours when marked), its criterion and what was measured."""
+
+    figure: str
+    claim: str
+    holds: bool
+    measured: str
+    criterion: str = ""
+
+
+def _after(table: Table, t0: float) -> np.ndarray:
+    return np.asarray(table["t"]) >= t0
+
+
+def _max_abs(values: np.ndarray, mask: np.ndarray) -> float:
+    return float(np.nanmax(np.abs(values[mask])))
+
+
+def position_error(table: Table) -> np.ndarray:
+    """theta - theta_d (rad)."""
+    return np.asarray(table["theta"]) - np.asarray(table["theta_ref"])
+
+
+def speed_error(table: Table) -> np.ndarray:
+    """omega - omega_d (rad/s)."""
+    return np.asarray(table["omega"]) - np.asarray(table["omega_ref"])
+
+
+def rms_after(values: np.ndarray, table: Table, t0: float) -> float:
+    """Root mean square of ``values`` over the samples at t >= t0."""
+    return float(np.sqrt(np.nanmean(values[_after(table, t0)] ** 2)))
+
+
+def ripple_after(values: np.ndarray, table: Table, t0: float) -> float:
+    """Total variation of ``values`` per second over t >= t0 (units of values per s)."""
+    mask = _after(table, t0)
+    t = np.asarray(table["t"])[mask]
+    return float(np.nansum(np.abs(np.diff(values[mask]))) / (t[-1] - t[0]))
+
+
+def increasing(values: Sequence[float]) -> bool:
+    """Strictly increasing."""
+    return all(b > a for a, b in itertools.pairwise(values))
+
+
+def overshoot_increases(ki: Sequence[float], overshoot: Sequence[float]) -> Claim:
+    """Fig 10: overshoot grows with k_i (the runs in the order of increasing k_i)."""
+    order = np.argsort(ki)
+    ki = [ki[i] for i in order]
+    overshoot = [overshoot[i] for i in order]
+    return Claim(
+        "Fig 10",
+        "The overshoot of the step response increases with k_i (k_p = 1, k_d = 0.01).",
+        increasing(overshoot),
+        ", ".join(f"k_i = {k:g}: {o:.2f} %" for k, o in zip(ki, overshoot, strict=True)),
+        "overshoot (python-control step_info) strictly increasing in k_i",
+    )
+
+
+def trajectories_converge(tables: Sequence[Table]) -> Claim:
+    """Fig 11: every (e, e') trajectory ends at the origin."""
+    final_e = max(abs(float(t["error"][-1])) for t in tables)
+    final_de = max(abs(float(t["error_rate"][-1])) for t in tables)
+    return Claim(
+        "Fig 11",
+        "All e / e-dot trajectories converge to the origin.",
+        final_e < 1e-3 and final_de < 1e-2,
+        f"largest final |e| = {final_e:.2e} V, |e'| = {final_de:.2e} V/s",
+        "final |e| < 1e-3 V and |e'| < 1e-2 V/s in every run",
+    )
+
+
+def excursion_increases(ki: Sequence[float], tables: Sequence[Table]) -> Claim:
+    """Fig 11: the error's excursion past zero grows with k_i."""
+    order = np.argsort(ki)
+    ki = [ki[i] for i in order]
+    excursion = [max(0.0, float(-np.nanmin(tables[i]["error"]))) for i in order]
+    return Claim(
+        "Fig 11",
+        "The error excursion increases with k_i (the paper: 'the position error "
+        "increases with k_i'; for this speed loop, the overshoot of e past zero).",
+        increasing(excursion),
+        ", ".join(f"k_i = {k:g}: {x:.3f} V" for k, x in zip(ki, excursion, strict=True)),
+        "max(0, -min e) strictly increasing in k_i",
+    )
+
+
+def smc_worse_than_arsmc(smc: Table, arsmc: Table) -> Claim:
+    """Fig 13 vs 14: the simple SMC tracks worse, in position and in speed."""
+    e_smc = _max_abs(position_error(smc), _after(smc, SETTLE_FROM))
+    e_arsmc = _max_abs(position_error(arsmc), _after(arsmc, SETTLE_FROM))
+    w_smc = _max_abs(speed_error(smc), _after(smc, SETTLE_FROM))
+    w_arsmc = _max_abs(speed_error(arsmc), _after(arsmc, SETTLE_FROM))
+    return Claim(
+        "Fig 13",
+        "The simple SMC tracks sin t unsatisfactorily, speed especially, even from "
+        "the right initial speed (it is worse than the ARSMC of Fig 14).",
+        e_smc > e_arsmc and w_smc > w_arsmc,
+        f"max |e| after 2 s: SMC {e_smc:.3g} rad vs ARSMC {e_arsmc:.3g} rad; speed error "
+        f"SMC {w_smc:.3g} vs ARSMC {w_arsmc:.3g} rad/s",
+        "after 2 s, max |theta - theta_d| and max |omega - omega_d| both larger for the SMC",
+    )
+
+
+def arsmc_tracks(table: Table) -> Claim:
+    """Fig 14: the ARSMC tracks within 1e-3 rad after the transient."""
+    error = _max_abs(position_error(table), _after(table, SETTLE_FROM))
+    return Claim(
+        "Fig 14",
+        "The ARSMC tracks position and speed well.",
+        error < TRACKING_TOLERANCE,
+        f"max |e| after 2 s = {error:.3g} rad",
+        f"max |theta - theta_d| after {SETTLE_FROM:g} s < {TRACKING_TOLERANCE:g} rad",
+    )
+
+
+def projection_bounds(table: Table, gains: Mapping[str, Any]) -> Claim:
+    """Fig 15: J_hat stays in [J_min, J_max] at every sample."""
+    j_hat = np.asarray(table["inertia_estimate"])
+    low, high = gains["inertia_min"], gains["inertia_max"]
+    within = bool(np.all((j_hat >= low) & (j_hat <= high)))
+    u_max = float(np.nanmax(np.abs(table["voltage_command"])))
+    return Claim(
+        "Fig 15",
+        "The projection keeps J_hat within [J_min, J_max], which bounds u.",
+        within,
+        f"J_hat in [{np.nanmin(j_hat):.3f}, {np.nanmax(j_hat):.3f}] within "
+        f"[{low}, {high}]; max |u| = {u_max:.1f}",
+        "J_min <= J_hat <= J_max at every sample",
+    )
+
+
+def motor_position_tracks(table: Table) -> Claim:
+    """Fig 17: the position reaches the ideal one quickly and then stays on it."""
+    error = np.abs(position_error(table))
+    t = np.asarray(table["t"])
+    inside = error < MOTOR_REACH_BAND
+    reached = float(t[np.argmax(inside)]) if np.any(inside) else math.inf
+    late = _max_abs(error, _after(table, SETTLE_FROM))
+    return Claim(
+        "Fig 17",
+        "On the real motor the position tracks the ideal one within a very short period.",
+        reached < MOTOR_REACH_TIME and late < MOTOR_POSITION_TOLERANCE,
+        f"|e| < {MOTOR_REACH_BAND:g} rad from t = {reached:.3f} s; max |e| after 2 s = "
+        f"{late:.3g} rad",
+        f"|e| < {MOTOR_REACH_BAND:g} rad before t = {MOTOR_REACH_TIME:g} s and max |e| after "
+        f"{SETTLE_FROM:g} s < {MOTOR_POSITION_TOLERANCE:g} rad",
+    )
+
+
+def motor_speed_smooth(table: Table) -> Claim:
+    """Fig 17: "the speed has no oscillation"."""
+    error = speed_error(table)
+    rms = rms_after(error, table, SETTLE_FROM)
+    ripple = ripple_after(error, table, SETTLE_FROM)
+    return Claim(
+        "Fig 17",
+        "On the real motor the speed has no oscillation.",
+        rms < SPEED_RMS_MAX and ripple < SPEED_RIPPLE_MAX,
+        f"after 2 s: rms(omega - omega_d) = {rms:.3g} rad/s, ripple = {ripple:.3g} rad/s^2",
+        f"after {SETTLE_FROM:g} s, rms(omega - omega_d) < {SPEED_RMS_MAX:g} rad/s and its "
+        f"total variation per second < {SPEED_RIPPLE_MAX:g} rad/s^2",
+    )
+
+
+def chattering(table: Table, info: Mapping[str, Any] | None = None) -> float:
+    """TV(u)/T of the applied voltage (V/s), as the metrics report it."""
+    value = compute_metrics(table, info)["chattering"]
+    return math.nan if value is None else float(value)
+
+
+def less_oscillation(motor: Table, general: Table) -> Claim:
+    """Fig 18 vs Fig 15: less oscillation of the control signal."""
+    tv_motor, tv_general = chattering(motor), chattering(general)
+    return Claim(
+        "Fig 18",
+        "Compared with Fig 15, the motor's control signal has less oscillation.",
+        tv_motor < tv_general,
+        f"TV(u)/T = {tv_motor:.3g} V/s vs {tv_general:.3g} in Fig 15",
+        "total variation of u per second below Fig 15's",
+    )
+
+
+def small_control(motor: Table, info: Mapping[str, Any]) -> Claim:
+    """Fig 18: a small control signal, within the drive limit and never held at it."""
+    m = compute_metrics(motor, info)
+    v_max = m["voltage_max"] if m["voltage_max"] is not None else math.inf
+    u = float(m["max_abs_voltage"])
+    at_limit = float(m["time_at_limit"] or 0.0)
+    duration = float(m["duration"])
+    return Claim(
+        "Fig 18",
+        "With saturation the motor's control signal input is small.",
+        u <= SMALL_U_FRACTION * v_max and at_limit <= LIMIT_TIME_FRACTION * duration,
+        f"max |u| = {u:.3g} V (limit {v_max:g} V); at a limit {at_limit:.3g} s of {duration:g} s",
+        f"max |u| <= {SMALL_U_FRACTION:g} V_max and time at a limit (law or drive) <= "
+        f"{LIMIT_TIME_FRACTION:.0%} of the run",
+    )
+
+
+def bond_graph_equals_ode(bond_graph: Table, ode: Table) -> Claim:
+    """Section 3: the two derivations give the same simulation."""
+    scale = float(np.nanmax(np.abs(ode["omega"])))
+    diff = float(np.nanmax(np.abs(np.asarray(bond_graph["omega"]) - np.asarray(ode["omega"]))))
+    return Claim(
+        "Section 3",
+        "The bond graph and the ODE give the same simulation.",
+        diff <= 1e-9 * scale,
+        f"max |omega_BG - omega_ODE| = {diff:.2e} rad/s ({diff / scale:.1e} of the peak)",
+        "max |omega_BG - omega_ODE| <= 1e-9 of the peak speed",
+    )
+
+
+def same_samples(ros: Table, in_process: Table, columns: Sequence[str]) -> Claim:
+    """Ours: the ROS run and the in-process run of one experiment give the same samples."""
+    n = len(ros["t"])
+    diffs = {}
+    for c in columns:
+        a = np.asarray(ros[c], dtype=np.float64)
+        b = np.asarray(in_process[c], dtype=np.float64)[:n]
+        # The last row's applied voltage is unknown in the shorter run (no later sample).
+        keep = np.isfinite(a)
+        diffs[c] = float(np.max(np.abs(a[keep] - b[keep]))) if keep.any() else math.inf
+    same = len(in_process["t"]) >= n and all(d == 0.0 for d in diffs.values())
+    worst = max(diffs, key=diffs.get)
+    return Claim(
+        "Figs 17/18 (ours)",
+        "The 10 kHz scenario run through ROS gives the in-process samples.",
+        same,
+        f"{n} samples; largest difference {diffs[worst]:.3g} ({worst})",
+        f"every sample of {', '.join(columns)} identical (difference exactly 0)",
+    )
+
+
+@dataclass(frozen=True)
+class RateRun:
+    """One teaching run: its control period, switching function and what it measured."""
+
+    period: float
+    boundary_layer: str
+    time_at_limit: float
+    duration: float
+
+
+def bound_predicts_chattering(
+    runs: Sequence[RateRun], max_period: Mapping[str, float], k: float, v_max: float
+) -> Claim:
+    """Ours: which digital runs chatter at the limit is predicted by the sampled-data bound.
+
+    Predicted to chatter: a run past the bound of its linear gain (``max_period[layer]``), or a
+    sign(s) run whose switching gain alone reaches the drive limit (k >= V_max).
+    """
+    wrong = []
+    for run in runs:
+        predicted = run.period > max_period[run.boundary_layer] or (
+            run.boundary_layer == "sign" and k >= v_max
+        )
+        observed = run.time_at_limit >= CHATTER_LIMIT_FRACTION * run.duration
+        if predicted != observed:
+            wrong.append(run)
+    chattering_runs = [
+        f"{1e-3 / r.period:g} kHz {r.boundary_layer}"
+        for r in runs
+        if r.time_at_limit >= CHATTER_LIMIT_FRACTION * r.duration
+    ]
+    bounds = ", ".join(f"{layer}: T < {t * 1e3:.3g} ms" for layer, t in max_period.items())
+    return Claim(
+        "Digital Figs 17/18 (ours)",
+        "The sampled-data bound and k vs V_max predict which digital drives chatter at the limit.",
+        not wrong,
+        f"bounds {bounds}; k = {k:g} V vs V_max = {v_max:g} V; at the limit: "
+        f"{', '.join(chattering_runs) or 'none'}; mispredicted: "
+        f"{', '.join(f'{1e-3 / r.period:g} kHz {r.boundary_layer}' for r in wrong) or 'none'}",
+        "for every run: (T > T_max of its linear gain, or sign(s) with k >= V_max) <=> at a "
+        f"limit >= {CHATTER_LIMIT_FRACTION:.0%} of the run",
+    )
+
+
+__all__ = [
+    "Claim",
+    "RateRun",
+    "arsmc_tracks",
+    "bond_graph_equals_ode",
+    "bound_predicts_chattering",
+    "excursion_increases",
+    "less_oscillation",
+    "motor_position_tracks",
+    "motor_speed_smooth",
+    "overshoot_increases",
+    "projection_bounds",
+    "same_samples",
+    "small_control",
+    "smc_worse_than_arsmc",
+    "trajectories_converge",
+]

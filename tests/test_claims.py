@@ -1,0 +1,166 @@
+"""Every claim criterion of REPORT.md (servo_sim.claims) says false on a configuration where its
+claim is false, run in-process with the shipped classes; the true cases are the reproduction's
+own runs (tests/test_reproduce.py asserts they all hold)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from controllers.motor_design import voltage_referred_model
+from controllers.sampling import max_stable_period, reaching_gain
+from servo_sim import claims
+from servo_sim.digital_study import run_info, run_study, trace_table
+from servo_sim.experiment import load_experiments
+from servo_sim.paths import config_dir
+from servo_sim.simulate import simulate
+
+EXPERIMENTS = config_dir() / "experiments"
+
+
+def run(file: str, overrides: dict | None = None) -> list[tuple[dict, dict]]:
+    """(table, run info) of each experiment of ``file`` (a sweep gives several)."""
+    out = []
+    for exp in load_experiments(EXPERIMENTS / file, overrides or {}):
+        node = exp.controllers[0].node if exp.controllers else "voltage_source"
+        out.append((trace_table(simulate(exp), node), run_info(exp)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def digital_motor():
+    """Figs 17/18 as a 1 kHz digital drive with sign(s): the claims of section 4.4 are false."""
+    return run("arsmc_motor_1khz.yaml", {"duration": 3.0})[0]
+
+
+@pytest.fixture(scope="module")
+def fig15():
+    return run("arsmc_general.yaml", {"duration": 3.0})[0]
+
+
+def pid_sweep(ki: list[float]):
+    runs = run("pid_speed_ki_sweep.yaml", {"sweep": {"controllers.0.gains.ki": ki}})
+    return [info["controller"]["gains"]["ki"] for _, info in runs], [t for t, _ in runs]
+
+
+def test_overshoot_claim_is_false_for_overdamped_gains() -> None:
+    from servo_sim.metrics import compute_metrics
+
+    ki, tables = pid_sweep([10.0, 20.0, 40.0])  # no overshoot at all: nothing increases
+    overshoot = [compute_metrics(t)["overshoot"] or 0.0 for t in tables]
+    assert not claims.overshoot_increases(ki, overshoot).holds
+    assert claims.overshoot_increases([1.0, 2.0], [0.0, 1.0]).holds
+
+
+def test_convergence_claim_is_false_without_integral_action() -> None:
+    _, tables = pid_sweep([0.0])  # P + D on the tach loop: e settles at 1/(1 + k_p G(0)) = 0.73
+    claim = claims.trajectories_converge(tables)
+    assert not claim.holds and "7.31e-01" in claim.measured
+
+
+def test_excursion_claim_is_false_when_the_error_never_crosses_zero() -> None:
+    ki, tables = pid_sweep([10.0, 20.0, 40.0])
+    assert not claims.excursion_increases(ki, tables).holds
+
+
+def test_smc_worse_claim_is_false_with_the_laws_swapped(fig15) -> None:
+    smc = run("smc_general.yaml", {"duration": 3.0})[0][0]
+    assert claims.smc_worse_than_arsmc(smc, fig15[0]).holds
+    assert not claims.smc_worse_than_arsmc(fig15[0], smc).holds
+
+
+def test_arsmc_tracking_claim_is_false_for_the_simple_smc() -> None:
+    smc = run("smc_general.yaml", {"duration": 3.0})[0][0]
+    assert not claims.arsmc_tracks(smc).holds
+
+
+def test_projection_claim_is_false_when_the_estimate_leaves_the_bounds(fig15) -> None:
+    """J_hat with bounds [0.1, 3] reaches 0.1 in the transient: outside [0.5, 1.5]."""
+    wide = {"controllers.0.gains.inertia_min": 0.1, "controllers.0.gains.inertia_max": 3.0}
+    table = run("arsmc_general.yaml", {"duration": 3.0, **wide})[0][0]
+    paper = {"inertia_min": 0.5, "inertia_max": 1.5}
+    assert not claims.projection_bounds(table, paper).holds
+    assert claims.projection_bounds(fig15[0], paper).holds
+
+
+def test_fig17_position_claim_is_false_for_the_1khz_drive(digital_motor) -> None:
+    assert not claims.motor_position_tracks(digital_motor[0]).holds
+
+
+def test_fig17_speed_claim_is_false_for_the_1khz_drive(digital_motor) -> None:
+    claim = claims.motor_speed_smooth(digital_motor[0])
+    assert not claim.holds
+
+
+def test_fig18_less_oscillation_claim_is_false_for_the_1khz_drive(digital_motor, fig15) -> None:
+    assert not claims.less_oscillation(digital_motor[0], fig15[0]).holds
+
+
+def test_fig18_small_control_claim_is_false_for_the_1khz_drive(digital_motor) -> None:
+    claim = claims.small_control(*digital_motor)
+    assert not claim.holds and "max |u| = 12 V" in claim.measured
+
+
+def test_bond_graph_claim_is_false_against_a_changed_resistance() -> None:
+    bg = run("open_loop_step.yaml", {"plant.plant_equations": "bond_graph"})[0][0]
+    ode = run(
+        "open_loop_step.yaml",
+        {"plant.plant_equations": "ode", "plant.model.armature_resistance": 3.13 * 1.01},
+    )[0][0]
+    assert not claims.bond_graph_equals_ode(bg, ode).holds
+
+
+def test_same_samples_claim_is_false_for_another_gain() -> None:
+    short = {"duration": 0.05}
+    a = run("arsmc_motor.yaml", short)[0][0]
+    b = run("arsmc_motor.yaml", {**short, "controllers.0.gains.k": 15.0})[0][0]
+    columns = ("theta", "omega", "voltage", "voltage_command")
+    assert claims.same_samples(a, run("arsmc_motor.yaml", short)[0][0], columns).holds
+    assert not claims.same_samples(a, b, columns).holds
+
+
+def test_chattering_prediction_is_false_with_a_wrong_inertia() -> None:
+    """With the bound of 4 J_v the 1 kHz sat drive is predicted smooth, but it chatters."""
+    study = run_study(EXPERIMENTS / "arsmc_motor.yaml", duration=1.0, rates=(1000.0, 10000.0))
+    runs = [r.rate_run() for r in study.runs]
+    assert claims.bound_predicts_chattering(runs, study.max_period, study.k, study.v_max).holds
+    exp = load_experiments(EXPERIMENTS / "arsmc_motor.yaml")[0]
+    model = voltage_referred_model(exp.plant_settings.model_values)
+    from controllers.registry import gains_from_parameters
+
+    gains = gains_from_parameters("arsmc", exp.controllers[0].gains)
+    wrong = {
+        layer: max_stable_period(4.0 * model.inertia, reaching_gain(g), model.damping)
+        for layer, g in (("sat", gains), ("sign", _with(gains, "sign")))
+    }
+    assert not claims.bound_predicts_chattering(runs, wrong, study.k, study.v_max).holds
+
+
+def _with(gains, layer: str):
+    import dataclasses
+
+    return dataclasses.replace(gains, boundary_layer=layer)
+
+
+def test_metrics_cli_reports_over_9s_at_the_limit_for_the_1khz_drive(tmp_path) -> None:
+    """`servo-sim metrics DIR --json`: the law clamps u to +-12 V (so the drive never does),
+    and time_at_limit counts it: > 9 s of the 10 s run; the 10 kHz default is never there."""
+    from servo_sim.inprocess import run_in_process
+
+    exp = load_experiments(EXPERIMENTS / "arsmc_motor_1khz.yaml")[0]
+    out = run_in_process(exp, tmp_path / "digital", progress=False).out
+    result = subprocess.run(
+        [sys.executable, "-m", "servo_sim.cli", "metrics", str(out), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    m = next(iter(json.loads(result.stdout).values()))
+    assert m["time_at_limit"] > 9.0 and m["time_at_law_limit"] > 9.0
+    assert m["saturation_time"] == 0.0  # what the old metric saw
+    assert np.isclose(m["max_abs_voltage"], 12.0)
