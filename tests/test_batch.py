@@ -32,11 +32,16 @@ def _assert_same(batch, exps):
         assert got.rejected_commands == single.rejected_commands
 
 
-@pytest.mark.parametrize("antiwindup", ["back_calculation", "conditional", "none"])
-def test_pid_ki_sweep_equals_single_runs(antiwindup):
+@pytest.mark.parametrize(
+    ("antiwindup", "start"),
+    [("back_calculation", "charged"), ("conditional", "charged"), ("none", "charged"),
+     ("back_calculation", "rest")],
+)  # fmt: skip
+def test_pid_ki_sweep_equals_single_runs(antiwindup, start):
     base = load_experiments(EXPERIMENTS / "pid_speed_ki_sweep.yaml")[0]
     exps = [
-        variant(base, gains={"ki": ki, "antiwindup": antiwindup, "u_min": -2.0, "u_max": 2.0},
+        variant(base, gains={"ki": ki, "antiwindup": antiwindup, "u_min": -2.0, "u_max": 2.0,
+                             "derivative_filter_start": start},
                 plant={"duration": 0.1})
         for ki in (50.0, 400.0, 1600.0)
     ]  # fmt: skip
@@ -44,7 +49,7 @@ def test_pid_ki_sweep_equals_single_runs(antiwindup):
 
 
 def test_arsmc_inertia_monte_carlo_equals_single_runs():
-    base = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    base = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     mv = base.plant_settings.model_values
     reflected = mv["gear_ratio"] ** 2 * mv["rotor_inertia"]
     exps = [
@@ -58,7 +63,7 @@ def test_arsmc_inertia_monte_carlo_equals_single_runs():
 
 
 def test_coulomb_friction_is_refused():
-    base = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    base = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     exp = variant(base, model={"load_coulomb_friction": 0.01}, plant={"duration": 0.01})
     with pytest.raises(BatchError, match="Coulomb friction"):
         simulate_batch([exp])

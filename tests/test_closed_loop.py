@@ -78,8 +78,23 @@ def test_arsmc_general_estimate_stays_in_bounds_and_tracks() -> None:
     assert np.max(error[t >= 2.0]) < 1e-3  # measured 2.3e-4
 
 
-def test_arsmc_on_the_real_motor_respects_the_drive_limit() -> None:
+def test_arsmc_on_the_real_motor_as_the_paper_describes_it_stays_far_from_the_limit() -> None:
+    """Figs 17/18 at 10 kHz with sat(s/phi): smooth u of about 2 V rms, max |u| 2.7 V of 12,
+    speed error 0.0045 rad/s rms after 2 s (measured)."""
     exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    trace = simulate(exp)
+    t = times(trace)
+    u = trace.plant["voltage"]
+    late = t >= 2.0
+    assert np.max(np.abs(u)) < 3.0
+    assert 1.5 < np.sqrt(np.mean(u**2)) < 2.5
+    speed_error = trace.plant["omega"] - trace.reference["omega"]
+    assert np.sqrt(np.mean(speed_error[late] ** 2)) < 0.01
+    assert np.max(np.abs(trace.plant["theta"] - np.sin(t))[late]) < 0.01
+
+
+def test_arsmc_on_the_real_motor_at_1khz_respects_the_drive_limit() -> None:
+    exp = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     trace = simulate(exp)
     t = times(trace)
     voltage = trace.plant["voltage"]

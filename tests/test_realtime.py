@@ -20,7 +20,7 @@ from motor_sim.scheduling import fifo_permitted
 from servo_sim import cli
 from servo_sim.paths import config_dir
 
-EXPERIMENT = config_dir() / "experiments" / "arsmc_motor.yaml"
+EXPERIMENT = config_dir() / "experiments" / "arsmc_motor_1khz.yaml"  # 1 kHz: a realtime rate
 
 
 def _realtime_experiment(directory: Path, **plant: object) -> Path:

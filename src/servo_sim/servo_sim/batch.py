@@ -220,7 +220,9 @@ class _BatchPid:
     SIGNALS = ("r", "y", "e", "e_dot", "p", "i", "d", "u_unsat", "u")
 
     def __init__(self, gains: Sequence[PidGains]) -> None:
-        self.g = _gain_arrays(gains, ("derivative_on", "antiwindup", "feedback"))
+        self.g = _gain_arrays(
+            gains, ("derivative_on", "derivative_filter_start", "antiwindup", "feedback")
+        )
         self.g["tt"] = np.array([g.effective_tracking_time_constant for g in gains])
         n = len(gains)
         self.i = _clamp(np.zeros(n), self.g["i_min"], self.g["i_max"])
@@ -252,6 +254,11 @@ class _BatchPid:
         safe_dt = np.where(pos, dt, 1.0)
         self.e_dot = np.where(pos, self._filter(self.e_dot, e - self.e_prev, safe_dt), self.e_dot)
         self.y_dot = np.where(pos, self._filter(self.y_dot, y - self.y_prev, safe_dt), self.y_dot)
+        if g["derivative_filter_start"] == "rest":  # the first sample: the filter from rest
+            first = ok & (dt == 0.0) & np.isnan(self.e_prev)
+            tau = np.where(first, g["derivative_time_constant"], 1.0)
+            self.e_dot = np.where(first, e / tau, self.e_dot)
+            self.y_dot = np.where(first, y / tau, self.y_dot)
         p = g["kp"] * e
         d = g["kd"] * (self.e_dot if g["derivative_on"] == "error" else -self.y_dot)
         candidate = self.i + g["ki"] * dt * e
