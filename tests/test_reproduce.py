@@ -87,3 +87,21 @@ def test_claims_are_judged_on_the_runs(rep) -> None:
     for name in FIGURES:
         assert f"({name})" in report
     assert report.count("| true |") == len(rep.claims)
+
+
+def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None:
+    fig = rep.figures["fig18_digital_rates.png"]
+    study = rep.study
+    for layer in ("sign", "sat"):
+        line = fig.axes_data["tv"][layer]
+        runs = [r for r in study.runs if r.boundary_layer == layer]
+        np.testing.assert_array_equal(line.x, [r.rate_hz for r in runs])
+        np.testing.assert_array_equal(line.y, [r.metrics["chattering"] for r in runs])
+    marked = sorted(rate for rate, _ in fig.vlines["tv"])
+    expected = sorted(1.0 / study.bounds[layer].max_stable_period for layer in ("sign", "sat"))
+    np.testing.assert_allclose(marked, expected)
+    report = (rep.out / "REPORT.md").read_text()
+    assert "why sliding mode chatters" in report
+    assert "overshoot, filter at rest [%]" in report
+    for claim in rep.claims:
+        assert claim.criterion and f"| {claim.criterion} |" in report

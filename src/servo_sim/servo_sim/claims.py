@@ -190,7 +190,7 @@ def motor_speed_smooth(table: Table) -> Claim:
     ripple = ripple_after(error, table, SETTLE_FROM)
     return Claim(
         "Fig 17",
-        "On the real motor the speed has no oscillation.",
+        "The speed on the real motor has no oscillation.",
         rms < SPEED_RMS_MAX and ripple < SPEED_RIPPLE_MAX,
         f"after 2 s: rms(omega - omega_d) = {rms:.3g} rad/s, ripple = {ripple:.3g} rad/s^2",
         f"after {SETTLE_FROM:g} s, rms(omega - omega_d) < {SPEED_RMS_MAX:g} rad/s and its "
