@@ -25,7 +25,7 @@ from servo_sim.simulate import Trace, simulate
 
 RATES_HZ = (1000.0, 2500.0, 5000.0, 10000.0)
 LAYERS = ("sign", "sat")
-ZOOM = (3.0, 3.03)  # s: the window of the u(t) panel
+ZOOM = (2.0, 2.03)  # s: the window of the u(t) panel (after the transient, inside --quick)
 
 
 @dataclass
@@ -186,7 +186,7 @@ def plot_study(study: Study, path: str | Path) -> plots.PlotResult:
     return plots._save(fig, result)
 
 
-_ZOOMED = {(1000.0, "sign"), (10000.0, "sign"), (1000.0, "sat"), (2500.0, "sat"), (10000.0, "sat")}
+_ZOOMED = {(1000.0, "sign"), (1000.0, "sat"), (2500.0, "sat"), (10000.0, "sat")}
 
 
 def _chatter_rank(run: StudyRun) -> tuple[float, float]:

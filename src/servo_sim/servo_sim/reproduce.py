@@ -52,6 +52,8 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
 #: ROS as ``arsmc_motor_ros``, is checked sample for sample against it), and the PID side study
 #: of the derivative filter's start only re-runs Fig 10.
 IN_PROCESS = frozenset({"arsmc_motor", "pid_speed_ki_sweep_rest"})
+#: Scenarios that only make sense through ROS (left out of ``--in-process``).
+ROS_ONLY = frozenset({"arsmc_motor_ros"})
 QUICK_DURATION = {
     "smc_general": 3.0,
     "arsmc_general": 3.0,
@@ -76,10 +78,12 @@ class Reproduction:
     report: Path | None = None
 
 
-def _experiments(quick: bool) -> dict[str, list[Experiment]]:
+def _experiments(quick: bool, in_process: bool = False) -> dict[str, list[Experiment]]:
     config = paths.config_dir() / "experiments"
     found = {}
     for name, (file, overrides) in SCENARIOS.items():
+        if in_process and name in ROS_ONLY:
+            continue
         extra = dict(overrides)
         if quick and name in QUICK_DURATION:
             extra["duration"] = QUICK_DURATION[name]
@@ -354,7 +358,7 @@ def reproduce(
     progress: bool = True,
 ) -> Reproduction:
     """Run every scenario and the digital study, draw the figures and write REPORT.md."""
-    exps = _experiments(quick)
+    exps = _experiments(quick, in_process)
     out = prepare_output(out, overwrite, marker="REPORT.md")
     rep = Reproduction(out=out)
     rep.runs = _run_all(exps, out, in_process, progress)
