@@ -86,6 +86,8 @@ BAD_CONTROLLER_VALUES = (
     ("smc", "c:=-1.0", ("c", "-1.0")),
     ("pid", "feedback:=current", ("feedback", "current")),
     ("arsmc", "inertia_min:=2.0", ("inertia_min", "2.0")),  # > inertia_max (1.5): relational
+    ("arsmc", "boundary_layer:=relay", ("boundary_layer", "relay")),
+    ("pid", "derivative_filter_start:=warm", ("derivative_filter_start", "warm")),
 )
 
 
@@ -209,6 +211,15 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
 
     ok, reason = client.set("signals", ["error"])
     assert not ok and "signals" in reason and "read-only" in reason, reason
+
+    # The boundary layer sat(s/phi): a declared gain of the same law class, with its range.
+    ok, reason = client.set("boundary_layer", "relay")
+    assert not ok and "boundary_layer" in reason and "sat" in reason, reason
+    ok, reason = client.set("boundary_width", -0.5)
+    assert not ok and "boundary_width out of range" in reason, reason
+    ok, reason = client.set_atomically(boundary_layer="sat", boundary_width=0.5)
+    assert ok, reason
+    assert client.get("boundary_layer") == "sat"
 
     ok, reason = client.set("c", 2.0)
     assert ok, reason

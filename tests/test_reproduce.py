@@ -104,4 +104,4 @@ def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None
     assert "why sliding mode chatters" in report
     assert "overshoot, filter at rest [%]" in report
     for claim in rep.claims:
-        assert claim.criterion and f"| {claim.criterion} |" in report
+        assert claim.criterion and claim.criterion.replace("|", "\\|") in report

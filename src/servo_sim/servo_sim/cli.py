@@ -154,6 +154,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     )
     for claim in rep.claims:
         print(f"{claim.figure:9s} {'true ' if claim.holds else 'FALSE'} {claim.claim}")
+        if claim.criterion:
+            print(f"          criterion: {claim.criterion}")
         print(f"          measured: {claim.measured}")
     print(f"figures and report: {rep.report}")
     return 0

@@ -162,7 +162,7 @@ def plot_study(study: Study, path: str | Path) -> plots.PlotResult:
             t[mask],
             run.table["voltage"][mask],
             run.label,
-            color=plots._color(index),
+            color=_ZOOM_COLORS[index % len(_ZOOM_COLORS)],
             drawstyle="steps-post",
             linewidth=1.0,
         )
@@ -179,13 +179,14 @@ def plot_study(study: Study, path: str | Path) -> plots.PlotResult:
             run.table["t"],
             run.table["omega"] - run.table["omega_ref"],
             run.label,
-            color=plots._color(index + 4),
+            color=("C5", "C6")[index],
             linewidth=0.8,
         )
     plots._finish(ax_w, "Speed error ω - ω_d", "[rad/s]")
     return plots._save(fig, result)
 
 
+_ZOOM_COLORS = ("C0", "C1", "C2", "C4")  # not C3: the red of the limit lines
 _ZOOMED = {(1000.0, "sign"), (1000.0, "sat"), (2500.0, "sat"), (10000.0, "sat")}
 
 

@@ -206,10 +206,15 @@ def draw_figures(
     return figs
 
 
+def _cell(text: str) -> str:
+    """Markdown table cell text: a literal ``|`` (as in ``|e|``) escaped."""
+    return text.replace("|", "\\|")
+
+
 def _rows_table(rows: list[dict[str, Any]]) -> list[str]:
     """A Markdown table of dict rows (numbers with 4 significant digits)."""
     keys = list(rows[0])
-    lines = ["| " + " | ".join(keys) + " |", "|" + " --- |" * len(keys)]
+    lines = ["| " + " | ".join(_cell(k) for k in keys) + " |", "|" + " --- |" * len(keys)]
     for row in rows:
         cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in row.values()]
         lines.append("| " + " | ".join(cells) + " |")
@@ -274,8 +279,8 @@ def _study_section(rep: Reproduction) -> list[str]:
         f"limit {slow.metrics['time_at_limit']:.3g} s of {slow.metrics['duration']:.3g} s with "
         f"TV(u)/T = {slow.metrics['chattering']:.3g} V/s. A boundary layer and a rate inside "
         f"the bound remove it ({fast.label}: max |u| = {fast.metrics['max_abs_voltage']:.3g} V, "
-        f"TV(u)/T = {fast.metrics['chattering']:.3g} V/s); this is the default `arsmc_motor`, "
-        "and `arsmc_motor_1khz.yaml` is the chattering drive. The runs are in-process.",
+        f"TV(u)/T = {fast.metrics['chattering']:.3g} V/s): that is the default `arsmc_motor`, "
+        "and `arsmc_motor_1khz.yaml` the chattering drive (these runs are in-process).",
         "",
         *_rows_table(table_rows(study)),
     ]
@@ -297,10 +302,8 @@ def write_report(rep: Reproduction) -> Path:
         "| --- | --- | --- | --- | --- |",
     ]
     for c in rep.claims:
-        lines.append(
-            f"| {c.figure} | {c.claim} | {c.criterion} | {'true' if c.holds else 'false'} "
-            f"| {c.measured} |"
-        )
+        cells = (c.figure, c.claim, c.criterion, "true" if c.holds else "false", c.measured)
+        lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
     motor_note = (
         "Read as the paper describes it (docs/controllers.md): 10 kHz, near continuous for "
         "these gains, sat(s/phi) with phi = 0.5 rad/s for 'with saturation', the 12 V drive "
