@@ -26,7 +26,7 @@ def ki_sweep(n: int, duration: float | None = None) -> list[Experiment]:
 def inertia_monte_carlo(n: int, duration: float | None = None, seed: int = 0) -> list[Experiment]:
     """ARSMC on the real motor with the true load inertia drawn uniformly from 0 to 50% of the
     reflected rotor inertia (the law's J bounds stay those designed for the nominal motor)."""
-    base = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    base = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     mv = base.plant_settings.model_values
     reflected = mv["gear_ratio"] ** 2 * mv["gear_efficiency"] * mv["rotor_inertia"]
     rng = np.random.default_rng(seed)

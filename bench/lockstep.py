@@ -17,7 +17,7 @@ def _median_of(runs: list[dict], key: str) -> float:
 
 def run(quick: bool) -> Section:
     sec = Section("lockstep", "3. Lockstep through ROS (full node graph) vs bare ping-pong")
-    exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    exp = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     duration = 0.3 if quick else 3.0
     n_ping = 300 if quick else 3000
     repeats = 1 if quick else 3

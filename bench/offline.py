@@ -122,7 +122,7 @@ def _acc(err: dict[str, float]) -> str:
 
 
 def scenarios(quick: bool) -> list[tuple[str, Experiment]]:
-    arsmc = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    arsmc = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     pid = load_experiments(EXPERIMENTS / "pid_speed_ki_sweep.yaml")[0]
     if quick:
         arsmc = variant(arsmc, plant={"duration": 0.05})

@@ -48,7 +48,7 @@ def _stats(states: list, commands: list, period: float) -> dict[str, float]:
 
 def run(quick: bool) -> Section:
     sec = Section("realtime", "4. Realtime mode (plant on a wall-clock timer)")
-    exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    exp = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     duration = 1.0 if quick else 3.0
     fifo = FIFO_PRIORITY if fifo_permitted() else 0
     for rate, priority in ((1000, 0), (2000, 0), *(((1000, fifo), (2000, fifo)) if fifo else ())):

@@ -33,7 +33,7 @@ def _row(label: str, points: list[tuple[Any, int, float]], f: dict[str, float]) 
 
 def run(quick: bool) -> Section:
     sec = Section("scaling", "6. Scaling with run length and control rate")
-    exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
+    exp = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
     repeats = 1 if quick else 3
     lengths = [0.05, 0.1, 0.2, 0.5] if quick else [1.0, 3.0, 10.0, 30.0, 100.0]
     points = []
