@@ -42,7 +42,10 @@ class ArsmcGains(Gains):
     inertia_estimate_initial
         J_hat(0) in ``[J_min, J_max]``; ``None`` = ``(J_min + J_max)/2``.
     boundary_layer, boundary_width
-        As :class:`~controllers.smc.SmcGains` (``"sign"``, ``"sat"``, ``"tanh"``; phi > 0).
+        Switching function of u_s2 = -k sw(s): ``"sign"`` (the paper's eq 15), or the boundary
+        layer ``"sat"`` (sat(s/phi), the reading of "with saturation" in Figs 17/18) or
+        ``"tanh"``, with phi = boundary_width in rad/s, > 0; inside the layer the law is linear
+        with gain k_s + k/phi (mind the sampled-data bound, controllers.sampling).
     u_min, u_max
         Output clamp, ``u_min < u_max`` (infinite allowed).
     """

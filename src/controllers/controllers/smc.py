@@ -54,7 +54,8 @@ class SmcGains(Gains):
     inertia
         Model inertia J (effort s^2/rad; V s^2/rad for a voltage-driven motor), > 0.
     boundary_layer
-        ``"sign"``, ``"sat"`` or ``"tanh"``.
+        Switching function: ``"sign"`` (eq 9), or the boundary layer ``"sat"`` (sat(s/phi))
+        or ``"tanh"`` (tanh(s/phi)), which trade chattering for a band ``|s| <~ phi``.
     boundary_width
         phi in the units of ``s`` (rad/s), > 0 (used by ``sat`` and ``tanh``).
     u_min, u_max
