@@ -78,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{i + 1:3d}/{len(jobs)} {name:10s} {wall:6.1f} s  {status}", flush=True)
                 if failure or stopped:
                     problems.append(f"{name}: {status}")
+                    for s in stopped:  # where it hung: its log ends with its stacks
+                        for log in (Path(tmp) / name).rglob(f"logs/{s['node']}.log"):
+                            print("    " + "\n    ".join(log.read_text().splitlines()[-40:]))
     finally:
         if hog is not None:
             hog.kill()

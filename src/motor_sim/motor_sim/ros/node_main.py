@@ -12,6 +12,7 @@ only once no executor holds it.
 
 from __future__ import annotations
 
+import faulthandler
 import signal
 import sys
 from collections.abc import Callable
@@ -25,6 +26,8 @@ from rclpy.signals import SignalHandlerOptions
 from motor_sim import run_events
 
 USER_ERROR = 2
+#: s of teardown after which the node's stacks go to its log.
+TEARDOWN_REPORT = 3.0
 
 
 def run_node(
@@ -45,8 +48,12 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # A teardown that takes longer than TEARDOWN_REPORT s prints every thread's stack to
+        # the node's log (faulthandler needs no GIL), so a hang in C++ says where it is.
+        faulthandler.dump_traceback_later(TEARDOWN_REPORT, file=sys.stderr)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code
