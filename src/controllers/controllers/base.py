@@ -14,10 +14,12 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, Generic, Self, TypeVar
 
+from controllers.errors import ControllersError
+
 NAN = float("nan")
 
 
-class GainError(ValueError):
+class GainError(ControllersError, ValueError):
     """Gains are invalid; the message names the parameter, its value and the allowed range."""
 
 

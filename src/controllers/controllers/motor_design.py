@@ -14,6 +14,8 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from controllers.errors import ControllersError
+
 PARAMETER_NAMES = (
     "armature_resistance",
     "torque_constant",
@@ -26,7 +28,7 @@ PARAMETER_NAMES = (
 )
 
 
-class MotorParameterError(ValueError):
+class MotorParameterError(ControllersError, ValueError):
     """A motor parameter is missing or out of range; the message names it."""
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from controllers.base import NAN, Reference
+from controllers.errors import ControllerConfigError
 from motor_sim.profiles import ProfileError, parse_profile
 
 QUANTITIES = ("theta", "omega")
@@ -23,7 +24,9 @@ class ReferenceGenerator:
 
     def __init__(self, spec: Any, quantity: str = "theta", where: str = "reference") -> None:
         if quantity not in QUANTITIES:
-            raise ValueError(f"quantity = {quantity!r}: must be one of {list(QUANTITIES)}")
+            raise ControllerConfigError(
+                f"quantity = {quantity!r}: must be one of {list(QUANTITIES)}"
+            )
         self.quantity = quantity
         self.spec = spec
         self._profile = parse_profile(spec, where)

@@ -20,12 +20,14 @@ from typing import Any
 
 import yaml
 
+from motor_sim.errors import MotorSimError
+
 KINDS = ("parameter", "reference", "swap", "load_torque")
 PLANT_NODE = "motor_sim"
 REFERENCE_NODE = "reference_generator"
 
 
-class EventError(ValueError):
+class EventError(MotorSimError, ValueError):
     """An event is malformed; the message names its index and key."""
 
 

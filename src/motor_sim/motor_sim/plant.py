@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from motor_sim.errors import MotorSimError
 from motor_sim.integrator import ExactStepper
 from motor_sim.statespace import StateEquations
 
@@ -18,7 +19,7 @@ OUTPUT_QUANTITIES = ("theta", "omega", "current", "tach_voltage", "torque")
 INITIAL_QUANTITIES = ("theta", "omega", "current")
 
 
-class PlantError(ValueError):
+class PlantError(MotorSimError, ValueError):
     """A plant setting is invalid; the message names the setting, its value and the range."""
 
 

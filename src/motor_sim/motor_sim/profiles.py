@@ -13,8 +13,10 @@ from typing import Any
 
 import yaml
 
+from motor_sim.errors import MotorSimError
 
-class ProfileError(ValueError):
+
+class ProfileError(MotorSimError, ValueError):
     """A profile specification is malformed; the message names the offending key."""
 
 

@@ -12,8 +12,10 @@ from typing import Any
 
 import yaml
 
+from motor_sim.errors import MotorSimError
 
-class ParameterFileError(ValueError):
+
+class ParameterFileError(MotorSimError, ValueError):
     """A parameter file is malformed; the message names the file and the key."""
 
 

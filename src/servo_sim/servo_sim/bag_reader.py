@@ -23,6 +23,7 @@ from rosbags.typesys.store import Typestore
 
 from motor_sim.ros.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_report
 from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT
+from servo_sim.errors import ServoSimError
 
 try:
     from compression import zstd  # Python >= 3.14
@@ -52,7 +53,7 @@ SIGNALS_SUFFIX = "/signals"
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
-class BagError(ValueError):
+class BagError(ServoSimError, ValueError):
     """A path that is no readable bag, or a bag without the expected topics."""
 
 

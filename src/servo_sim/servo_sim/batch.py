@@ -37,13 +37,14 @@ from motor_sim import models
 from motor_sim.plant import INITIAL_QUANTITIES, PlantError, period_to_ns
 from motor_sim.plant_settings import MODEL_PREFIX, PlantSettings, resolve_settings
 from motor_sim.profiles import parse_profile_text
+from servo_sim.errors import ServoSimError
 from servo_sim.experiment import Experiment
 from servo_sim.simulate import PLANT_FIELDS, Trace
 
 SUPPORTED_LAWS = ("pid", "arsmc")
 
 
-class BatchError(ValueError):
+class BatchError(ServoSimError, ValueError):
     """The experiments cannot be run as one batch; the message says which setting differs."""
 
 

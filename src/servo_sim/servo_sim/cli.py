@@ -1,7 +1,8 @@
 """The ``servo-sim`` command line (``servo-sim -h`` lists the commands).
 
 User errors (a bad file, an existing output, a bad bag) print one line naming the problem and
-exit with code 2; a run that fails exits 1 and says which node failed.
+exit with code 2; a run that fails exits 1 and says which node failed; any other exception is a
+bug and ends with its traceback (exit 1).
 """
 
 from __future__ import annotations
@@ -11,15 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from motor_sim.bondgraph import BondGraphError
-from motor_sim.plant import PlantError
-from servo_sim.bag_reader import BagError
-from servo_sim.foxglove_bridge import BridgeError
-from servo_sim.run_files import OutputError
-from servo_sim.split_hosts import SplitHostsError
-from servo_sim.yaml_source import ConfigError
-
-USER_ERROR = 2
+from servo_sim.errors import INTERRUPTED, USER_ERROR, USER_ERRORS
 
 
 def _run_all(
@@ -248,30 +241,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``servo-sim``."""
+    """Entry point of ``servo-sim``.
+
+    A user error (:data:`servo_sim.errors.USER_ERRORS`) prints one line and returns 2; a failed
+    run returns its :class:`~servo_sim.run.RunError` code; anything else is a bug and propagates
+    with its traceback (exit 1).
+    """
     from servo_sim.run import RunError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (
-        ConfigError,
-        OutputError,
-        BagError,
-        PlantError,
-        BondGraphError,
-        ValueError,
-        SplitHostsError,
-        BridgeError,
-    ) as err:
-        print(f"servo-sim {args.command}: {err}", file=sys.stderr)
-        return USER_ERROR
     except RunError as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return err.exit_code
+    except USER_ERRORS as err:
+        print(f"servo-sim {args.command}: {err}", file=sys.stderr)
+        return USER_ERROR
     except KeyboardInterrupt:
         print(f"servo-sim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

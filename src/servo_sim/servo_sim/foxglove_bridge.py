@@ -18,6 +18,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from servo_sim.errors import ServoSimError
 from servo_sim.paths import config_dir
 
 DEFAULT_PORT = 8765
@@ -31,7 +32,7 @@ IGNORED_TOPICS = ("/rosout", "/parameter_events")
 LAYOUT_DIR = "foxglove"
 
 
-class BridgeError(RuntimeError):
+class BridgeError(ServoSimError, RuntimeError):
     """The bridge could not start (port in use) or a client it waited for never came."""
 
 

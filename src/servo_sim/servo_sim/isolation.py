@@ -13,9 +13,12 @@ import os
 import tempfile
 from pathlib import Path
 
+from servo_sim.errors import DomainError
 from servo_sim.paths import config_dir
 
 DOMAIN_RANGE = range(1, 101)
+#: The largest ROS domain id (ROS 2 allows 0..232 on Linux).
+MAX_DOMAIN_ID = 232
 LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_domains"
 FASTDDS_PROFILES = "fastdds.xml"
 #: Fast DDS 2 reads the first, Fast DDS 3 the second; a user's own file wins.
@@ -60,22 +63,29 @@ def reserve_domain(
     candidates: range = DOMAIN_RANGE, domain_id: int | None = None
 ) -> DomainReservation:
     """Lock a free domain id: ``domain_id`` if given, else the first free one from a start
-    derived from the process id."""
+    derived from the process id.
+
+    Raises :class:`DomainError` when ``domain_id`` is out of range or taken, or no candidate is
+    free.
+    """
     LOCK_DIR.mkdir(parents=True, exist_ok=True)
     if domain_id is not None:
-        if not 0 <= domain_id <= 232:
-            raise ValueError(f"--domain-id: {domain_id} is outside 0..232")
+        if not 0 <= domain_id <= MAX_DOMAIN_ID:
+            raise DomainError(f"--domain-id: {domain_id} is outside 0..{MAX_DOMAIN_ID}")
         candidates = range(domain_id, domain_id + 1)
     ids = list(candidates)
     start = os.getpid() % len(ids)
-    for domain_id in ids[start:] + ids[:start]:
-        handle = open(LOCK_DIR / f"{domain_id}.lock", "w")  # noqa: SIM115 - held for the run
+    for candidate in ids[start:] + ids[:start]:
+        handle = open(LOCK_DIR / f"{candidate}.lock", "w")  # noqa: SIM115 - held for the run
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             handle.close()
             continue
-        return DomainReservation(domain_id, handle)
+        return DomainReservation(candidate, handle)
     if domain_id is not None:
-        raise ValueError(f"--domain-id: domain {domain_id} is in use by another servo-sim run")
-    raise RuntimeError(f"no free ROS domain id in {candidates.start}..{candidates.stop - 1}")
+        raise DomainError(f"--domain-id: domain {domain_id} is in use by another servo-sim run")
+    raise DomainError(
+        f"no free ROS domain id in {candidates.start}..{candidates.stop - 1}: "
+        "every one is reserved by another servo-sim run"
+    )

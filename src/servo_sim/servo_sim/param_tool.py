@@ -21,12 +21,14 @@ from typing import Any
 
 import yaml
 
+from servo_sim.errors import ServoSimError
+
 USER_ERROR = 2
 REJECTED = 1
 MAX_DOMAIN_ID = 232  # Fast DDS: ports of higher ids overflow
 
 
-class ParamToolError(Exception):
+class ParamToolError(ServoSimError):
     """A user error: the message is printed as one line and the exit code is 2."""
 
 

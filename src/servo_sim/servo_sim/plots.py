@@ -21,6 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from servo_sim import metrics
+from servo_sim.errors import ServoSimError
 
 Run = tuple[str, Mapping[str, np.ndarray], Mapping[str, Any]]
 
@@ -30,7 +31,7 @@ EVENT_STYLE = {"color": "0.35", "linestyle": ":", "linewidth": 1.0}
 LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 
 
-class PlotError(ValueError):
+class PlotError(ServoSimError, ValueError):
     """The runs hold none of the columns a plot needs."""
 
 

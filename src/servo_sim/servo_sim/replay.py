@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from servo_sim.bag_reader import TYPESTORE, BagError, read_bag
+from servo_sim.errors import ServoSimError
 from servo_sim.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
@@ -43,7 +44,7 @@ STALL_TIMEOUT = 30.0  # s without an acknowledgement before a full writer histor
 STALLED = 1
 
 
-class ReplayError(Exception):
+class ReplayError(ServoSimError):
     """A user error: printed as one line, exit code 2."""
 
 

@@ -22,6 +22,7 @@ from motor_sim import run_events
 from motor_sim.ros.backpressure import ACK_TIMEOUT
 from motor_sim.ros_params import write_node_parameters
 from servo_sim import run_files
+from servo_sim.errors import ServoSimError
 from servo_sim.experiment import Experiment
 from servo_sim.isolation import reserve_domain
 from servo_sim.processes import NodeProcess
@@ -39,7 +40,7 @@ BAG_CLOSE_TIMEOUT = RECORDER_FINISH_TIMEOUT + ACK_TIMEOUT + EXIT_GRACE
 STOP_GRACE = 2.0
 
 
-class RunError(RuntimeError):
+class RunError(ServoSimError, RuntimeError):
     """A run could not complete; the message says which node failed and when."""
 
     def __init__(self, message: str, exit_code: int = 1) -> None:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from motor_sim import models
+from servo_sim.errors import ServoSimError
 
 RUN_JSON = "run.json"
 _VERSIONED = (
@@ -29,7 +30,7 @@ _VERSIONED = (
 )
 
 
-class OutputError(ValueError):
+class OutputError(ServoSimError, ValueError):
     """The output directory cannot be used; the message says why and what to do."""
 
 

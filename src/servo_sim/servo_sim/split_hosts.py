@@ -12,10 +12,12 @@ from __future__ import annotations
 import subprocess
 from dataclasses import dataclass
 
+from servo_sim.errors import ServoSimError
+
 PLANT_HOST_NODES = ("motor_sim", "recorder")
 
 
-class SplitHostsError(RuntimeError):
+class SplitHostsError(ServoSimError, RuntimeError):
     """The namespaces could not be set up (not root, no ``ip``, namespaces not permitted)."""
 
 

@@ -7,8 +7,10 @@ from typing import Any
 
 import yaml
 
+from servo_sim.errors import ServoSimError
 
-class ConfigError(ValueError):
+
+class ConfigError(ServoSimError, ValueError):
     """A configuration file is malformed: names the file, the key path and the line."""
 
     def __init__(self, path: str | Path, key: str, message: str, line: int | None = None) -> None:

@@ -17,6 +17,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.parameter import Parameter
 
 from controllers.base import GainError, Measurement, Reference
+from controllers.errors import ControllerConfigError
 from controllers.registry import (
     GAIN_RANGES,
     SIGNAL_NAMES,
@@ -86,7 +87,8 @@ class ControllerNode(LockstepNode):
         wanted = set(self.get_parameter("signals").value)
         unknown = wanted - {SIGNAL_NAMES[s] for s in law_cls.SIGNALS}
         if unknown:
-            raise ValueError(f"signals: unknown signal {sorted(unknown)[0]!r} for {kind}")
+            unknown_name = sorted(unknown)[0]
+            raise ControllerConfigError(f"signals: unknown signal {unknown_name!r} for {kind}")
         self._signals = [(s, SIGNAL_NAMES[s]) for s in law_cls.SIGNALS if SIGNAL_NAMES[s] in wanted]
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from motor_sim.errors import MotorSimError
 
-class BondGraphError(ValueError):
+
+class BondGraphError(MotorSimError, ValueError):
     """Base class of every error raised by ``motor_sim.bondgraph``."""
 
 

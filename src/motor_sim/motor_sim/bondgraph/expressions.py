@@ -7,6 +7,8 @@ from collections.abc import Mapping
 import sympy as sp
 from sympy.parsing.sympy_parser import parse_expr
 
+from motor_sim.errors import MotorSimError
+
 # Names an expression may use besides its own symbols; nothing else of sympy is reachable.
 _FUNCTIONS: dict[str, object] = {
     "sign": sp.sign,
@@ -31,7 +33,7 @@ _PARSER_NAMES: dict[str, object] = {
 }
 
 
-class ExpressionError(ValueError):
+class ExpressionError(MotorSimError, ValueError):
     """An expression text that does not parse or uses names it may not use."""
 
 

@@ -17,6 +17,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from motor_sim.errors import MotorSimError
 from motor_sim.topics import PUBLICATION_REPORT
 
 REPORT_TOPIC = PUBLICATION_REPORT
@@ -31,7 +32,7 @@ REPORT_QOS = QoSProfile(
 )
 
 
-class ReportError(ValueError):
+class ReportError(MotorSimError, ValueError):
     """A message on the report topic is not a well-formed publication report."""
 
 
