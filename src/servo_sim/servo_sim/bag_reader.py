@@ -21,7 +21,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from motor_sim.ros.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_report
+from motor_sim.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_report
 from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT
 from servo_sim.errors import ServoSimError
 

@@ -16,7 +16,7 @@ from servo_sim import bag_writer as bw
 from servo_sim import run_files
 from servo_sim.experiment import Experiment
 from servo_sim.progress import Progress
-from servo_sim.run import RunResult
+from servo_sim.run_files import RunResult
 from servo_sim.simulate import Trace, simulate
 from servo_sim.topology import published_signals, recorded_topics
 

@@ -48,8 +48,6 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rosbags.interfaces import Nodetype
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.storage_mcap import McapWriter
-from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -65,6 +63,7 @@ from motor_sim.ros.reports import (
 )
 from motor_sim.ros.take import queued
 from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
+from servo_sim import rosbags_compat
 
 TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
 
@@ -341,13 +340,7 @@ class Recorder(Node):
 
     def _flush(self) -> None:
         """Push what was recorded so far to the OS, so a SIGKILL loses at most FLUSH_PERIOD."""
-        storage = self._writer.storage
-        if isinstance(storage, McapWriter):
-            if storage.chunk.msgs:
-                storage.close_chunk()
-            storage.bio.flush()
-        elif isinstance(storage, Sqlite3Writer):
-            storage.conn.commit()
+        rosbags_compat.flush(self._writer)
 
     def close(self, reason: str) -> dict[str, Any]:
         """Close the bag (idempotent) and return the summary that main prints."""

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from motor_sim import run_events
-from motor_sim.ros.backpressure import ACK_TIMEOUT
+from motor_sim.reports import ACK_TIMEOUT
 from motor_sim.ros_params import write_node_parameters
 from servo_sim import run_files
 from servo_sim.errors import ServoSimError
@@ -27,6 +27,7 @@ from servo_sim.experiment import Experiment
 from servo_sim.isolation import reserve_domain
 from servo_sim.processes import NodeProcess
 from servo_sim.progress import Progress
+from servo_sim.run_files import RunResult
 from servo_sim.split_hosts import SplitHosts
 from servo_sim.topology import MODULES, RECORDER_FINISH_TIMEOUT, RECORDER_NODE, node_parameters
 
@@ -46,15 +47,6 @@ class RunError(ServoSimError, RuntimeError):
     def __init__(self, message: str, exit_code: int = 1) -> None:
         super().__init__(message)
         self.exit_code = exit_code
-
-
-@dataclass
-class RunResult:
-    """Where a run's outputs are and how it ended."""
-
-    out: Path
-    bag: Path
-    summary: dict[str, Any]
 
 
 def run_experiment(

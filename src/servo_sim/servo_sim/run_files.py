@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,15 @@ _VERSIONED = (
     "servo_sim",
 )
 
+
+
+@dataclass
+class RunResult:
+    """Where a run's outputs are and how it ended (a ROS or an in-process run alike)."""
+
+    out: Path
+    bag: Path
+    summary: dict[str, Any]
 
 class OutputError(ServoSimError, ValueError):
     """The output directory cannot be used; the message says why and what to do."""

@@ -11,10 +11,13 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rclpy._rclpy_pybind11 import RCLError
+from motor_sim.reports import ACK_TIMEOUT
+from motor_sim.ros.rclpy_compat import RCLError
 
 RETRY_PAUSE = 0.001
 RETRY_LIMIT = 60.0
+
+__all__ = ["ACK_TIMEOUT", "RETRY_LIMIT", "RETRY_PAUSE", "publish", "wait_for_acks"]
 
 
 def publish(publisher: Any, msg: Any) -> None:
@@ -34,8 +37,6 @@ def publish(publisher: Any, msg: Any) -> None:
             if time.monotonic() > deadline:
                 raise
 
-
-ACK_TIMEOUT = 5.0
 
 
 def wait_for_acks(publishers: list[Any], timeout: float) -> bool:
