@@ -15,13 +15,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.base import GainError, Measurement
-from controllers.reference import ReferenceGenerator
-from controllers.registry import gains_from_parameters, make_law
+from controllers.base import Measurement
+from controllers.change_policy import GainChanges, ReferenceChanges
+from controllers.registry import make_law
+from motor_sim.change_policy import Changes, VoltageSourceChanges, apply_event
 from motor_sim.events import Event, Schedule
-from motor_sim.plant import PlantError
-from motor_sim.plant_settings import build_plant, rebuilt, resolve_settings
-from motor_sim.profiles import ProfileError, parse_profile_text
+from motor_sim.plant_changes import PlantChanges
+from motor_sim.plant_settings import build_plant
+from motor_sim.profiles import parse_profile_text
 from servo_sim.experiment import Experiment
 
 PLANT_FIELDS = ("theta", "omega", "current", "tach_voltage", "torque", "voltage")
@@ -61,13 +62,20 @@ def simulate(
     load_profile = parse_profile_text("load_torque_profile", exp.plant_settings.load_torque_profile)
     reference = exp.reference.generator() if exp.reference is not None else None
     laws = [(spec.node, make_law(spec.kind, spec.gains)) for spec in exp.controllers]
-    gains = {spec.node: dict(spec.gains) for spec in exp.controllers}
-    kinds = {spec.node: spec.kind for spec in exp.controllers}
-    plant_params = dict(exp.plant_params)
-    current_settings = exp.plant_settings
+    plant_changes = PlantChanges(exp.plant_params, exp.plant_settings)
+    changes: dict[str, Changes] = {
+        spec.node: GainChanges(spec.kind, law, spec.gains)
+        for spec, (_, law) in zip(exp.controllers, laws, strict=True)
+    }
+    if reference is None:
+        voltage = changes["voltage_source"] = VoltageSourceChanges(exp.voltage_profile)
+    else:
+        references = changes["reference_generator"] = ReferenceChanges(
+            reference, exp.reference.quantity
+        )
     schedules = {node: Schedule(exp.events_for(node)) for node in ("motor_sim", *exp.driver_nodes)}
     tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
-    active = exp.active or "voltage_source"
+    active = plant_changes.command_source or "voltage_source"
     trace = Trace(
         stamp_ns=np.arange(n, dtype=np.int64) * plant.period_ns,
         plant={f: np.empty(n) for f in PLANT_FIELDS},
@@ -95,19 +103,11 @@ def simulate(
         # The drivers apply their events before answering step k, the plant before stepping.
         for node in drivers:
             for event in schedules[node].due(ns):
-                if event.kind == "reference":
-                    try:
-                        reference = ReferenceGenerator(event.value, exp.reference.quantity)
-                        result = "applied"
-                    except (ProfileError, ValueError) as err:
-                        result = f"rejected: {err}"
-                else:
-                    result = _set_gain(dict(laws)[node], kinds[node], gains[node], event)
-                trace.events.append((ns, node, event, result))
+                trace.events.append((ns, node, event, apply_event(changes[node], event)))
         if reference is None:
-            trace.commands["voltage_source"][k] = exp.voltage_profile(t).value
+            trace.commands["voltage_source"][k] = voltage.profile(t).value
         else:
-            ref = reference(t)
+            ref = references.generator(t)
             trace.reference["theta"][k] = ref.theta
             trace.reference["omega"][k] = ref.omega
             trace.reference["accel"][k] = ref.accel
@@ -124,21 +124,9 @@ def simulate(
         if k == steps:
             break
         for event in schedules["motor_sim"].due(ns):
-            result = "applied"
-            if event.kind == "swap":
-                active = event.value
-            elif event.kind == "parameter":
-                try:
-                    settings = resolve_settings({**plant_params, event.name: event.value})
-                except (PlantError, ValueError) as err:
-                    result = f"rejected: {err}"
-                else:
-                    plant_params[event.name] = event.value
-                    if event.name == "command_source":
-                        active = event.value
-                    plant = rebuilt(plant, current_settings, settings)
-                    current_settings = settings
-            trace.events.append((ns, "motor_sim", event, result))
+            trace.events.append((ns, "motor_sim", event, apply_event(plant_changes, event)))
+        plant = plant_changes.rebuild(plant)
+        active = plant_changes.command_source or active
         load = 0.0
         if load_profile is not None:
             load = load_profile(t).value
@@ -149,15 +137,3 @@ def simulate(
     trace.clamped_commands = plant.clamped_commands
     return trace
 
-
-def _set_gain(law, kind: str, gains: dict, event: Event) -> str:
-    """A controller's parameter event, validated as the node validates it."""
-    if event.name not in gains:
-        return f"rejected: {kind}_controller has no parameter {event.name!r}"
-    proposed = {**gains, event.name: event.value}
-    try:
-        law.set_gains(gains_from_parameters(kind, proposed))
-    except (GainError, TypeError, ValueError) as err:
-        return f"rejected: {err}"
-    gains[event.name] = event.value
-    return "applied"

@@ -16,7 +16,8 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
-from controllers.base import GainError, Measurement, Reference
+from controllers.base import Measurement, Reference
+from controllers.change_policy import GainChanges
 from controllers.errors import ControllerConfigError
 from controllers.registry import (
     GAIN_RANGES,
@@ -84,6 +85,7 @@ class ControllerNode(LockstepNode):
         )
         self._declared = True
         self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
+        self.changes = GainChanges(kind, self.law, self._gain_values())
         wanted = set(self.get_parameter("signals").value)
         unknown = wanted - {SIGNAL_NAMES[s] for s in law_cls.SIGNALS}
         if unknown:
@@ -132,23 +134,12 @@ class ControllerNode(LockstepNode):
         return {p.name: p.value for p in self.get_parameters(self._gain_names)}
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the gains as a whole; on success they apply from the next step."""
+        """Validate the gains as a whole (:mod:`controllers.change_policy`); on success they
+        apply from the next step."""
         if not self._declared:
             return SetParametersResult(successful=True)
-        proposed = self._gain_values()
-        for p in params:
-            if p.name in ("signals", "signal_topics", "plant_node", "wait_for_subscribers"):
-                return SetParametersResult(successful=False, reason=f"{p.name}: read-only")
-            if p.name in proposed:
-                proposed[p.name] = p.value
-        try:
-            gains = gains_from_parameters(self.kind, proposed)
-            if getattr(gains, "feedback", None) != getattr(self.law.gains, "feedback", None):
-                raise GainError("feedback: cannot change during a run")
-            self.law.set_gains(gains)
-        except (GainError, TypeError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
+        reason = self.changes.set({p.name: p.value for p in params})
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         theta, omega = inputs["state"]

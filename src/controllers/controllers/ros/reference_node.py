@@ -20,19 +20,14 @@ from typing import Any
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from controllers.reference import QUANTITIES, ReferenceGenerator
+from controllers.change_policy import ReferenceChanges, reference_from_text
+from controllers.reference import QUANTITIES
 from motor_sim import topics
-from motor_sim.profiles import ProfileError, load_spec_text
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
 
 REFERENCE_TOPIC = topics.REFERENCE
-
-
-def generator_from_parameters(profile: str, quantity: str) -> ReferenceGenerator:
-    """A reference generator from the YAML ``profile`` parameter."""
-    return ReferenceGenerator(load_spec_text("profile", profile), quantity, where="profile")
 
 
 class ReferenceNode(LockstepNode):
@@ -70,8 +65,9 @@ class ReferenceNode(LockstepNode):
         self._duration_ns = round(self.get_parameter("duration").value * 1e9)
         self._previous: int | None = None
         self._ahead: int | None = None
-        self.generator = generator_from_parameters(
-            self.get_parameter("profile").value, self.get_parameter("quantity").value
+        quantity = self.get_parameter("quantity").value
+        self.changes = ReferenceChanges(
+            reference_from_text(self.get_parameter("profile").value, quantity), quantity
         )
         self._msg = messages.JointTrajectory()
         self._msg.joint_names = [topics.OUTPUT_JOINT]
@@ -82,18 +78,12 @@ class ReferenceNode(LockstepNode):
         )
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        """A new profile must parse; it applies from the next step."""
-        for p in params:
-            if p.name == "profile":
-                try:
-                    generator = generator_from_parameters(
-                        p.value, self.get_parameter("quantity").value
-                    )
-                except (ProfileError, ValueError) as err:
-                    return SetParametersResult(successful=False, reason=str(err))
-                if hasattr(self, "generator"):
-                    self.generator = generator
-        return SetParametersResult(successful=True)
+        """A new profile must parse (:mod:`controllers.change_policy`); it applies from the next
+        step."""
+        if not hasattr(self, "changes"):
+            return SetParametersResult(successful=True)  # the declaration: parsed just after
+        reason = self.changes.set({p.name: p.value for p in params})
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         """Publish step ``stamp_ns``'s reference unless it went out ahead, then the next one."""
@@ -110,7 +100,7 @@ class ReferenceNode(LockstepNode):
         self._ahead = following
 
     def _publish_reference(self, stamp_ns: int) -> None:
-        ref = self.generator(stamp_ns * 1e-9)
+        ref = self.changes.generator(stamp_ns * 1e-9)
         messages.set_stamp(self._msg.header.stamp, stamp_ns)
         self._point.positions = [ref.theta]
         self._point.velocities = [ref.omega]

@@ -68,24 +68,26 @@ def parameter_values(node: Node) -> dict[str, Any]:
 
 
 def apply_event(node: Node, event: Any) -> str:
-    """Apply a scheduled event to ``node`` as a parameter change: "applied" or the rejection."""
+    """Apply a scheduled event to ``node`` as a parameter change (:mod:`motor_sim.change_policy`):
+    "applied" or the rejection. The node's parameter callback validates it with the same
+    rules the in-process loop uses."""
     from rclpy.exceptions import ParameterException
     from rclpy.parameter import Parameter
 
-    from motor_sim.events import EventError
+    from motor_sim.change_policy import APPLIED, event_parameter, fixed, no_parameter, rejected
 
-    name, value = event.name, event.value
-    if event.kind == "reference":
-        import yaml
-
-        value = yaml.safe_dump(value, default_flow_style=True).strip()
+    if event.kind == "load_torque":
+        return APPLIED
+    name, value = event_parameter(event)
     if not node.has_parameter(name):
-        return f"rejected: {node.get_name()} has no parameter {name!r}"
+        return rejected(no_parameter(node.get_name(), name))
+    if node.describe_parameter(name).read_only:
+        return rejected(fixed(name))
     current = node.get_parameter(name).value
     if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     try:
         result = node.set_parameters([Parameter(name, value=value)])[0]
-    except (EventError, ValueError, TypeError, ParameterException) as err:
-        return f"rejected: {err}"
-    return "applied" if result.successful else f"rejected: {result.reason}"
+    except (ValueError, TypeError, ParameterException) as err:
+        return rejected(str(err))
+    return APPLIED if result.successful else rejected(result.reason)

@@ -20,12 +20,12 @@ from motor_sim import run_events, topics
 from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.plant import PlantError, PlantSample
+from motor_sim.plant_changes import PlantChanges, owns_plant_parameter
 from motor_sim.plant_settings import (
     MODEL_PREFIX,
     SETTINGS,
     SETTINGS_BY_NAME,
     build_plant,
-    rebuilt,
     resolve_settings,
 )
 from motor_sim.profiles import parse_profile_text
@@ -42,16 +42,6 @@ from motor_sim.ros.parameters import (
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
 from motor_sim.scheduling import set_fifo
 
-# Settings that shape the run; changing them mid-run would break the step/stamp contract.
-_STRUCTURAL = (
-    "model_file",
-    "plant_equations",
-    "period",
-    "timing_mode",
-    "events",
-    "realtime_priority",
-)
-
 
 class MotorSimNode(Node):
     """Adapts :class:`motor_sim.plant.Plant` to topics and parameters."""
@@ -66,8 +56,8 @@ class MotorSimNode(Node):
         declare_model_parameters(self, self.settings.model_file, MODEL_PREFIX)
         self.settings = resolve_settings(self._all_values())
         self.plant = build_plant(self.settings)
+        self.changes = PlantChanges(self._all_values(), self.settings)
         self._accepting_runtime_changes = True
-        self._rebuild_pending = False
 
         self._counts: dict[str, int] = {}
         self._pub_clock = self._publisher(messages.Clock, topics.CLOCK)
@@ -126,26 +116,16 @@ class MotorSimNode(Node):
         return {
             name: value
             for name, value in parameter_values(self).items()
-            if name in SETTINGS_BY_NAME or name.startswith(MODEL_PREFIX)
+            if owns_plant_parameter(name)
         }
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate a change as a whole against the settings table and the model's ranges."""
+        """Validate a change as a whole (:mod:`motor_sim.plant_changes`); it applies at the next
+        step boundary. Names the plant does not own (use_sim_time) are left to rclpy."""
         if not self._accepting_runtime_changes:
             return self._validate_declaration(params)
-        proposed = self._all_values()
-        for p in params:
-            if p.name in _STRUCTURAL and p.value != proposed.get(p.name):
-                return SetParametersResult(
-                    successful=False, reason=f"{p.name}: cannot change during a run"
-                )
-            proposed[p.name] = p.value
-        try:
-            resolve_settings(proposed)
-        except (PlantError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        self._rebuild_pending = True
-        return SetParametersResult(successful=True)
+        reason = self.changes.set({p.name: p.value for p in params})
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def _validate_declaration(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
@@ -156,12 +136,9 @@ class MotorSimNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_pending_changes(self) -> None:
-        """Rebuild the plant with new parameters at a step boundary, keeping its physical state."""
-        if not self._rebuild_pending:
-            return
-        self._rebuild_pending = False
-        old, self.settings = self.settings, resolve_settings(self._all_values())
-        plant = rebuilt(self.plant, old, self.settings)
+        """Rebuild the plant with the accepted changes at a step boundary (state kept)."""
+        plant = self.changes.rebuild(self.plant)
+        self.settings = self.changes.settings
         if plant is not self.plant:
             self.plant = plant
             self.get_logger().info(f"parameters applied at step {plant.step_index}")
@@ -363,7 +340,7 @@ class MotorSimNode(Node):
     def _apply_events(self, stamp: int) -> None:
         """Apply the plant's events due at this step (swaps, parameters) and record them."""
         for event in self._schedule.due(stamp):
-            result = "applied" if event.kind == "load_torque" else apply_event(self, event)
+            result = apply_event(self, event)
             backpressure.publish(
                 self._pub_events, messages.event_record(stamp, self.get_name(), event, result)
             )

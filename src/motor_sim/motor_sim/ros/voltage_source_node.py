@@ -12,7 +12,8 @@ from typing import Any
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
 from motor_sim import topics
-from motor_sim.profiles import ProfileError, parse_profile_text
+from motor_sim.change_policy import VoltageSourceChanges
+from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
@@ -31,7 +32,9 @@ class VoltageSourceNode(LockstepNode):
                 description="Terminal voltage profile in V, YAML (e.g. {type: step, final: 6.0})."
             ),
         )
-        self.profile = parse_profile_text("profile", self.get_parameter("profile").value)
+        self.changes = VoltageSourceChanges(
+            parse_profile_text("profile", self.get_parameter("profile").value)
+        )
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
@@ -44,22 +47,17 @@ class VoltageSourceNode(LockstepNode):
         )
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        """Accept a new profile only if it parses; it applies from the next step."""
-        parsed = {}
-        for p in params:
-            if p.name == "profile":
-                try:
-                    parsed[p.name] = parse_profile_text(p.name, p.value)
-                except ProfileError as err:
-                    return SetParametersResult(successful=False, reason=str(err))
-        if "profile" in parsed and hasattr(self, "profile"):
-            self.profile = parsed["profile"] or self.profile
-        return SetParametersResult(successful=True)
+        """A new profile must parse and not be empty (:mod:`motor_sim.change_policy`); it applies
+        from the next step."""
+        if not hasattr(self, "changes"):
+            return SetParametersResult(successful=True)  # the declaration: parsed just after
+        reason = self.changes.set({p.name: p.value for p in params})
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         t = stamp_ns * 1e-9
         messages.set_stamp(self._command.header.stamp, stamp_ns)
-        self._command.vector.x = self.profile(t).value
+        self._command.vector.x = self.changes.profile(t).value
         self.publish(topics.VOLTAGE_COMMAND, self._command)
 
 
