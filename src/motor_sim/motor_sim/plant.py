@@ -7,6 +7,7 @@ Time is kept as an integer step count; the stamp of step ``k`` is ``k * period_n
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +51,26 @@ class PlantSample:
     def t(self) -> float:
         """Simulation time in seconds."""
         return self.stamp_ns * 1e-9
+
+
+def initial_state(eqs: StateEquations, initial: Mapping[str, float]) -> np.ndarray:
+    """The state vector whose outputs theta, omega (and current) take the ``initial`` values
+    (unspecified ones zero): the unique solution of ``C x = y``, or :class:`PlantError`."""
+    unknown = sorted(set(initial) - set(INITIAL_QUANTITIES))
+    if unknown:
+        raise PlantError(f"initial: unknown quantity '{unknown[0]}' (known: {INITIAL_QUANTITIES})")
+    for q in initial:
+        if q not in eqs.output_names:
+            raise PlantError(f"initial.{q}: the model has no output '{q}'")
+    names = [q for q in INITIAL_QUANTITIES if q in eqs.output_names]
+    C = eqs.C[[eqs.output_index(q) for q in names]]
+    y = np.array([float(initial.get(q, 0.0)) for q in names])
+    if C.shape[0] != C.shape[1]:
+        raise PlantError(f"initial: {names} do not determine the model's states uniquely")
+    try:
+        return np.linalg.solve(C, y)
+    except np.linalg.LinAlgError as err:
+        raise PlantError(f"initial: {names} do not determine the model's states uniquely") from err
 
 
 class Plant:
@@ -125,26 +146,7 @@ class Plant:
 
     def set_initial(self, initial: dict[str, float]) -> None:
         """Set the state from physical initial values; unspecified quantities start at zero."""
-        unknown = sorted(set(initial) - set(INITIAL_QUANTITIES))
-        if unknown:
-            raise PlantError(
-                f"initial: unknown quantity '{unknown[0]}' (known: {INITIAL_QUANTITIES})"
-            )
-        names = [q for q in INITIAL_QUANTITIES if q in self._rows]
-        for q in initial:
-            if q not in self._rows:
-                raise PlantError(f"initial.{q}: the model has no output '{q}'")
-        C = self.eqs.C[[self._rows[q] for q in names]]
-        y = np.array([float(initial.get(q, 0.0)) for q in names])
-        if C.shape[0] != C.shape[1]:
-            raise PlantError(f"initial: {names} do not determine the model's states uniquely")
-        try:
-            x = np.linalg.solve(C, y)
-        except np.linalg.LinAlgError as err:
-            raise PlantError(
-                f"initial: {names} do not determine the model's states uniquely"
-            ) from err
-        self.x = x
+        self.x = initial_state(self.eqs, initial)
         self.step_index = 0
         self.stepper.reset()
 

@@ -13,6 +13,7 @@ from typing import Any
 from motor_sim import models
 from motor_sim.plant import Plant, PlantError, period_to_ns
 from motor_sim.profiles import ProfileError, parse_profile_text
+from motor_sim.statespace import StateEquations
 
 
 @dataclass(frozen=True)
@@ -218,8 +219,9 @@ def resolve_settings(params: Mapping[str, Any], base_dir: Path | None = None) ->
     return PlantSettings(values=values, model_values=model_values)
 
 
-def build_plant(settings: PlantSettings) -> Plant:
-    """The plant those settings describe, at its initial state."""
+def plant_setup(settings: PlantSettings) -> tuple[StateEquations, dict[str, float], float]:
+    """The state equations, initial outputs and voltage limit (V, inf without saturation) those
+    settings describe: what :func:`build_plant` builds one plant from and a batch run many."""
     eqs = models.equations(settings.model_file, settings.model_values, settings.plant_equations)
     initial = {"theta": settings.initial_position, "omega": settings.initial_velocity}
     if "current" in eqs.output_names:
@@ -227,6 +229,12 @@ def build_plant(settings: PlantSettings) -> Plant:
     elif settings.initial_current != 0.0:
         raise PlantError("initial_current: the model has no armature current")
     voltage_max = settings.voltage_max if settings.saturation_enabled else math.inf
+    return eqs, initial, float(voltage_max)
+
+
+def build_plant(settings: PlantSettings) -> Plant:
+    """The plant those settings describe, at its initial state."""
+    eqs, initial, voltage_max = plant_setup(settings)
     return Plant(eqs, settings.period, settings.substeps, voltage_max, initial)
 
 

@@ -30,12 +30,10 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from controllers.arsmc import ArsmcGains
-from controllers.pid import PidGains
 from controllers.registry import gains_from_parameters
-from motor_sim import models
-from motor_sim.plant import INITIAL_QUANTITIES, PlantError, period_to_ns
-from motor_sim.plant_settings import MODEL_PREFIX, PlantSettings, resolve_settings
+from controllers.vectorised import ArsmcArrays, PidArrays, clamp_arrays
+from motor_sim.plant import initial_state, period_to_ns
+from motor_sim.plant_settings import MODEL_PREFIX, PlantSettings, plant_setup, resolve_settings
 from motor_sim.profiles import parse_profile_text
 from servo_sim.errors import ServoSimError
 from servo_sim.experiment import Experiment
@@ -158,26 +156,11 @@ def _check_linear(eqs, i: int) -> None:
 
 
 def _plant_set(settings: PlantSettings) -> tuple[Any, np.ndarray, float]:
-    """State equations, initial state and voltage limit as :func:`build_plant` sets them up.
-
-    The initial state is the least-squares solution of the outputs theta, omega (and current),
-    as :meth:`motor_sim.plant.Plant.set_initial`; the exponentials are taken for the whole batch
-    at once instead of one ExactStepper per set.
-    """
-    eqs = models.equations(settings.model_file, settings.model_values, settings.plant_equations)
-    initial = {"theta": settings.initial_position, "omega": settings.initial_velocity}
-    if "current" in eqs.output_names:
-        initial["current"] = settings.initial_current
-    elif settings.initial_current != 0.0:
-        raise PlantError("initial_current: the model has no armature current")
-    names = [q for q in INITIAL_QUANTITIES if q in eqs.output_names]
-    C = eqs.C[[eqs.output_index(q) for q in names]]
-    y = np.array([float(initial.get(q, 0.0)) for q in names])
-    x, *_ = np.linalg.lstsq(C, y, rcond=None)
-    if not np.allclose(C @ x, y, rtol=1e-12, atol=1e-15) or np.linalg.matrix_rank(C) < len(x):
-        raise PlantError(f"initial: {names} do not determine the model's states uniquely")
-    voltage_max = settings.voltage_max if settings.saturation_enabled else math.inf
-    return eqs, x, float(voltage_max)
+    """State equations, initial state and voltage limit as :func:`build_plant` sets them up
+    (:func:`plant_setup`, :func:`initial_state`); the exponentials are taken for the whole batch
+    at once instead of one ExactStepper per set."""
+    eqs, initial, voltage_max = plant_setup(settings)
+    return eqs, initial_state(eqs, initial), voltage_max
 
 
 def _output_block(shape: tuple[int, ...]) -> np.ndarray:
@@ -193,136 +176,6 @@ def _output_block(shape: tuple[int, ...]) -> np.ndarray:
     memory = mmap.mmap(-1, size)
     memory.madvise(mmap.MADV_HUGEPAGE)
     return np.frombuffer(memory, dtype=np.float64).reshape(shape)
-
-
-# -- the vectorised laws --
-
-
-def _clamp(value: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    return np.minimum(np.maximum(value, low), high)
-
-
-def _gain_arrays(gains: Sequence[Any], options: Sequence[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(gains[0]):
-        values = [getattr(g, f.name) for g in gains]
-        if f.name in options:
-            if any(v != values[0] for v in values):
-                raise BatchError(f"gain {f.name} differs between sets ({sorted(set(values))})")
-            out[f.name] = values[0]
-        elif all(v is not None for v in values):
-            out[f.name] = np.array(values, dtype=float)
-    return out
-
-
-class _BatchPid:
-    """:class:`controllers.pid.Pid` on arrays (same operations, same order)."""
-
-    SIGNALS = ("r", "y", "e", "e_dot", "p", "i", "d", "u_unsat", "u")
-
-    def __init__(self, gains: Sequence[PidGains]) -> None:
-        self.g = _gain_arrays(gains, ("derivative_on", "antiwindup", "feedback"))
-        self.g["tt"] = np.array([g.effective_tracking_time_constant for g in gains])
-        n = len(gains)
-        self.i = _clamp(np.zeros(n), self.g["i_min"], self.g["i_max"])
-        self.e_prev = np.full(n, np.nan)
-        self.y_prev = np.full(n, np.nan)
-        self.e_dot = np.zeros(n)
-        self.y_dot = np.zeros(n)
-        self.excess = np.zeros(n)
-
-    def inputs(self, theta, omega, tach, ref) -> tuple[np.ndarray, np.ndarray]:
-        g = self.g
-        if g["feedback"] == "tach_voltage":
-            return g["tach_constant"] * ref[1], tach
-        if g["feedback"] == "omega":
-            return np.full_like(omega, ref[1]), omega
-        return np.full_like(theta, ref[0]), theta
-
-    def _filter(self, state, delta, dt):
-        tau = self.g["derivative_time_constant"]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a = np.where(tau > 0.0, np.exp(-dt / np.where(tau > 0.0, tau, 1.0)), 0.0)
-            return a * state + (1.0 - a) * delta / dt
-
-    def step(self, dt, ok, theta, omega, tach, ref) -> dict[str, np.ndarray]:
-        g = self.g
-        r, y = self.inputs(theta, omega, tach, ref)
-        e = r - y
-        pos = ok & (dt > 0.0)
-        safe_dt = np.where(pos, dt, 1.0)
-        self.e_dot = np.where(pos, self._filter(self.e_dot, e - self.e_prev, safe_dt), self.e_dot)
-        self.y_dot = np.where(pos, self._filter(self.y_dot, y - self.y_prev, safe_dt), self.y_dot)
-        p = g["kp"] * e
-        d = g["kd"] * (self.e_dot if g["derivative_on"] == "error" else -self.y_dot)
-        candidate = self.i + g["ki"] * dt * e
-        if g["antiwindup"] == "back_calculation":
-            i_new = candidate + (1.0 - np.exp(-dt / g["tt"])) * self.excess
-        elif g["antiwindup"] == "conditional":
-            u_try = p + candidate + d
-            pushing = ((u_try > g["u_max"]) & (e > 0.0)) | ((u_try < g["u_min"]) & (e < 0.0))
-            i_new = np.where(pushing, self.i, candidate)
-        else:
-            i_new = candidate
-        i = np.where(pos, _clamp(i_new, g["i_min"], g["i_max"]), self.i)
-        u_unsat = p + i + d
-        u = _clamp(u_unsat, g["u_min"], g["u_max"])
-        self.i = np.where(ok, i, self.i)
-        self.e_prev = np.where(ok, e, self.e_prev)
-        self.y_prev = np.where(ok, y, self.y_prev)
-        self.excess = np.where(ok, u - u_unsat, self.excess)
-        return {
-            "r": r, "y": y, "e": e, "e_dot": self.e_dot, "p": p, "i": i, "d": d,
-            "u_unsat": u_unsat, "u": u,
-        }  # fmt: skip
-
-    def required(self, theta, omega, tach, ref) -> list[np.ndarray]:
-        return list(self.inputs(theta, omega, tach, ref))
-
-
-class _BatchArsmc:
-    """:class:`controllers.arsmc.Arsmc` on arrays (same operations, same order)."""
-
-    SIGNALS = ("e", "e_dot", "s", "J_hat", "J_hat_dot", "u_a", "u_s1", "u_s2", "u_unsat", "u")
-
-    def __init__(self, gains: Sequence[ArsmcGains]) -> None:
-        self.g = _gain_arrays(gains, ("boundary_layer",))
-        self.j_hat = np.array([g.initial_estimate for g in gains])
-
-    def _switching(self, s: np.ndarray) -> np.ndarray:
-        layer = self.g["boundary_layer"]
-        if layer == "sign":
-            return np.where(s == 0.0, 0.0, np.copysign(1.0, s))
-        if layer == "sat":
-            return _clamp(s / self.g["boundary_width"], -1.0, 1.0)
-        return np.tanh(s / self.g["boundary_width"])
-
-    def step(self, dt, ok, theta, omega, tach, ref) -> dict[str, np.ndarray]:
-        g = self.g
-        e = theta - ref[0]
-        e_dot = omega - ref[1]
-        s = g["c"] * e + e_dot
-        w = ref[2] - g["c"] * e_dot
-        j_hat = self.j_hat
-        u_a = j_hat * w
-        u_s1 = -g["k_s"] * s
-        u_s2 = -g["k"] * self._switching(s)
-        u_unsat = u_a + u_s1 + u_s2
-        u = _clamp(u_unsat, g["u_min"], g["u_max"])
-        rate = -g["gamma"] * s * w
-        lo, hi = g["inertia_min"], g["inertia_max"]
-        rate = np.where(((j_hat >= hi) & (rate > 0.0)) | ((j_hat <= lo) & (rate < 0.0)), 0.0, rate)
-        advanced = j_hat + dt * rate
-        keep = ~ok | np.isnan(advanced)
-        self.j_hat = np.where(keep, j_hat, _clamp(advanced, lo, hi))
-        return {
-            "e": e, "e_dot": e_dot, "s": s, "J_hat": j_hat, "J_hat_dot": rate, "u_a": u_a,
-            "u_s1": u_s1, "u_s2": u_s2, "u_unsat": u_unsat, "u": u,
-        }  # fmt: skip
-
-    def required(self, theta, omega, tach, ref) -> list[np.ndarray]:
-        n = len(theta)
-        return [theta, omega, *[np.full(n, v) for v in ref]]
 
 
 # -- the loop --
@@ -388,7 +241,7 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
 
     spec = exps[0].controllers[0]
     gains = [gains_from_parameters(e.controllers[0].kind, e.controllers[0].gains) for e in exps]
-    law = _BatchPid(gains) if kind == "pid" else _BatchArsmc(gains)
+    law = PidArrays(gains) if kind == "pid" else ArsmcArrays(gains)
     tach_fed = kind == "pid" and law.g["feedback"] == "tach_voltage"
     reference = exps[0].reference.generator()
     load_profile = parse_profile_text(
@@ -451,7 +304,7 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
             load_trace[k] = load
         finite = np.isfinite(u_cmd)
         rejected += ~finite
-        applied = np.where(finite, _clamp(u_cmd, -vmax, vmax), u_in[i_volt])
+        applied = np.where(finite, clamp_arrays(u_cmd, -vmax, vmax), u_in[i_volt])
         clamped += finite & (applied != u_cmd)
         v[i_volt] = applied
         v[i_load] = float(load)
