@@ -9,7 +9,6 @@ same value.
 from __future__ import annotations
 
 import sys
-import time
 
 import pytest
 import rclpy
@@ -53,30 +52,40 @@ def test_one_step_command_and_signals(start_process, rclpy_context, separate, wa
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
     got: dict[str, object] = {}
-    node.create_subscription(
-        Vector3Stamped, "/motor/voltage_command", lambda m: got.setdefault("cmd", m), qos.LOCKSTEP
-    )
-    node.create_subscription(
-        JointState, "/smc_controller/signals", lambda m: got.setdefault("bundle", m), qos.LOCKSTEP
-    )
+    subs = [
+        node.create_subscription(
+            Vector3Stamped,
+            "/motor/voltage_command",
+            lambda m: got.setdefault("cmd", m),
+            qos.LOCKSTEP,
+        ),
+        node.create_subscription(
+            JointState,
+            "/smc_controller/signals",
+            lambda m: got.setdefault("bundle", m),
+            qos.LOCKSTEP,
+        ),
+    ]
     u, signals = _expected()
     for name in signals:
-        node.create_subscription(
+        sub = node.create_subscription(
             Vector3Stamped,
             f"/smc_controller/{name}",
             lambda m, n=name: got.setdefault(n, m),
             qos.LOCKSTEP,
         )
+        if separate:
+            subs.append(sub)
     pub_state = node.create_publisher(JointState, "/joint_states", qos.LOCKSTEP)
     pub_ref = node.create_publisher(JointTrajectory, "/reference", qos.LOCKSTEP)
     try:
 
         def matched() -> bool:
             executor.spin_once(timeout_sec=0.05)
-            return pub_state.get_subscription_count() > 0 and pub_ref.get_subscription_count() > 0
+            inputs = pub_state.get_subscription_count() > 0 and pub_ref.get_subscription_count() > 0
+            return inputs and all(sub.get_publisher_count() > 0 for sub in subs)
 
-        wait_until(matched, 30.0, "the controller's subscriptions")
-        time.sleep(0.5)  # its publishers are matched by our subscriptions too
+        wait_until(matched, 30.0, "the controller's subscriptions and publishers")
         state = JointState(name=["output_shaft"], position=[THETA], velocity=[OMEGA], effort=[0.0])
         ref = JointTrajectory(joint_names=["output_shaft"])
         ref.points = [
@@ -96,8 +105,6 @@ def test_one_step_command_and_signals(start_process, rclpy_context, separate, wa
             return wanted <= got.keys()
 
         wait_until(arrived, 20.0, f"{sorted(wanted)}")
-        time.sleep(0.3)
-        executor.spin_once(timeout_sec=0.1)
     finally:
         release(executor, node)
         node.destroy_node()

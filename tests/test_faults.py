@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -12,10 +13,8 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import wait_until
 
 from servo_sim.bag_reader import read_bag
-from servo_sim.isolation import reserve_domain
 
 ROOT = Path(__file__).resolve().parents[1]
 DC_MOTOR = ROOT / "config" / "models" / "dc_motor.yaml"
@@ -23,7 +22,9 @@ SERVO_SIM = Path(sys.executable).parent / "servo-sim"
 K_N = 81 * 0.0168  # back-EMF constant at the output shaft, V s/rad
 
 
-def drive_plant(rclpy_context, start_process, params: dict, command_for_step) -> dict:
+def drive_plant(
+    rclpy_context, start_process, wait_until, params: dict, command_for_step
+) -> dict:
     """Run the plant node against this test acting as its controller and its recorder.
 
     ``command_for_step(k)`` gives the command for step k, or None to stay silent. Returns the
@@ -87,9 +88,6 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
         deadline = time.monotonic() + 60
         while proc.poll() is None and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.02)
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.02)
         assert proc.poll() == 0, proc.stderr.read()
         events = [
             json.loads(line) for line in proc.stdout.read().splitlines() if line.startswith("{")
@@ -97,6 +95,16 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
         got["finished"] = next(e for e in events if e["event"] == "plant_finished")
         got["events"] = events
         got["stderr"] = proc.stderr.read()
+        counts = got["finished"]["counts"]
+
+        def all_taken() -> bool:  # the plant waited for our acknowledgements: all is queued
+            executor.spin_once(timeout_sec=0.02)
+            return (
+                len(got["voltage"]) >= counts["/motor/voltage"]
+                and len(got["diag"]) >= counts["/diagnostics"]
+            )
+
+        wait_until(all_taken, 10.0, f"the {counts} messages the plant reported")
     finally:
         release(executor, node)
         node.destroy_node()
@@ -105,12 +113,13 @@ def drive_plant(rclpy_context, start_process, params: dict, command_for_step) ->
 
 @pytest.mark.parametrize("safe_state", ["coast", "brake"])
 def test_watchdog_applies_the_safe_state_and_resumes(
-    rclpy_context, start_process, safe_state: str
+    rclpy_context, start_process, wait_until, safe_state: str
 ) -> None:
     silent = {20, 21}
     got = drive_plant(
         rclpy_context,
         start_process,
+        wait_until,
         {"safe_state": safe_state},
         lambda k: None if k in silent else 3.0,
     )
@@ -131,11 +140,11 @@ def test_watchdog_applies_the_safe_state_and_resumes(
 
 
 def test_non_finite_commands_are_rejected_and_large_ones_clamped(
-    rclpy_context, start_process
+    rclpy_context, start_process, wait_until
 ) -> None:
     bad = {10: math.nan, 11: math.inf, 12: -math.inf, 13: 1e6}
     got = drive_plant(
-        rclpy_context, start_process, {"voltage_max": 12.0}, lambda k: bad.get(k, 2.0)
+        rclpy_context, start_process, wait_until, {"voltage_max": 12.0}, lambda k: bad.get(k, 2.0)
     )
     for k in (10, 11, 12):
         assert got["voltage"][(k + 1) * 1_000_000] == 2.0  # the last valid voltage held
@@ -164,20 +173,10 @@ controllers:
     return path
 
 
-def _start_run(exp: Path, out: Path, domain: int) -> subprocess.Popen[str]:
+def _start_run(exp: Path, out: Path) -> subprocess.Popen[str]:
+    """``servo-sim run`` in a domain it reserves itself for the whole run."""
     return subprocess.Popen(
-        [
-            str(SERVO_SIM),
-            "run",
-            str(exp),
-            "--out",
-            str(out),
-            "--no-progress",
-            "--domain-id",
-            str(domain),
-            "--timeout",
-            "120",
-        ],
+        [str(SERVO_SIM), "run", str(exp), "--out", str(out), "--no-progress", "--timeout", "120"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -193,15 +192,19 @@ def _sim_time(out: Path) -> float:
     return times[-1] if times else 0.0
 
 
-def _kill_node(pattern: str, sig: int) -> None:
-    subprocess.run(["pkill", f"-{sig}", "-f", pattern], check=False)
-
-
-@pytest.fixture
-def run_domain():
-    with reserve_domain() as domain:
-        held = domain.domain_id
-    return held
+def _kill_node(run: subprocess.Popen[str], module: str, sig: int) -> None:
+    """Send ``sig`` to the one node process of ``run`` running ``module`` (found by parent pid
+    and command line, never by a pattern over every process)."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue  # a process that just exited
+        if ppid == run.pid and module.encode() in cmdline:
+            os.kill(int(stat.parent.name), sig)
+            return
+    pytest.fail(f"no {module} process under servo-sim run (pid {run.pid})")
 
 
 def _plant_topics_complete(bag: Path) -> dict:
@@ -213,12 +216,11 @@ def _plant_topics_complete(bag: Path) -> dict:
     return plant
 
 
-def test_controller_killed_mid_run_fails_safe_and_keeps_the_bag(tmp_path, run_domain) -> None:
+def test_controller_killed_mid_run_fails_safe_and_keeps_the_bag(tmp_path, wait_until) -> None:
     out = tmp_path / "run"
-    proc = _start_run(_experiment(tmp_path, 30.0), out, run_domain)
+    proc = _start_run(_experiment(tmp_path, 30.0), out)
     wait_until(lambda: _sim_time(out) > 0.3, 60, "the run to get going")
-    _kill_node(f"controller_node smc.*{out}", signal.SIGKILL)
-    _kill_node("controller_node smc --ros-args --params-file " + str(out), signal.SIGKILL)
+    _kill_node(proc, "controllers.ros.controller_node", signal.SIGKILL)
     code = proc.wait(timeout=90)
     stderr = proc.stderr.read()
     assert code == 1
@@ -231,11 +233,11 @@ def test_controller_killed_mid_run_fails_safe_and_keeps_the_bag(tmp_path, run_do
     assert counts["/joint_states"] == info["steps"] + 1
 
 
-def test_recorder_killed_leaves_a_readable_truncated_bag(tmp_path, run_domain) -> None:
+def test_recorder_killed_leaves_a_readable_truncated_bag(tmp_path, wait_until) -> None:
     out = tmp_path / "run"
-    proc = _start_run(_experiment(tmp_path, 30.0), out, run_domain)
+    proc = _start_run(_experiment(tmp_path, 30.0), out)
     wait_until(lambda: _sim_time(out) > 2.0, 60, "the run to record a while")
-    _kill_node("servo_sim.recorder_node --ros-args --params-file " + str(out), signal.SIGKILL)
+    _kill_node(proc, "servo_sim.recorder_node", signal.SIGKILL)
     assert proc.wait(timeout=90) == 1
     assert "recorder" in proc.stderr.read()
     run = read_bag(out / "bag")
@@ -250,11 +252,11 @@ def test_recorder_killed_leaves_a_readable_truncated_bag(tmp_path, run_domain) -
     assert "truncated" in export.stdout
 
 
-def test_plant_killed_stops_the_controllers_and_the_run_reports_it(tmp_path, run_domain) -> None:
+def test_plant_killed_stops_the_controllers_and_the_run_reports_it(tmp_path, wait_until) -> None:
     out = tmp_path / "run"
-    proc = _start_run(_experiment(tmp_path, 30.0), out, run_domain)
+    proc = _start_run(_experiment(tmp_path, 30.0), out)
     wait_until(lambda: _sim_time(out) > 0.3, 60, "the run to get going")
-    _kill_node("motor_sim.ros.plant_node --ros-args --params-file " + str(out), signal.SIGKILL)
+    _kill_node(proc, "motor_sim.ros.plant_node", signal.SIGKILL)
     assert proc.wait(timeout=90) == 1
     stderr = proc.stderr.read()
     assert "motor_sim" in stderr and "SIGKILL" in stderr
@@ -263,9 +265,9 @@ def test_plant_killed_stops_the_controllers_and_the_run_reports_it(tmp_path, run
     assert all(code is not None for code in info["exit_codes"].values())
 
 
-def test_ctrl_c_stops_every_node_and_leaves_a_complete_bag(tmp_path, run_domain) -> None:
+def test_ctrl_c_stops_every_node_and_leaves_a_complete_bag(tmp_path, wait_until) -> None:
     out = tmp_path / "run"
-    proc = _start_run(_experiment(tmp_path, 30.0), out, run_domain)
+    proc = _start_run(_experiment(tmp_path, 30.0), out)
     wait_until(lambda: _sim_time(out) > 0.5, 60, "the run to get going")
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=60) == 130

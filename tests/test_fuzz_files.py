@@ -3,12 +3,14 @@ package's own located error (ConfigError, BondGraphError), never anything else."
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import re
 import subprocess
 import sys
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +26,7 @@ from servo_sim.yaml_source import ConfigError
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
 EXPERIMENT_DIR = CONFIG / "experiments"
-SERVO_SIM = ROOT / ".venv" / "bin" / "servo-sim"
+SERVO_SIM = Path(sys.executable).parent / "servo-sim"  # the venv running the tests
 
 
 def _absolute_references(text: str) -> str:
@@ -120,11 +122,14 @@ def mutated(sources: dict[str, str]) -> st.SearchStrategy[tuple[str, str, str]]:
     )
 
 
-def _write(text: str, suffix: str = ".yaml") -> Path:
-    directory = Path(tempfile.mkdtemp(prefix="fuzz_files_"))
-    path = directory / f"mutant{suffix}"
-    path.write_text(text, encoding="utf-8")
-    return path
+@contextlib.contextmanager
+def _written(text: str, suffix: str = ".yaml") -> Iterator[Path]:
+    """``text`` in a file of its own temporary directory, removed afterwards (``tmp_path`` is
+    per test, not per hypothesis example)."""
+    with tempfile.TemporaryDirectory(prefix="fuzz_files_") as directory:
+        path = Path(directory) / f"mutant{suffix}"
+        path.write_text(text, encoding="utf-8")
+        yield path
 
 
 def _edit(name: str, old: str, new: str) -> tuple[str, str, str]:
@@ -133,7 +138,7 @@ def _edit(name: str, old: str, new: str) -> tuple[str, str, str]:
     return name, "replace", text.replace(old, new)
 
 
-# Shrunk generated failures, kept as explicit examples (see the report of this test file).
+# Shrunk generated failures, kept as explicit examples so every run re-checks them.
 KNOWN_FAILURES = {
     "profile_type_list": _edit("open_loop_step.yaml", "type: step", "type: []"),
     "controller_type_list": _edit("pid_speed_ki_sweep.yaml", "type: pid", "type: []"),
@@ -168,7 +173,11 @@ def test_mutated_experiment_loads_or_raises_located_config_error(
     case: tuple[str, str, str],
 ) -> None:
     _name, kind, text = case
-    path = _write(text)
+    with _written(text) as path:
+        _loads_or_raises_located_error(path, kind)
+
+
+def _loads_or_raises_located_error(path: Path, kind: str) -> None:
     try:
         load_experiments(path)
     except ConfigError as err:
@@ -186,7 +195,8 @@ def test_mutated_experiment_loads_or_raises_located_config_error(
 
 def test_shipped_experiments_load_from_the_rewritten_text() -> None:
     for text in EXPERIMENTS.values():
-        assert load_experiments(_write(text))
+        with _written(text) as path:
+            assert load_experiments(path)
 
 
 EMPTY_OUTPUTS = re.sub(r"(?ms)^outputs:\n.*?\n\n", "outputs: {}\n\n", MODELS["inertia.yaml"])
@@ -202,12 +212,12 @@ EMPTY_OUTPUTS = re.sub(r"(?ms)^outputs:\n.*?\n\n", "outputs: {}\n\n", MODELS["in
 @example(case=("inertia.yaml", "replace", EMPTY_OUTPUTS))  # a shrunk generated failure
 def test_mutated_model_loads_or_raises_bond_graph_error(case: tuple[str, str, str]) -> None:
     _name, _kind, text = case
-    path = _write(text)
-    try:
-        model = load_model(path)
-        derive(model)
-    except BondGraphError:
-        pass
+    with _written(text) as path:
+        try:
+            model = load_model(path)
+            derive(model)
+        except BondGraphError:
+            pass
 
 
 CLI_CASES = {
@@ -240,4 +250,4 @@ def test_cli_reports_a_malformed_experiment_in_one_line(case: str, tmp_path: Pat
 
 
 def test_servo_sim_entry_point_exists() -> None:
-    assert SERVO_SIM.exists() or sys.platform == "win32"
+    assert SERVO_SIM.is_file(), f"{SERVO_SIM}: no servo-sim console script beside {sys.executable}"

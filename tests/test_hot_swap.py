@@ -9,6 +9,7 @@ in the run's domain.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -28,9 +29,13 @@ from servo_sim.paths import config_dir
 
 FIRST = "pid_controller"
 SECOND = "smc_controller"
-DURATION = 8.0  # s of simulated time (~8 s of wall time at ~1000 steps/s): room for the
-# parameter client's discovery; the swap is requested once the plant passed SWAP_AFTER
-SWAP_AFTER = 0.6  # s
+#: s of simulated time: far more than the test needs, so the swap does not race the end of the
+#: run; the test stops the run (Ctrl-C) once the plant is RUN_ON s past the swap. The plant
+#: reports progress every 1 % of the run (0.2 s here), which bounds the timing checks below.
+DURATION = 20.0
+PROGRESS_STEP = DURATION / 100
+SWAP_AFTER = 0.6  # s: the swap is requested once the plant passed this time
+RUN_ON = 0.5  # s of simulated time recorded after the swap was acknowledged
 
 
 def swap_experiment(directory: Path) -> Path:
@@ -41,8 +46,7 @@ def swap_experiment(directory: Path) -> Path:
         "parameters": str(config_dir() / "motor_sim.yaml"),
         "duration": DURATION,
         # A parameter client joining the graph mid-run has stalled a controller for ~2 s on a
-        # loaded machine (seen in CI); the watchdog gets room so the swap itself is what is
-        # tested (the stall is noted for follow-up).
+        # loaded machine (seen in CI); the watchdog gets room so the swap itself is tested.
         "plant": {
             "period": 0.001,
             "saturation_enabled": True,
@@ -75,15 +79,11 @@ def swap_experiment(directory: Path) -> Path:
     return path
 
 
-def free_domain(test_domain: int) -> int:
-    """A free domain id in 1..100 (the test's own is in 110..230)."""
-    for candidate in (min(max(test_domain - 100, 1), 100), None):
-        try:
-            with reserve_domain(domain_id=candidate) as reservation:
-                return reservation.domain_id
-        except (ValueError, RuntimeError):
-            continue
-    pytest.fail("no free ROS domain id in 1..100 for the run")
+@pytest.fixture
+def held_domain():
+    """A domain in 1..100 held for the whole test and handed to the run (never released)."""
+    with reserve_domain() as reservation:
+        yield reservation
 
 
 def progress_time(stdout_log: Path) -> float:
@@ -146,10 +146,13 @@ def set_command_source(domain_id: int, source: str) -> tuple[bool, str, str]:
         rclpy.try_shutdown(context=context)
 
 
-def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, ros_domain_id):
+def test_command_source_swap_mid_run(
+    tmp_path: Path, start_process, wait_until, ros_env, held_domain
+):
     experiment = swap_experiment(tmp_path)
     out = tmp_path / "run"
-    domain = free_domain(ros_domain_id)
+    domain = held_domain.domain_id
+    env, pass_fds = held_domain.handed_to_child(ros_env)
     proc = start_process(
         [
             str(Path(sys.executable).parent / "servo-sim"),
@@ -161,8 +164,10 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
             "--domain-id",
             str(domain),
             "--timeout",
-            "120",
-        ]
+            "300",
+        ],
+        env=env,
+        pass_fds=pass_fds,
     )
     stdout_log = out / "logs" / "motor_sim.stdout"
     wait_until(
@@ -176,11 +181,16 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
     after = progress_time(stdout_log)
     assert successful, reason
     assert value == SECOND
-    assert after < DURATION - 0.2, "the swap came too late to be checked"
-
+    wait_until(
+        lambda: progress_time(stdout_log) >= after + RUN_ON or proc.poll() is not None,
+        timeout=60,
+        what=f"the plant to run {RUN_ON} s past the swap",
+    )
+    proc.send_signal(signal.SIGINT)
     _, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 0, stderr
+    assert proc.returncode == 130, stderr
     info = json.loads((out / "run.json").read_text())
+    assert info["interrupted"] is True
     assert info["command_timeouts"] == 0
     assert info["recording_complete"] is True
 
@@ -194,8 +204,8 @@ def test_command_source_swap_mid_run(tmp_path: Path, start_process, wait_until, 
     assert set(controller[:k]) == {FIRST} and set(controller[k:]) == {SECOND}
     t = table["t"]
     # applied at a step boundary after the request and by the time the answer came back; the
-    # plant prints progress every 1 % of the run (25 steps), hence the margin on the late side
-    assert before <= t[k] <= after + 0.1
+    # plant prints progress every 1 % of the run, hence the margin on the late side
+    assert before <= t[k] <= after + PROGRESS_STEP
 
     for column in ("voltage_command", "voltage"):
         assert np.isfinite(table[column][:-1]).all(), column

@@ -65,7 +65,9 @@ def test_realtime_run_records_every_published_message(realtime_run) -> None:
     assert finished["steps"] == 500  # the whole duration was stepped
     # the watchdog starts with the first step: no safe state while the loop comes up
     assert finished["command_timeouts"] == 0
-    assert finished["late_steps"] >= 0
+    # late steps are counted among the steps taken (how many depends on the machine's load)
+    assert isinstance(finished["late_steps"], int)
+    assert 0 <= finished["late_steps"] <= finished["steps"]
     counts: Counter = Counter()
     with AnyReader([realtime_run / "bag"]) as reader:
         for connection, _, _ in reader.messages():

@@ -1,9 +1,9 @@
 """`servo-sim run` through real ROS processes: the bag equals the in-process run, sample for
 sample, holds every published message, and the run directory is laid out as documented.
 
-Each ROS run uses a domain in 1..100 (``--domain-id``), apart from this test process's own
-domain (110..230, see conftest). Experiments are trimmed copies of the shipped files (0.2-0.5 s
-of simulated time) so the module stays within a minute on a small machine.
+Each ROS run reserves its own domain in 1..100 for the whole run, apart from this test
+process's own domain (110..230, see conftest). Experiments are trimmed copies of the shipped
+files (0.2-0.5 s of simulated time) so the module stays within a minute on a small machine.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from rosbags.highlevel import AnyReader
 from servo_sim import cli
 from servo_sim.bag_reader import read_bag
 from servo_sim.export import build_table
-from servo_sim.isolation import reserve_domain
+from servo_sim.isolation import DOMAIN_RANGE
 from servo_sim.paths import config_dir
 from servo_sim.runs import SUMMARY_JSON
 
@@ -47,17 +47,6 @@ def trimmed_experiment(name: str, directory: Path, duration: float, **changes: A
     return path
 
 
-def run_domain(test_domain: int) -> int:
-    """A free domain id in 1..100 for a run: the test's domain - 100 if free, else any free one."""
-    for candidate in (min(max(test_domain - 100, 1), 100), None):
-        try:
-            with reserve_domain(domain_id=candidate) as reservation:
-                return reservation.domain_id
-        except (ValueError, RuntimeError):
-            continue
-    pytest.fail("no free ROS domain id in 1..100 for the run")
-
-
 def servo_sim_run(experiment: Path, out: Path, *extra: str) -> int:
     """``servo-sim run`` in this process (the orchestrator starts the nodes as subprocesses)."""
     return cli.main(["run", str(experiment), "--out", str(out), "--no-progress", *extra])
@@ -72,17 +61,16 @@ CASES = {
 
 
 @pytest.fixture(scope="module", params=list(CASES))
-def run_pair(request, tmp_path_factory, ros_domain_id: int) -> dict[str, Any]:
+def run_pair(request, tmp_path_factory) -> dict[str, Any]:
     """One experiment run through ROS lockstep and in-process, into two run directories."""
     name, duration, changes = CASES[request.param]
     directory = tmp_path_factory.mktemp(request.param)
     experiment = trimmed_experiment(name, directory, duration, **changes)
-    domain = run_domain(ros_domain_id)
     ros = directory / "ros"
     local = directory / "inprocess"
-    assert servo_sim_run(experiment, ros, "--domain-id", str(domain), "--timeout", "60") == 0
+    assert servo_sim_run(experiment, ros, "--timeout", "60") == 0  # reserves its own domain
     assert servo_sim_run(experiment, local, "--in-process") == 0
-    return {"case": request.param, "ros": ros, "local": local, "domain": domain}
+    return {"case": request.param, "ros": ros, "local": local}
 
 
 def test_ros_lockstep_equals_in_process_sample_for_sample(run_pair) -> None:
@@ -143,7 +131,7 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     assert info["command_timeouts"] == 0
     assert info["published_counts"] == reports["motor_sim"]
     assert set(info["exit_codes"].values()) == {0}
-    assert info["ros_domain_id"] == run_pair["domain"]
+    assert info["ros_domain_id"] in DOMAIN_RANGE  # the run's own, apart from the tests' 110..230
 
     steps = info["steps"]
     period_ns = round(info["parameters"]["motor_sim"]["period"] * 1e9)
@@ -194,6 +182,7 @@ def test_sweep_writes_one_run_per_value(tmp_path: Path) -> None:
     assert np.max(np.abs(omega["ki_100.0"] - omega["ki_800.0"])) > 1e-2
 
 
+# A fixed --domain-id is safe here: the existing output is refused before a domain is reserved.
 @pytest.mark.parametrize(
     "mode", [["--in-process"], ["--domain-id", "1"]], ids=["in-process", "ros"]
 )
