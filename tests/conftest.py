@@ -22,12 +22,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import temp_guard
 from process_guard import DEFAULT_DEADLINE, Deadline, descendants, describe, stop_leftovers
 
 DOMAIN_IDS = range(110, 231)
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    config.stash[_PRIVATE_TMP] = temp_guard.isolate()
     config.addinivalue_line(
         "markers",
         f"deadline(seconds): fail the test after this many seconds (default {DEFAULT_DEADLINE:g}), "
@@ -57,7 +59,25 @@ def _no_leftover_processes(request: pytest.FixtureRequest) -> Iterator[None]:
         pytest.fail(f"{request.node.nodeid} left processes running (killed): {describe(left)}")
 
 
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _PRIVATE_TMP in config.stash:
+        temp_guard.finish(config.stash[_PRIVATE_TMP])
+
+
+@pytest.fixture(autouse=True)
+def _no_temp_leaks(request: pytest.FixtureRequest) -> Iterator[None]:
+    """Fail a test that leaves files or directories in the temp directory (they are removed)."""
+    private = request.config.stash[_PRIVATE_TMP]
+    before = temp_guard.entries(private)
+    yield
+    left = temp_guard.entries(private) - before
+    if left:
+        temp_guard.remove_entries(private, left)
+        pytest.fail(f"{request.node.nodeid} left in the temp directory (removed): {sorted(left)}")
+
+
 _BEFORE = pytest.StashKey[set]()
+_PRIVATE_TMP = pytest.StashKey[Path]()
 VENV_BIN = Path(sys.executable).parent
 LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_ros_domains"
 

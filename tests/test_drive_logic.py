@@ -152,3 +152,16 @@ def test_step_collector_with_skip_stale_answers_only_the_newest():
     assert c.offer("state", 2, "late") is False  # older than the newest answered
     c.plant_finished([])
     assert c.expected == 3 and c.done
+
+
+def test_step_collector_answers_a_step_completed_twice_once():
+    """A repeated input (the reference of a step sent again) does not answer the step twice."""
+    for skip_stale in (False, True):
+        c = StepCollector(skip_stale=skip_stale)
+        c.require("clock")
+        c.offer("clock", 5, None)
+        c.offer("clock", 5, None)
+        c.offer("clock", 4, None)
+        expected = [5] if skip_stale else [4, 5]
+        assert [ns for ns, _ in c.take()] == expected
+        assert c.answered == 2

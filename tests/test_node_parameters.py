@@ -14,6 +14,7 @@ import sys
 
 import pytest
 import rclpy
+import yaml
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
@@ -48,17 +49,26 @@ def _finish(proc: subprocess.Popen[str], timeout: float) -> tuple[int | None, st
     return proc.returncode, stderr
 
 
-def test_bad_plant_values_exit_2_naming_the_parameter(start_process) -> None:
-    # all at once: each node spends its ~1.5 s importing, not waiting
-    procs = {arg: start_process([*PLANT, "-p", arg]) for arg in BAD_PLANT_VALUES}
-    for arg, proc in procs.items():
-        code, stderr = _finish(proc, timeout=30)
-        assert code == 2, f"{arg}: exit code {code}, stderr {stderr!r}"
-        assert "Traceback" not in stderr, arg
-        lines = [ln for ln in stderr.splitlines() if ln.strip()]
-        assert len(lines) == 1, f"{arg}: {lines}"
-        for text in BAD_PLANT_VALUES[arg]:
-            assert text in lines[0], f"{arg}: {text!r} not in {lines[0]!r}"
+@pytest.mark.parametrize("arg", list(BAD_PLANT_VALUES))
+def test_bad_plant_values_are_user_errors_naming_the_parameter(rclpy_context, arg) -> None:
+    """In-process, as rclpy's test_node does (the process-level exit 2 is tested below): the
+    node refuses to start with an error ``run_node`` reports in one line."""
+    from rclpy.exceptions import InvalidParameterValueException
+
+    from motor_sim.errors import MotorSimError
+    from motor_sim.ros.plant_node import MotorSimNode
+
+    name, text = arg.split(":=")
+    overrides = [
+        Parameter("model_file", value=DC_MOTOR),
+        Parameter(name, value=yaml.safe_load(text)),
+    ]
+    with pytest.raises((MotorSimError, InvalidParameterValueException)) as caught:
+        MotorSimNode(context=rclpy_context, parameter_overrides=overrides).destroy_node()
+    line = f"motor_sim: {caught.value}"
+    assert len(line.splitlines()) == 1, line
+    for wanted in BAD_PLANT_VALUES[arg]:
+        assert wanted in line, f"{arg}: {wanted!r} not in {line!r}"
 
 
 def test_plant_parameter_of_the_wrong_type_exits_2(start_process) -> None:

@@ -7,6 +7,8 @@ escaping is a bug and ends with a traceback.
 
 from __future__ import annotations
 
+from motor_sim.errors import MotorSimError
+
 
 class ControllersError(Exception):
     """Base class of the errors of ``controllers`` that name a wrong input."""
@@ -14,3 +16,8 @@ class ControllersError(Exception):
 
 class ControllerConfigError(ControllersError, ValueError):
     """A controller or reference node parameter that is not one of the allowed values."""
+
+
+#: What a controllers node reports as a configuration error (one line, exit 2): its own and
+#: motor_sim's user errors.
+USER_ERRORS: tuple[type[Exception], ...] = (MotorSimError, ControllersError)

@@ -46,7 +46,7 @@ class StepCollector:
 
     def take(self) -> list[tuple[int, dict[str, Any]]]:
         """The complete steps to answer now, in stamp order, each counted as answered."""
-        steps = sorted(self._complete)
+        steps = sorted(set(self._complete))  # a repeated input completes its step again
         if self.skip_stale and len(steps) > 1:
             self.answered += len(steps) - 1
             for dropped in steps[:-1]:

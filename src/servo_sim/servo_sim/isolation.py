@@ -25,7 +25,10 @@ from servo_sim.paths import config_dir
 DOMAIN_RANGE = range(1, 101)
 #: The largest ROS domain id (ROS 2 allows 0..232 on Linux).
 MAX_DOMAIN_ID = 232
-LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_domains"
+#: Where the domain locks live: one directory for every run on the machine.
+LOCK_DIR = Path(
+    os.environ.get("SERVO_SIM_LOCK_DIR") or Path(tempfile.gettempdir()) / "servo_sim_domains"
+)
 FASTDDS_PROFILES = "fastdds.xml"
 #: Fast DDS 2 reads the first, Fast DDS 3 the second; a user's own file wins.
 PROFILES_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")

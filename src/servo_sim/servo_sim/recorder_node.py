@@ -64,6 +64,7 @@ from motor_sim.ros.reports import (
 from motor_sim.ros.take import queued
 from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
 from servo_sim import rosbags_compat
+from servo_sim.errors import USER_ERRORS, ServoSimError
 
 TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
 
@@ -124,17 +125,21 @@ def leading_stamp_ns(
     return _time_ns(getattr(first, "stamp", first))
 
 
+class RecorderConfigError(ServoSimError, ValueError):
+    """A recorder parameter that is missing, malformed or inconsistent (exit 2, nothing written)."""
+
+
 def known_types(extra_topics: list[str], extra_types: list[str]) -> dict[str, str]:
     """Topic -> type table: motor_sim's contract, the recorder's extras, then user additions."""
     if len(extra_topics) != len(extra_types):
-        raise ValueError(
+        raise RecorderConfigError(
             f"extra_topics ({len(extra_topics)}) and topic_types ({len(extra_types)}) "
             "must be parallel arrays of the same length"
         )
     table = {**MESSAGE_TYPES, **EXTRA_TYPES}
     for topic, msgtype in zip(extra_topics, extra_types, strict=True):
         if msgtype not in TYPESTORE.fielddefs:
-            raise ValueError(f"{topic}: type {msgtype!r} is not in the Jazzy typestore")
+            raise RecorderConfigError(f"{topic}: type {msgtype!r} is not in the Jazzy typestore")
         table[topic] = msgtype
     return table
 
@@ -159,20 +164,20 @@ class Recorder(Node):
         table = known_types(list(params["extra_topics"]), list(params["topic_types"]))
 
         if not str(output) or str(output) == ".":
-            raise ValueError("parameter 'output' (bag directory to create) is required")
+            raise RecorderConfigError("parameter 'output' (bag directory to create) is required")
         if output.exists():
-            raise ValueError(f"output {output} exists already; refusing to overwrite it")
+            raise RecorderConfigError(f"output {output} exists already; refusing to overwrite it")
         if storage not in ("mcap", "sqlite3"):
-            raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+            raise RecorderConfigError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
         if unknown := [t for t in topics if t not in table]:
-            raise ValueError(
+            raise RecorderConfigError(
                 f"unknown topics {unknown}: add them with extra_topics/topic_types "
                 f"(known: {sorted(table)})"
             )
         if REPORT_TOPIC not in topics:
             topics.append(REPORT_TOPIC)
         if len(set(topics)) != len(topics):
-            raise ValueError(f"topics lists a topic twice: {topics}")
+            raise RecorderConfigError(f"topics lists a topic twice: {topics}")
 
         self.output = output
         self.counts = dict.fromkeys(topics, 0)
@@ -379,7 +384,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         try:
             recorder = Recorder()
-        except (ValueError, ParameterException) as err:
+        except (*USER_ERRORS, ParameterException) as err:
             print(f"recorder: {err}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
         # The EventsExecutor stops delivering raw keep-all samples here once about 5000 are

@@ -18,7 +18,7 @@ from rclpy.parameter import Parameter
 
 from controllers.base import Measurement, Reference
 from controllers.change_policy import GainChanges
-from controllers.errors import ControllerConfigError
+from controllers.errors import USER_ERRORS, ControllerConfigError
 from controllers.registry import (
     GAIN_RANGES,
     SIGNAL_NAMES,
@@ -170,6 +170,7 @@ def _main(kind: str, args: list[str] | None) -> int:
         lambda: ControllerNode(kind),
         lambda node: node.spin_until_finished(),
         args,
+        USER_ERRORS,
     )
 
 

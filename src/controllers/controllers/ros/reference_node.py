@@ -21,6 +21,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from controllers.change_policy import ReferenceChanges, reference_from_text
+from controllers.errors import USER_ERRORS
 from controllers.reference import QUANTITIES
 from motor_sim import topics
 from motor_sim.ros import messages
@@ -111,7 +112,9 @@ class ReferenceNode(LockstepNode):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``reference_generator``."""
-    return run_node("reference_generator", ReferenceNode, lambda n: n.spin_until_finished(), args)
+    return run_node(
+        "reference_generator", ReferenceNode, lambda n: n.spin_until_finished(), args, USER_ERRORS
+    )
 
 
 if __name__ == "__main__":

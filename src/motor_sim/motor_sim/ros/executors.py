@@ -19,6 +19,8 @@ from typing import Any
 from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
 
+from motor_sim.errors import MotorSimError
+
 KINDS = ("events", "single")
 #: s an executor may take to finish a callback still running when the node leaves it.
 SHUTDOWN_TIMEOUT = 2.0
@@ -28,7 +30,7 @@ def executor_kind() -> str:
     """The executor chosen by ``SERVO_SIM_EXECUTOR`` (events by default)."""
     kind = os.environ.get("SERVO_SIM_EXECUTOR", "events")
     if kind not in KINDS:
-        raise ValueError(f"SERVO_SIM_EXECUTOR: {kind!r} is not one of {list(KINDS)}")
+        raise MotorSimError(f"SERVO_SIM_EXECUTOR: {kind!r} is not one of {list(KINDS)}")
     return kind
 
 

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
 from motor_sim import topics
@@ -29,6 +29,7 @@ from motor_sim.ros.executors import spinning
 from motor_sim.ros.parameters import apply_event
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
 from motor_sim.ros.take import queued
+from motor_sim.step_collector import StepCollector
 
 #: s a skip_stale_steps node waits after the plant's report for the steps still in flight.
 STALE_GRACE = 0.5
@@ -42,14 +43,18 @@ class LockstepNode(Node):
         self.declare_parameter(
             "plant_node",
             "motor_sim",
-            ParameterDescriptor(description="Plant node whose final report ends this node."),
+            ParameterDescriptor(
+                description="Plant node whose final report ends this node.", read_only=True
+            ),
         )
         self.declare_parameter(
             "wait_for_subscribers",
             0,
             ParameterDescriptor(
                 description="Hold answers until every output has this many matched subscribers "
-                "(for example the plant and the recorder)."
+                "(for example the plant and the recorder).",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)],
             ),
         )
         self.declare_parameter(
@@ -74,18 +79,13 @@ class LockstepNode(Node):
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
         self._skip_stale = self.get_parameter("skip_stale_steps").value
-        self._newest_answered = -1
+        self.steps = StepCollector(self._skip_stale)
         self._stop_at: float | None = None
         self.counts: dict[str, int] = {}
         self._gated: list[tuple[Any, int]] = []
         self._publishers_by_topic: dict[str, Any] = {}
-        self._required: list[str] = []
         self._input_topics: list[str] = []
         self._inputs: list[tuple[Any, Callable[[Any], None]]] = []
-        self._answered = 0
-        self._expected: int | None = None
-        self._slots: dict[int, dict[str, Any]] = {}
-        self._complete: list[int] = []
         self._pub_report = self.create_publisher(
             messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
         )
@@ -109,19 +109,13 @@ class LockstepNode(Node):
         stamp: Callable[[Any], Any],
     ) -> None:
         """Require ``extract(msg)`` from ``topic`` for every step, keyed by ``stamp(msg)``."""
-        self._required.append(key)
+        self.steps.require(key)
         self._input_topics.append(topic)
 
         def on_msg(msg: Any) -> None:
-            ns = messages.stamp_ns(stamp(msg))
-            if ns <= self._newest_answered and self._skip_stale:
-                return  # a newer step was answered already: this one is stale
-            slot = self._slots.setdefault(ns, {})
-            slot[key] = extract(msg)
-            if len(slot) == len(self._required):
-                self._complete.append(ns)
-                if self.ready() and not self._skip_stale:
-                    self.flush()
+            complete = self.steps.offer(key, messages.stamp_ns(stamp(msg)), extract(msg))
+            if complete and not self._skip_stale and self.ready():
+                self.flush()
 
         sub = self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
         self._inputs.append((sub, on_msg))
@@ -151,24 +145,14 @@ class LockstepNode(Node):
     @property
     def has_pending(self) -> bool:
         """Whether complete steps wait for an answer."""
-        return bool(self._complete)
+        return self.steps.has_pending
 
     def flush(self) -> None:
         """Answer every complete step, in stamp order (with skip_stale_steps: the newest)."""
-        steps = sorted(self._complete)
-        if self._skip_stale and len(steps) > 1:
-            self._answered += len(steps) - 1
-            steps = steps[-1:]
-        for ns in steps:
+        for ns, inputs in self.steps.take():
             self._apply_events(ns)
-            self.answer(ns, self._slots.pop(ns))
-            self._answered += 1
-            self._newest_answered = ns
-        self._complete.clear()
-        if self._skip_stale:
-            for old in [ns for ns in self._slots if ns < self._newest_answered]:
-                del self._slots[old]
-        if self._expected is not None and self._answered >= self._expected:
+            self.answer(ns, inputs)
+        if self.steps.done:
             self.finish()
 
     def _apply_events(self, stamp_ns: int) -> None:
@@ -189,13 +173,12 @@ class LockstepNode(Node):
         name, counts = parse_report(msg)
         if name != self._plant_node or self.finished:
             return
-        from_plant = [counts[t] for t in self._input_topics if t in counts]
-        self._expected = min(from_plant) if from_plant else self._answered
+        self.steps.plant_finished([counts[t] for t in self._input_topics if t in counts])
         if self._skip_stale:
             self._stop_at = time.monotonic() + STALE_GRACE
-        if self._complete and self.ready():
+        if self.steps.has_pending and self.ready():
             self.flush()
-        if self._answered >= self._expected:
+        if self.steps.done:
             self.finish()
 
     def finish(self) -> None:

@@ -23,14 +23,21 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from motor_sim import run_events
+from motor_sim.errors import MotorSimError
 
 USER_ERROR = 2
 
 
 def run_node(
-    name: str, build: Callable[[], Any], spin: Callable[[Any], None], args: list[str] | None = None
+    name: str,
+    build: Callable[[], Any],
+    spin: Callable[[Any], None],
+    args: list[str] | None = None,
+    user_errors: tuple[type[Exception], ...] = (MotorSimError,),
 ) -> int:
-    """Build a node and spin it; a configuration error prints one line and returns 2."""
+    """Build a node and spin it; a configuration error (a parameter rclpy refuses, or one of
+    ``user_errors``: the roots of the packages the node uses) prints one line and returns 2.
+    Anything else is a bug and propagates with its traceback."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGINT)
     node = None
     code = 0
@@ -39,7 +46,7 @@ def run_node(
         signal.signal(signal.SIGTERM, lambda signum, frame: setattr(node, "stop_requested", True))
         spin(node)
         run_events.emit(run_events.NODE_FINISHED, node=name)
-    except (InvalidParameterValueException, InvalidParameterTypeException, ValueError) as err:
+    except (InvalidParameterValueException, InvalidParameterTypeException, *user_errors) as err:
         print(f"{name}: {err}", file=sys.stderr)
         code = USER_ERROR
     except (KeyboardInterrupt, ExternalShutdownException):

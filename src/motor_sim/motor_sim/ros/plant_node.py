@@ -7,9 +7,7 @@ wall-clock time (absolute deadlines) with the latest command held (zero-order ho
 
 from __future__ import annotations
 
-import math
 import sys
-import time
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
@@ -17,9 +15,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from motor_sim import run_events, topics
+from motor_sim.drive import CommandMailbox, Deadlines, PeerGate, Watchdog, wait_for
 from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
-from motor_sim.plant import PlantError, PlantSample
+from motor_sim.plant import PlantSample
 from motor_sim.plant_changes import PlantChanges, owns_plant_parameter
 from motor_sim.plant_settings import (
     MODEL_PREFIX,
@@ -74,8 +73,8 @@ class MotorSimNode(Node):
         self._pub_report = self.create_publisher(
             messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
         )
-        self._commands: dict[str, dict[int, float]] = {}
-        self._latest_command = 0.0
+        self.mailbox = CommandMailbox(self.settings.command_source)
+        self.watchdog = Watchdog(self.status)
         self._external_load = 0.0
         self._load_profile = parse_profile_text(
             "load_torque_profile", self.settings.load_torque_profile
@@ -94,7 +93,6 @@ class MotorSimNode(Node):
         self._pub_events = None
         if len(self._schedule):
             self._pub_events = self._publisher(messages.DiagnosticArray, topics.EVENTS)
-        self._last_valid_command = time.monotonic()
         self.finished = False
         self.late_steps = 0
         self.realtime_priority_applied = 0
@@ -106,6 +104,7 @@ class MotorSimNode(Node):
             f"period {self.plant.period} s, {self.settings.timing_mode}, "
             f"{'until stopped' if self._last_step is None else f'{self._last_step} steps'}"
         )
+        self.peers = self._peer_gate()
 
     # -- parameters -------------------------------------------------------------------------------
     def _setting_values(self) -> dict:
@@ -139,6 +138,7 @@ class MotorSimNode(Node):
         """Rebuild the plant with the accepted changes at a step boundary (state kept)."""
         plant = self.changes.rebuild(self.plant)
         self.settings = self.changes.settings
+        self.mailbox.command_source = self.settings.command_source
         if plant is not self.plant:
             self.plant = plant
             self.get_logger().info(f"parameters applied at step {plant.step_index}")
@@ -150,24 +150,12 @@ class MotorSimNode(Node):
 
     def _on_command(self, msg) -> None:
         """Keep every source's commands by stamp; ``command_source`` picks one at each step."""
-        stamp = messages.stamp_ns(msg.header.stamp)
-        source = msg.header.frame_id
-        if self._accepts(source):
-            self._latest_command = msg.vector.x
-            if math.isfinite(msg.vector.x):
-                self._last_valid_command = time.monotonic()
-        if stamp >= self.plant.stamp_ns:
-            self._commands.setdefault(source, {})[stamp] = msg.vector.x
-
-    def _accepts(self, source: str) -> bool:
-        wanted = self.settings.command_source
-        return not wanted or source == wanted
-
-    def _command_for(self, stamp: int) -> tuple[str, float] | None:
-        for source, by_stamp in self._commands.items():
-            if self._accepts(source) and stamp in by_stamp:
-                return source, by_stamp[stamp]
-        return None
+        self.mailbox.put(
+            msg.header.frame_id,
+            messages.stamp_ns(msg.header.stamp),
+            msg.vector.x,
+            self.plant.stamp_ns,
+        )
 
     def _on_load_torque(self, msg) -> None:
         """An external load torque, held until the next one arrives (added to the profile)."""
@@ -207,46 +195,60 @@ class MotorSimNode(Node):
             self._counts[topic] += 1
 
     # -- loops ------------------------------------------------------------------------------------
-    def _missing_peers(self) -> list[str]:
-        """What is not yet matched before step 0 (empty when the run may start)."""
+    def _peer_gate(self) -> PeerGate:
+        """What must be matched before step 0: with ``wait_for_subscribers`` set, the wanted
+        /joint_states, /clock and tach subscribers, one subscriber (the recorder) on every
+        other output, and in lockstep the command publisher."""
+        gate = PeerGate()
         wanted = self.settings.wait_for_subscribers
         if wanted == 0:
-            return []
-        missing = []
-        if self._pub_joint.get_subscription_count() < wanted:
-            missing.append(f"{topics.JOINT_STATES} subscribers ({wanted})")
+            return gate
+        gate.need(
+            f"{topics.JOINT_STATES} subscribers ({wanted})",
+            self._pub_joint.get_subscription_count,
+            wanted,
+        )
         clock_wanted = self.settings.wait_for_clock_subscribers or 1
-        if self._pub_clock.get_subscription_count() < clock_wanted:
-            missing.append(f"{topics.CLOCK} subscribers ({clock_wanted})")
-        tach_wanted = self.settings.wait_for_tach_subscribers or 1
-        if self._pub_tach is not None and self._pub_tach.get_subscription_count() < tach_wanted:
-            missing.append(f"{topics.TACH_VOLTAGE} subscribers ({tach_wanted})")
+        gate.need(
+            f"{topics.CLOCK} subscribers ({clock_wanted})",
+            self._pub_clock.get_subscription_count,
+            clock_wanted,
+        )
+        if self._pub_tach is not None:
+            tach_wanted = self.settings.wait_for_tach_subscribers or 1
+            gate.need(
+                f"{topics.TACH_VOLTAGE} subscribers ({tach_wanted})",
+                self._pub_tach.get_subscription_count,
+                tach_wanted,
+            )
         for topic, pub in (
             (topics.VOLTAGE, self._pub_voltage),
             (topics.CURRENT, self._pub_current),
         ):
-            if pub is not None and pub.get_subscription_count() < 1:
-                missing.append(f"{topic} subscriber")
-        if self.settings.timing_mode == "lockstep" and self._sub_command.get_publisher_count() < 1:
-            missing.append(f"{topics.VOLTAGE_COMMAND} publisher")
-        if self._pub_diag.get_subscription_count() < 1:
-            missing.append(f"{topics.DIAGNOSTICS} subscriber")
-        if self._pub_events is not None and self._pub_events.get_subscription_count() < 1:
-            missing.append(f"{topics.EVENTS} subscriber")
-        if self._pub_load is not None and self._pub_load.get_subscription_count() < 1:
-            missing.append(f"{topics.APPLIED_LOAD_TORQUE} subscriber")
-        return missing
+            if pub is not None:
+                gate.need(f"{topic} subscriber", pub.get_subscription_count, 1)
+        if self.settings.timing_mode == "lockstep":
+            gate.need(
+                f"{topics.VOLTAGE_COMMAND} publisher", self._sub_command.get_publisher_count, 1
+            )
+        gate.need(f"{topics.DIAGNOSTICS} subscriber", self._pub_diag.get_subscription_count, 1)
+        for topic, pub in (
+            (topics.EVENTS, self._pub_events),
+            (topics.APPLIED_LOAD_TORQUE, self._pub_load),
+        ):
+            if pub is not None:
+                gate.need(f"{topic} subscriber", pub.get_subscription_count, 1)
+        return gate
 
     def wait_for_peers(self, executor) -> None:
         """Block until every expected peer is matched, so no step is published to nobody."""
-        deadline = time.monotonic() + self.settings.startup_timeout
-        while missing := self._missing_peers():
-            if time.monotonic() > deadline:
-                raise PlantError(f"startup_timeout: still waiting for {', '.join(missing)}")
-            executor.spin_once(timeout_sec=0.01)
+        self.peers.wait(lambda s: executor.spin_once(timeout_sec=s), self.settings.startup_timeout)
 
     def _done(self) -> bool:
         return self._last_step is not None and self.plant.step_index >= self._last_step
+
+    def _stopping(self) -> bool:
+        return self.stop_requested or not rclpy.ok(context=self.context)
 
     def _wait_for_command(self, executor, stamp: int) -> tuple[str, float] | None:
         """Spin until the command of ``stamp`` from the active source arrived.
@@ -255,14 +257,12 @@ class MotorSimNode(Node):
         answers until all their outputs (the recorder's subscriptions too) are matched.
         """
         timeout = self.settings.startup_timeout if stamp == 0 else self.settings.command_timeout
-        deadline = time.monotonic() + timeout
-        while self._command_for(stamp) is None:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0.0 or self.stop_requested or not rclpy.ok(context=self.context):
-                return None
-            # Short slices: Python signal handlers (SIGTERM: stop) run between them.
-            executor.spin_once(timeout_sec=min(remaining, 0.1))
-        return self._command_for(stamp)
+        return wait_for(
+            lambda: self.mailbox.command_for(stamp),
+            lambda s: executor.spin_once(timeout_sec=s),
+            timeout,
+            self._stopping,
+        )
 
     def run_lockstep(self, executor) -> None:
         """Publish step k, wait for its command, advance; until the duration is reached.
@@ -276,15 +276,13 @@ class MotorSimNode(Node):
             self._apply_events(stamp)
             self._apply_pending_changes()
             answer = self._wait_for_command(executor, stamp)
-            if answer is None and (self.stop_requested or not rclpy.ok(context=self.context)):
+            if answer is None and self._stopping():
                 break
             if answer is None:
                 answer = ("", self._enter_safe_state())
-            elif self.status.safe_active:
-                self._leave_safe_state()
-            for pending in self._commands.values():
-                for old in [s for s in pending if s <= stamp]:
-                    del pending[old]
+            elif self.watchdog.command_arrived():
+                self._report_resumed()
+            self.mailbox.drop_through(stamp)
             self._msgs.voltage.header.frame_id = answer[0]
             self._step(answer[1])
             self.publish_sample(self.plant.sample())
@@ -317,10 +315,8 @@ class MotorSimNode(Node):
         self._counts[topics.DIAGNOSTICS] += 1
 
     def _enter_safe_state(self) -> float:
-        """No valid command in time: count it, log it (rate-limited), return the safe voltage."""
-        self.status.command_timeouts += 1
-        if not self.status.safe_active:
-            self.status.safe_active = True
+        """No valid command in time: count it, log it once per streak, return the safe voltage."""
+        if self.watchdog.timed_out():
             self.get_logger().error(
                 f"no valid command for {self.settings.command_timeout} s at step "
                 f"{self.plant.step_index}: safe state ({self.settings.safe_state})"
@@ -330,8 +326,7 @@ class MotorSimNode(Node):
             )
         return self.plant.safe_voltage(self.settings.safe_state)
 
-    def _leave_safe_state(self) -> None:
-        self.status.safe_active = False
+    def _report_resumed(self) -> None:
         self.get_logger().info(f"commands resumed at step {self.plant.step_index}")
         run_events.emit(
             run_events.COMMANDS_RESUMED, t=self.plant.stamp_ns * 1e-9, step=self.plant.step_index
@@ -349,35 +344,30 @@ class MotorSimNode(Node):
     def run_realtime(self, executor) -> None:
         """Advance one step per wall-clock period with the latest command held.
 
-        Steps are due at absolute times t0 + k period (not a periodic timer, which drifts by
-        each callback's lateness and skips ticks it missed): between them the executor takes
-        commands until the next deadline; a step that is late runs at once, so simulated time
-        stays locked to wall time, and is counted in ``late_steps``.
+        Steps are due at absolute deadlines (:class:`motor_sim.drive.Deadlines`): between them
+        the executor takes commands; a late step runs at once and is counted in ``late_steps``.
         """
         self._raise_priority()
         self.publish_sample(self.plant.sample())
-        period = self.plant.period
-        self._last_valid_command = time.monotonic()  # the watchdog starts with the steps
-        due = time.monotonic() + period
-        while rclpy.ok(context=self.context) and not self._done() and not self.stop_requested:
-            remaining = due - time.monotonic()
+        self.mailbox.restart_watch()  # the watchdog starts with the steps
+        deadlines = Deadlines(self.plant.period)
+        while not self._stopping() and not self._done():
+            remaining = deadlines.remaining()
             if remaining > 0.0:
                 executor.spin_once(timeout_sec=min(remaining, 0.1))
                 continue
-            if -remaining > period:
-                self.late_steps += 1
+            deadlines.take()
+            self.late_steps = deadlines.late_steps
             self._apply_events(self.plant.stamp_ns)
             self._apply_pending_changes()
-            silent = time.monotonic() - self._last_valid_command
-            if silent > self.settings.command_timeout:
+            if self.mailbox.silent_for() > self.settings.command_timeout:
                 command = self._enter_safe_state()
             else:
-                if self.status.safe_active:
-                    self._leave_safe_state()
-                command = self._latest_command
+                if self.watchdog.command_arrived():
+                    self._report_resumed()
+                command = self.mailbox.latest
             self._step(command)
             self.publish_sample(self.plant.sample())
-            due += period
         self.finish()
 
     def _raise_priority(self) -> None:
