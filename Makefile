@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PACKAGES := src/motor_sim src/controllers src/servo_sim
 DEMO_OUT ?= runs/demo
 
-.PHONY: setup demo test lint bench clean browser
+.PHONY: setup demo test test-fast test-all lint bench clean browser
 
 setup: $(STAMP)
 
@@ -20,7 +20,18 @@ $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 demo: $(STAMP)
 	$(BIN)/servo-sim demo --out $(DEMO_OUT) --overwrite
 
+# Everything CI needs: lint, then every test but the benchmark smoke test (markers: pytest.ini).
 test: $(STAMP) browser
+	$(BIN)/ruff check src tests scripts bench
+	$(BIN)/python -m pytest -q -m "not bench" tests
+
+# A quick check while developing (< 60 s on two cores): no ROS processes, nothing slow.
+test-fast: $(STAMP)
+	$(BIN)/ruff check src tests scripts bench
+	$(BIN)/python -m pytest -q -m "not ros and not slow and not bench" tests
+
+# Every test, the benchmark suite's smoke test included.
+test-all: $(STAMP) browser
 	$(BIN)/ruff check src tests scripts bench
 	$(BIN)/python -m pytest -q tests
 

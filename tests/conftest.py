@@ -37,6 +37,52 @@ def pytest_configure(config: pytest.Config) -> None:
     )
 
 
+#: Test modules whose tests start ROS nodes or node processes (besides the fixtures below).
+ROS_MODULES = frozenset(
+    {
+        "test_controller_node",
+        "test_faults",
+        "test_hot_swap",
+        "test_node_parameters",
+        "test_param_tool",
+        "test_realtime",
+        "test_recorder",
+        "test_replay",
+        "test_ros_runs",
+        "test_shutdown_hang",
+        "test_split_hosts",
+        "test_stress_runs",
+    }
+)
+#: Fixtures that mean a test talks DDS.
+ROS_FIXTURES = frozenset({"rclpy_context", "start_process", "ros_env"})
+#: Test modules that take long (minutes on two cores) and are not needed for a quick check.
+SLOW_MODULES = frozenset(
+    {
+        "test_bench",
+        "test_closed_loop",
+        "test_colcon",
+        "test_faults",
+        "test_fuzz_files",
+        "test_reproduce",
+        "test_stress_runs",
+    }
+)
+BENCH_MODULES = frozenset({"test_bench"})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark tests ``ros``, ``slow`` and ``bench`` by module and fixtures (see pytest.ini)."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        if module in ROS_MODULES or ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.ros)
+        if module in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+        if module in BENCH_MODULES:
+            item.add_marker(pytest.mark.bench)
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
     """Every test runs under a deadline and must not leave child processes running."""

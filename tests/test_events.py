@@ -97,6 +97,7 @@ def test_events_take_effect_exactly_at_their_step(in_process) -> None:
         assert u[stamps == k * 1_000_000][0] == pytest.approx(expected, rel=1e-12)
 
 
+@pytest.mark.ros
 def test_events_through_ros_equal_the_in_process_run(in_process, tmp_path) -> None:
     import subprocess
 

@@ -186,6 +186,7 @@ def test_missing_experiment_file(tmp_path: Path, capsys) -> None:
     assert err == f"servo-sim run: {path}: cannot read file (No such file or directory)\n"
 
 
+@pytest.mark.ros
 def test_real_processes_print_no_traceback(tmp_path: Path) -> None:
     """The installed ``servo-sim`` (a fresh interpreter each) for a few cases, side by side."""
     cases = ["unknown_top_level_key", "invalid_gain", "plant_parameter_out_of_range"]

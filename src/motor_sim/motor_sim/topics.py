@@ -31,7 +31,7 @@ def controller_signals(node: str) -> str:
     return f"/{node}/signals"
 
 
-# Topic -> ROS 2 message type name, for recording and for the README table.
+# Topic -> ROS 2 message type name (what the recorder records; README's table lists them).
 MESSAGE_TYPES = {
     CLOCK: "rosgraph_msgs/msg/Clock",
     JOINT_STATES: "sensor_msgs/msg/JointState",

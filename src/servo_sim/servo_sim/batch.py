@@ -166,9 +166,9 @@ def _plant_set(settings: PlantSettings) -> tuple[Any, np.ndarray, float]:
 def _output_block(shape: tuple[int, ...]) -> np.ndarray:
     """An uninitialised float64 array backed by memory advised for huge pages.
 
-    A 10 s, N = 1000 batch writes ~1.2 GB of outputs; with 4 KiB pages the first touch of each
-    8 KiB row cost ~19 µs here (two page faults) against ~1.4 µs for the write itself, most of
-    the loop's time. Falls back to ``np.empty`` where madvise is not available.
+    A 10 s, N = 1000 batch writes ~1.2 GB of outputs; with 4 KiB pages the page faults of the
+    first touch of each row cost more than the writes themselves (BENCHMARKS.md, batch).
+    Falls back to ``np.empty`` where madvise is not available.
     """
     size = math.prod(shape) * 8
     if size < (64 << 20) or not hasattr(mmap, "MADV_HUGEPAGE"):

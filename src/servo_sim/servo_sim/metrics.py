@@ -408,7 +408,7 @@ def _inertia_metrics(
     return out
 
 
-# Columns of format_table: (metric key, header, format); units in the headers.
+# Columns of format_table: (metric key, header); units in the headers.
 _TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("quantity", "y"),
     ("rise_time", "rise [s]"),

@@ -111,7 +111,7 @@ SYMBOLS: Mapping[str, str] = {
     "initial_current": "i(0)",
     "period": "Δt",
     "model_file": "model",
-    "equations": "equations",
+    "plant_equations": "equations",
 }
 
 # Parameters that differ between runs without being what the runs compare.

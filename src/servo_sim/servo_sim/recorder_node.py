@@ -8,9 +8,8 @@ The log timestamp of each message is *simulation* time: for types whose first fi
 read straight from the CDR bytes, for all others it is the latest ``/clock`` time received.
 
 Finishing: when every node in ``wait_for`` has published its publication report
-(:mod:`motor_sim.ros.reports`) and every recorded topic has at least the reported number of
-messages,
-the bag is closed and one JSON line is printed on stdout::
+(:mod:`motor_sim.reports`) and every recorded topic has at least the reported number of
+messages, the bag is closed and one JSON line is printed on stdout::
 
     {"event": "recorder_finished", "reason": "complete", "complete": true, "counts": {...},
      "missing": {}, "missing_reports": [], "bag": "<output>"}
@@ -392,7 +391,7 @@ def main(args: list[str] | None = None) -> int:
         try:
             with spinning(recorder, "single") as executor:
                 # spin_once in a loop rather than spin_until_future_complete, whose per-call
-                # bookkeeping grew the recorder's memory by ~290 bytes per message (1e6 soak).
+                # bookkeeping grew the recorder's memory with every message (the 1e6 soak).
                 while rclpy.ok(context=recorder.context) and not recorder.done.done():
                     executor.spin_once(timeout_sec=0.1)
                     if recorder.drain():

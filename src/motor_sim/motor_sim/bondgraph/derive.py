@@ -462,7 +462,7 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
 @functools.lru_cache(maxsize=32)
 def _numeric_levels(sym: SymbolicEquations) -> tuple[Callable[..., object] | None, ...]:
     """Compiled parameter -> Coulomb level of each resistor (None: a static law), as for the
-    matrices: a sympy ``subs`` per derivation cost ~0.6 ms, most of a Monte-Carlo set-up."""
+    matrices: a sympy ``subs`` per derivation was most of a Monte-Carlo set-up."""
     params = list(sym.parameters.values())
     return tuple(
         None if r.coulomb_level is None else sp.lambdify(params, r.coulomb_level, "math")

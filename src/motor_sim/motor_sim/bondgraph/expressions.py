@@ -1,4 +1,5 @@
-"""Safe parsing of the small sympy expressions that model files contain."""
+"""Restricted parsing of the small sympy expressions that model files contain (``eval`` with
+restricted globals: not a sandbox, so model files are trusted input)."""
 
 from __future__ import annotations
 
