@@ -145,9 +145,9 @@ ANALYSIS: list[str] = [
     "scipy.optimize they never use (now lazy). A 10-step ARSMC run through ROS: 7-10 s -> "
     "2.8 s.",
     "**Recorder:** one rclpy executor round per message capped it at ~2.5k msg/s; taking every "
-    "queued message after each wake-up (motor_sim.ros.take.queued) and pausing 2 ms between "
-    "bursts gives ~30k msg/s acked with none lost. The bare rosbags writer is in-process and "
-    "has no DDS to drain, so it stays faster.",
+    "queued message after each wake-up (motor_sim.ros.rclpy_compat.queued) and pausing 2 ms "
+    "between bursts gives ~30k msg/s acked with none lost. The bare rosbags writer is "
+    "in-process and has no DDS to drain, so it stays faster.",
     "**Realtime:** the plant steps at absolute deadlines (a periodic rclpy timer drifted and "
     "skipped ticks: 694-868 Hz achieved at 1 kHz), the drivers answer only the newest state "
     "(state->command latency p99 from ~60-150 ms to a few ms) and the watchdog starts with "

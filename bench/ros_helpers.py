@@ -21,8 +21,8 @@ from rclpy.signals import SignalHandlerOptions
 from motor_sim import topics
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.executors import executor_kind, spinning
+from motor_sim.ros.rclpy_compat import queued
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report
-from motor_sim.ros.take import queued
 from motor_sim.scheduling import set_fifo
 
 PING, PONG = "/bench/ping", "/bench/pong"

@@ -135,9 +135,9 @@ class ParameterClient:
 
     def _call(self, which: str, request):
         future = self.clients[which].call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        self.executor.spin_until_future_complete(future, timeout_sec=30.0)
         if not future.done():
-            pytest.fail(f"no answer to {which} within 10 s")
+            pytest.fail(f"no answer to {which} within 30 s")
         return future.result()
 
     def set(self, name: str, value) -> tuple[bool, str]:

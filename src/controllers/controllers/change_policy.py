@@ -13,6 +13,7 @@ from controllers.base import ControlLaw
 from controllers.errors import ControllersError
 from controllers.reference import ReferenceGenerator
 from controllers.registry import default_gains, gains_from_parameters
+from motor_sim import nodes
 from motor_sim.change_policy import STEPPING_NODE_FIXED, fixed
 from motor_sim.errors import MotorSimError
 from motor_sim.profiles import load_spec_text
@@ -34,7 +35,7 @@ class GainChanges:
 
     def __init__(self, kind: str, law: ControlLaw, gains: Mapping[str, Any]) -> None:
         self.kind = kind
-        self.node = f"{kind}_controller"
+        self.node = nodes.controller(kind)
         self.law = law
         self.gains = dict(gains)
 
@@ -62,7 +63,7 @@ class GainChanges:
 class ReferenceChanges:
     """The reference generator's ``profile`` (a YAML string); ``quantity`` is fixed."""
 
-    node = "reference_generator"
+    node = nodes.REFERENCE
 
     def __init__(self, generator: ReferenceGenerator, quantity: str) -> None:
         self.generator = generator

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 
 import yaml
 
+from motor_sim import nodes
 from motor_sim.errors import MotorSimError
 from motor_sim.profiles import parse_profile_text
 
@@ -77,7 +78,7 @@ class VoltageSourceChanges:
     """The voltage source's ``profile``; an empty profile is refused (the source has to say what
     voltage it applies; accepting it and keeping the old one would hide the mistake)."""
 
-    node = "voltage_source"
+    node = nodes.VOLTAGE_SOURCE
 
     def __init__(self, profile: Any) -> None:
         self.profile = profile

@@ -20,11 +20,12 @@ from typing import Any
 
 import yaml
 
+from motor_sim import nodes
 from motor_sim.errors import MotorSimError
 
 KINDS = ("parameter", "reference", "swap", "load_torque")
-PLANT_NODE = "motor_sim"
-REFERENCE_NODE = "reference_generator"
+PLANT_NODE = nodes.PLANT
+REFERENCE_NODE = nodes.REFERENCE
 
 
 class EventError(MotorSimError, ValueError):

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from motor_sim import nodes
 from motor_sim.change_policy import fixed
 from motor_sim.errors import MotorSimError
 from motor_sim.plant import Plant
@@ -75,7 +76,7 @@ class PlantChanges:
     """The plant's settings during a run: :func:`plant_change` on :meth:`set`, the plant rebuilt
     at the next step boundary by :meth:`rebuild` (keeping its physical state and step)."""
 
-    node = "motor_sim"
+    node = nodes.PLANT
 
     def __init__(self, params: Mapping[str, Any], settings: PlantSettings | None = None) -> None:
         self.params = dict(params)

@@ -21,6 +21,7 @@ from controllers.base import GainError
 from controllers.motor_design import MotorParameterError, voltage_referred_model
 from controllers.reference import QUANTITIES, ReferenceGenerator
 from controllers.registry import LAWS, default_gains, gains_from_parameters
+from motor_sim import nodes
 from motor_sim.events import Event, EventError, load_profile_terms, parse_events, to_parameter
 from motor_sim.plant import PlantError
 from motor_sim.plant_settings import PlantSettings, resolve_settings
@@ -43,7 +44,7 @@ TOP_LEVEL_KEYS = (
     "sweep",
     "events",
 )
-PLANT_NODE = "motor_sim"
+PLANT_NODE = nodes.PLANT
 CONTROLLER_KEYS = ("type", "gains", "design")
 DESIGN_KEYS = ("voltage_referred", "inertia_bounds")
 
@@ -113,8 +114,8 @@ class Experiment:
     def driver_nodes(self) -> list[str]:
         """Nodes that answer plant steps: the voltage source, or reference and controllers."""
         if not self.closed_loop:
-            return ["voltage_source"]
-        return ["reference_generator", *[c.node for c in self.controllers]]
+            return [nodes.VOLTAGE_SOURCE]
+        return [nodes.REFERENCE, *[c.node for c in self.controllers]]
 
     def events_for(self, node: str) -> list[Event]:
         """The scheduled events ``node`` applies."""
@@ -393,26 +394,27 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
         controllers = tuple(
             _controller(doc, s, ("controllers", i), settings) for i, s in enumerate(specs)
         )
-        nodes = [c.node for c in controllers]
-        if len(set(nodes)) != len(nodes):
+        names = [c.node for c in controllers]
+        if len(set(names)) != len(names):
             raise doc.error(("controllers",), "each controller type may appear once")
-        active = data.get("active", nodes[0])
-        if active not in nodes:
-            raise doc.error(("active",), f"expected one of {nodes}, got {active!r}")
+        active = data.get("active", names[0])
+        if active not in names:
+            raise doc.error(("active",), f"expected one of {names}, got {active!r}")
         params["command_source"] = active
         settings = _settings(doc, params)
     else:
         raise doc.error((), "missing 'source' (open loop) or 'controllers' (closed loop)")
 
-    nodes = {
-        "motor_sim",
-        *(["reference_generator"] if controllers else ["voltage_source"]),
+    run_nodes = {
+        nodes.PLANT,
+        *([nodes.REFERENCE] if controllers else [nodes.VOLTAGE_SOURCE]),
         *(c.node for c in controllers),
     }
     for i, e in enumerate(events):
-        if e.node not in nodes:
+        if e.node not in run_nodes:
             raise doc.error(
-                ("events", i), f"node {e.node!r} is not part of this run (nodes: {sorted(nodes)})"
+                ("events", i),
+                f"node {e.node!r} is not part of this run (nodes: {sorted(run_nodes)})",
             )
         if e.kind == "swap" and e.value not in {c.node for c in controllers}:
             raise doc.error(

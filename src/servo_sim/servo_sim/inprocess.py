@@ -11,7 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from motor_sim import topics
+from motor_sim import nodes, topics
 from servo_sim import bag_writer as bw
 from servo_sim import run_files
 from servo_sim.experiment import Experiment
@@ -27,7 +27,7 @@ def write_trace(
     """Write ``trace`` as the run's bag; returns what each node would report as published."""
     types = recorded_topics(exp, plant_outputs, ros=False)
     p = trace.plant
-    reported: dict[str, dict[str, int]] = {"motor_sim": {}}
+    reported: dict[str, dict[str, int]] = {nodes.PLANT: {}}
     with bw.SimBagWriter(bag, types) as writer:
         for k, ns in enumerate(trace.stamp_ns.tolist()):
             writer.write(topics.CLOCK, ns, bw.clock(ns))
@@ -76,9 +76,9 @@ def write_trace(
             topics.CURRENT,
             topics.APPLIED_LOAD_TORQUE,
         ]
-        reported["motor_sim"] = {t: counts[t] for t in plant_topics if t in counts}
+        reported[nodes.PLANT] = {t: counts[t] for t in plant_topics if t in counts}
         if trace.reference:
-            reported["reference_generator"] = {topics.REFERENCE: n}
+            reported[nodes.REFERENCE] = {topics.REFERENCE: n}
         for node in trace.commands:
             reported[node] = {topics.VOLTAGE_COMMAND: n}
         for spec in exp.controllers:
@@ -123,7 +123,7 @@ def run_in_process(
     summary = run_files.summary(
         exp,
         mode="in-process",
-        parameters={"motor_sim": dict(exp.plant_params)},
+        parameters={nodes.PLANT: dict(exp.plant_params)},
         domain_id=None,
         started=started,
         wall=time.time() - started,
@@ -133,7 +133,7 @@ def run_in_process(
             "command_timeouts": 0,
             "rejected_commands": trace.rejected_commands,
             "clamped_commands": trace.clamped_commands,
-            "counts": reported["motor_sim"],
+            "counts": reported[nodes.PLANT],
         },
         recorder_end={"counts": recorded, "complete": True},
     )

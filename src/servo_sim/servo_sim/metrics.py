@@ -19,6 +19,8 @@ from typing import Any
 import control
 import numpy as np
 
+from motor_sim import nodes
+
 MetricValue = float | str | None
 
 #: Unit of each quantity that can be analysed.
@@ -146,7 +148,7 @@ def tracking_error(
 
 def voltage_limit(run_info: Mapping[str, Any] | None) -> float | None:
     """The drive's ``voltage_max`` (V) when saturation is enabled, else None (no limit known)."""
-    plant = lookup(run_info, "parameters", "motor_sim")
+    plant = lookup(run_info, "parameters", nodes.PLANT)
     if not isinstance(plant, Mapping):
         return None
     if not bool(plant.get("saturation_enabled", True)):

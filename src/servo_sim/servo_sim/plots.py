@@ -20,6 +20,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from motor_sim import nodes
 from servo_sim import metrics
 from servo_sim.errors import ServoSimError
 
@@ -118,7 +119,7 @@ SYMBOLS: Mapping[str, str] = {
 _IGNORED_KEYS = frozenset(
     {"output", "topics", "wait_for", "wait_for_subscribers", "use_sim_time", "command_source"}
 )
-_IGNORED_NODES = frozenset({"recorder"})
+_IGNORED_NODES = frozenset({nodes.RECORDER})
 
 
 # ----------------------------------------------------------------------------- legend labels

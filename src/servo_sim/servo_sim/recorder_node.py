@@ -42,7 +42,6 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rosbags.interfaces import Nodetype
@@ -50,8 +49,10 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from motor_sim import run_events
+from motor_sim import nodes, run_events
+from motor_sim.ros import qos
 from motor_sim.ros.executors import spinning
+from motor_sim.ros.rclpy_compat import queued
 from motor_sim.ros.reports import (
     REPORT_QOS,
     REPORT_TOPIC,
@@ -60,7 +61,6 @@ from motor_sim.ros.reports import (
     parse_report,
     summed_counts,
 )
-from motor_sim.ros.take import queued
 from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
 from servo_sim import rosbags_compat
 from servo_sim.errors import USER_ERRORS, ServoSimError
@@ -74,11 +74,7 @@ EXTRA_TYPES = {
 }
 
 # Data topics: never drop (reliable, keep-all); volatile because only live data is recorded.
-DATA_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-    history=HistoryPolicy.KEEP_ALL,
-)
+DATA_QOS = qos.RELIABLE_ALL
 
 FLUSH_PERIOD = 0.5  # s of wall time between chunk closes / commits: bounds the loss on SIGKILL
 BATCH_PAUSE = 0.002  # s the loop sleeps after draining a burst, so the next one is larger
@@ -153,7 +149,7 @@ class Recorder(Node):
     """Records the configured topics into one bag; see the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("recorder", **kwargs)
+        super().__init__(nodes.RECORDER, **kwargs)
         params = self._declare_parameters()
         output = Path(params["output"])
         topics = list(params["topics"])

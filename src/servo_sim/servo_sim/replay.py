@@ -303,17 +303,12 @@ def message_class(msgtype: str, topic: str = "") -> type:
 
 def qos_for(topic: str) -> Any:
     """Reliable, keep-all, volatile; the publication report keeps its transient_local QoS."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
+    from motor_sim.ros.qos import RELIABLE_ALL
     from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC
 
     if topic == REPORT_TOPIC:
         return REPORT_QOS
-    return QoSProfile(
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-        history=HistoryPolicy.KEEP_ALL,
-    )
+    return RELIABLE_ALL
 
 
 def _messages(source: Path, topics: dict[str, str]) -> Iterator[tuple[str, int, bytes]]:

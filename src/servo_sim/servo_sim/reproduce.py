@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from motor_sim import nodes
 from servo_sim import paths, plots
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.metrics import compute_metrics, format_table
@@ -206,7 +207,7 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]]) -> list[Claim]:
         )
     )
     u_motor = float(np.nanmax(np.abs(motor.table["voltage"])))
-    v_max = motor.info["parameters"]["motor_sim"].get("voltage_max", 12.0)
+    v_max = motor.info["parameters"][nodes.PLANT].get("voltage_max", 12.0)
     claims.append(
         Claim(
             "Fig 18",

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from motor_sim import run_events
+from motor_sim import nodes, run_events
 from motor_sim.reports import ACK_TIMEOUT
 from motor_sim.ros_params import write_node_parameters
 from servo_sim import run_files
@@ -77,7 +77,7 @@ def run_experiment(
     (out / "logs").mkdir()
     for node, values in params.items():
         write_node_parameters(out / "params" / f"{node}.yaml", node, values)
-    modules = {name: MODULES[name] for name in (RECORDER_NODE, *exp.driver_nodes, "motor_sim")}
+    modules = {name: MODULES[name] for name in (RECORDER_NODE, *exp.driver_nodes, nodes.PLANT)}
     bar = Progress(exp.duration, enabled=progress and on_progress is None, label=exp.name)
     started = time.time()
 
@@ -197,7 +197,7 @@ def _has_event(proc: NodeProcess, event: str) -> bool:
 
 def _work_done(procs: dict[str, NodeProcess]) -> bool:
     """The plant finished and the recorder closed its bag (said so, or exited cleanly)."""
-    plant, recorder = procs["motor_sim"], procs[RECORDER_NODE]
+    plant, recorder = procs[nodes.PLANT], procs[RECORDER_NODE]
     return (plant.poll() == 0 or _has_event(plant, run_events.PLANT_FINISHED)) and (
         recorder.poll() == 0 or _has_event(recorder, run_events.RECORDER_FINISHED)
     )
@@ -212,7 +212,7 @@ def _supervise(
     deadline = None if wall_timeout is None else time.monotonic() + wall_timeout
     t0 = time.monotonic()
     order = list(procs)
-    plant = procs["motor_sim"]
+    plant = procs[nodes.PLANT]
     done_at: float | None = None
     plant_done_at: float | None = None
     while True:
@@ -273,7 +273,7 @@ def _stop_finished(proc: NodeProcess) -> dict[str, Any]:
 
 def _failure(procs: dict[str, NodeProcess], name: str, code: int, t0: float) -> str:
     """Who failed, when (wall and sim time) and what the plant did about it."""
-    proc, plant = procs[name], procs["motor_sim"]
+    proc, plant = procs[name], procs[nodes.PLANT]
     sim = _sim_time(plant, "progress")
     text = f"node '{name}' {_describe_exit(code)} {proc.ended - t0:.1f} s into the run" + (
         f" (sim time about {sim:.3f} s)" if sim is not None else ""
@@ -281,7 +281,7 @@ def _failure(procs: dict[str, NodeProcess], name: str, code: int, t0: float) -> 
     reason = proc.last_error_line()
     if reason and code > 0:
         text += f": {reason}"
-    if name != "motor_sim" and name != RECORDER_NODE:
+    if name != nodes.PLANT and name != RECORDER_NODE:
         # Give the watchdog its timeout to put the drive in its safe state, then stop.
         deadline = time.monotonic() + 5.0
         while (
@@ -299,7 +299,7 @@ def _failure(procs: dict[str, NodeProcess], name: str, code: int, t0: float) -> 
 def _stop(procs: dict[str, NodeProcess], drivers: list[str]) -> None:
     """Stop what still runs: the plant and the drivers finish gracefully (SIGTERM: they report
     what they published), then the recorder completes its bag by those reports, else SIGINT."""
-    procs["motor_sim"].stop(first=signal.SIGTERM)
+    procs[nodes.PLANT].stop(first=signal.SIGTERM)
     for name in drivers:
         # They stop by themselves on the plant's final report; a signal while they exit
         # would only cut their shutdown short.

@@ -14,7 +14,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from motor_sim import models
+from motor_sim import models, nodes
 from servo_sim.errors import ServoSimError
 
 RUN_JSON = "run.json"
@@ -162,8 +162,8 @@ def summarize(
         domain_id,
         started,
         wall,
-        plant_end=last("motor_sim", "plant_finished"),
-        recorder_end=last("recorder", "recorder_finished"),
+        plant_end=last(nodes.PLANT, "plant_finished"),
+        recorder_end=last(nodes.RECORDER, "recorder_finished"),
         exit_codes={name: p.poll() for name, p in procs.items()},
         interrupted=interrupted,
         failure=failure,

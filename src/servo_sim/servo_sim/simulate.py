@@ -18,6 +18,7 @@ import numpy as np
 from controllers.base import Measurement
 from controllers.change_policy import GainChanges, ReferenceChanges
 from controllers.registry import make_law
+from motor_sim import nodes
 from motor_sim.change_policy import Changes, VoltageSourceChanges, apply_event
 from motor_sim.events import Event, Schedule
 from motor_sim.plant_changes import PlantChanges
@@ -68,14 +69,14 @@ def simulate(
         for spec, (_, law) in zip(exp.controllers, laws, strict=True)
     }
     if reference is None:
-        voltage = changes["voltage_source"] = VoltageSourceChanges(exp.voltage_profile)
+        voltage = changes[nodes.VOLTAGE_SOURCE] = VoltageSourceChanges(exp.voltage_profile)
     else:
-        references = changes["reference_generator"] = ReferenceChanges(
+        references = changes[nodes.REFERENCE] = ReferenceChanges(
             reference, exp.reference.quantity
         )
-    schedules = {node: Schedule(exp.events_for(node)) for node in ("motor_sim", *exp.driver_nodes)}
+    schedules = {node: Schedule(exp.events_for(node)) for node in (nodes.PLANT, *exp.driver_nodes)}
     tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
-    active = plant_changes.command_source or "voltage_source"
+    active = plant_changes.command_source or nodes.VOLTAGE_SOURCE
     trace = Trace(
         stamp_ns=np.arange(n, dtype=np.int64) * plant.period_ns,
         plant={f: np.empty(n) for f in PLANT_FIELDS},
@@ -88,7 +89,7 @@ def simulate(
         trace.commands[node] = np.empty(n)
         trace.signals[node] = {s: np.empty(n) for s in law.SIGNALS}
     if reference is None:
-        trace.commands["voltage_source"] = np.empty(n)
+        trace.commands[nodes.VOLTAGE_SOURCE] = np.empty(n)
     source = ""
     drivers = exp.driver_nodes
     plant_columns = [trace.plant[f] for f in PLANT_FIELDS]
@@ -105,7 +106,7 @@ def simulate(
             for event in schedules[node].due(ns):
                 trace.events.append((ns, node, event, apply_event(changes[node], event)))
         if reference is None:
-            trace.commands["voltage_source"][k] = voltage.profile(t).value
+            trace.commands[nodes.VOLTAGE_SOURCE][k] = voltage.profile(t).value
         else:
             ref = references.generator(t)
             trace.reference["theta"][k] = ref.theta
@@ -123,8 +124,8 @@ def simulate(
             observe(k, trace)
         if k == steps:
             break
-        for event in schedules["motor_sim"].due(ns):
-            trace.events.append((ns, "motor_sim", event, apply_event(plant_changes, event)))
+        for event in schedules[nodes.PLANT].due(ns):
+            trace.events.append((ns, nodes.PLANT, event, apply_event(plant_changes, event)))
         plant = plant_changes.rebuild(plant)
         active = plant_changes.command_source or active
         load = 0.0

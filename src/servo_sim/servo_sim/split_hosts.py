@@ -12,9 +12,10 @@ from __future__ import annotations
 import subprocess
 from dataclasses import dataclass
 
+from motor_sim import nodes
 from servo_sim.errors import ServoSimError
 
-PLANT_HOST_NODES = ("motor_sim", "recorder")
+PLANT_HOST_NODES = (nodes.PLANT, nodes.RECORDER)
 
 
 class SplitHostsError(ServoSimError, RuntimeError):

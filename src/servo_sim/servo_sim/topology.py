@@ -9,12 +9,12 @@ from pathlib import Path
 from typing import Any
 
 from controllers.registry import default_signals
-from motor_sim import topics
+from motor_sim import nodes, topics
 from motor_sim.events import to_parameter
 from motor_sim.topics import REFERENCE
 from servo_sim.experiment import ControllerSpec, Experiment, yaml_text
 
-RECORDER_NODE = "recorder"
+RECORDER_NODE = nodes.RECORDER
 #: Seconds the recorder waits for missing messages after the last report (a node that died
 #: never reports; the bag is closed after this).
 RECORDER_FINISH_TIMEOUT = 5.0
@@ -23,9 +23,9 @@ REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 
 #: Node -> ``python -m`` arguments that start it.
 MODULES = {
-    "motor_sim": ["motor_sim.ros.plant_node"],
-    "voltage_source": ["motor_sim.ros.voltage_source_node"],
-    "reference_generator": ["controllers.ros.reference_node"],
+    nodes.PLANT: ["motor_sim.ros.plant_node"],
+    nodes.VOLTAGE_SOURCE: ["motor_sim.ros.voltage_source_node"],
+    nodes.REFERENCE: ["controllers.ros.reference_node"],
     "pid_controller": ["controllers.ros.controller_node", "pid"],
     "smc_controller": ["controllers.ros.controller_node", "smc"],
     "arsmc_controller": ["controllers.ros.controller_node", "arsmc"],
@@ -80,37 +80,37 @@ def node_parameters(
     plant["wait_for_clock_subscribers"] = (2 if exp.closed_loop else 1) + observers
     tach_fed = [c for c in exp.controllers if c.gains.get("feedback") == "tach_voltage"]
     plant["wait_for_tach_subscribers"] = 1 + len(tach_fed) + observers
-    nodes: dict[str, dict[str, Any]] = {"motor_sim": plant}
+    params_of: dict[str, dict[str, Any]] = {nodes.PLANT: plant}
     if exp.closed_loop:
         assert exp.reference is not None
-        nodes["reference_generator"] = {
+        params_of[nodes.REFERENCE] = {
             "profile": exp.reference.text,
             "quantity": exp.reference.quantity,
             "duration": exp.duration,
             "wait_for_subscribers": len(exp.controllers) + 1 + observers,
         }
         for spec in exp.controllers:
-            nodes[spec.node] = {**spec.gains, "wait_for_subscribers": 2 + observers}
+            params_of[spec.node] = {**spec.gains, "wait_for_subscribers": 2 + observers}
     else:
-        nodes["voltage_source"] = {
+        params_of[nodes.VOLTAGE_SOURCE] = {
             "profile": yaml_text(exp.voltage_spec),
             "wait_for_subscribers": 2 + observers,
         }
     realtime = exp.plant_settings.timing_mode == "realtime"
-    for node, params in nodes.items():
-        if realtime and node != "motor_sim":
+    for node, params in params_of.items():
+        if realtime and node != nodes.PLANT:
             params["skip_stale_steps"] = True
-        if exp.events_for(node) and node != "motor_sim":
+        if exp.events_for(node) and node != nodes.PLANT:
             params["events"] = to_parameter(exp.events_for(node))
     recorded = recorded_topics(exp, plant_outputs)
     extra = [t for t in recorded if t not in topics.MESSAGE_TYPES]
-    nodes[RECORDER_NODE] = {
+    params_of[RECORDER_NODE] = {
         "output": str(bag),
         "topics": list(recorded),
-        "wait_for": ["motor_sim", *exp.driver_nodes],
+        "wait_for": [nodes.PLANT, *exp.driver_nodes],
         "finish_timeout": RECORDER_FINISH_TIMEOUT,
     }
     if extra:
-        nodes[RECORDER_NODE]["extra_topics"] = extra
-        nodes[RECORDER_NODE]["topic_types"] = [recorded[t] for t in extra]
-    return nodes
+        params_of[RECORDER_NODE]["extra_topics"] = extra
+        params_of[RECORDER_NODE]["topic_types"] = [recorded[t] for t in extra]
+    return params_of

@@ -28,7 +28,7 @@ from controllers.registry import (
     gains_from_parameters,
     law_kind,
 )
-from motor_sim import topics
+from motor_sim import nodes, topics
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
@@ -54,7 +54,7 @@ class ControllerNode(LockstepNode):
     """Adapts a :class:`controllers.base.ControlLaw` to the plant's topics and parameters."""
 
     def __init__(self, kind: str, **kwargs: Any) -> None:
-        super().__init__(f"{kind}_controller", **kwargs)
+        super().__init__(nodes.controller(kind), **kwargs)
         self.kind = kind
         law_cls, _ = law_kind(kind)
         self._gain_names = list(default_gains(kind))
@@ -166,7 +166,7 @@ class ControllerNode(LockstepNode):
 
 def _main(kind: str, args: list[str] | None) -> int:
     return run_node(
-        f"{kind}_controller",
+        nodes.controller(kind),
         lambda: ControllerNode(kind),
         lambda node: node.spin_until_finished(),
         args,

@@ -23,7 +23,7 @@ from trajectory_msgs.msg import JointTrajectoryPoint
 from controllers.change_policy import ReferenceChanges, reference_from_text
 from controllers.errors import USER_ERRORS
 from controllers.reference import QUANTITIES
-from motor_sim import topics
+from motor_sim import nodes, topics
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
@@ -35,7 +35,7 @@ class ReferenceNode(LockstepNode):
     """Publishes the reference of every step on ``/reference``."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("reference_generator", **kwargs)
+        super().__init__(nodes.REFERENCE, **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.declare_parameter(
             "quantity",
@@ -113,7 +113,7 @@ class ReferenceNode(LockstepNode):
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``reference_generator``."""
     return run_node(
-        "reference_generator", ReferenceNode, lambda n: n.spin_until_finished(), args, USER_ERRORS
+        nodes.REFERENCE, ReferenceNode, lambda n: n.spin_until_finished(), args, USER_ERRORS
     )
 
 

@@ -21,14 +21,14 @@ import rclpy
 from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
-from motor_sim import topics
+from motor_sim import nodes, topics
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.ros import backpressure, messages, qos
 from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.parameters import apply_event
+from motor_sim.ros.rclpy_compat import queued
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
-from motor_sim.ros.take import queued
 from motor_sim.step_collector import StepCollector
 
 #: s a skip_stale_steps node waits after the plant's report for the steps still in flight.
@@ -42,7 +42,7 @@ class LockstepNode(Node):
         super().__init__(name, **kwargs)
         self.declare_parameter(
             "plant_node",
-            "motor_sim",
+            nodes.PLANT,
             ParameterDescriptor(
                 description="Plant node whose final report ends this node.", read_only=True
             ),

@@ -14,7 +14,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from motor_sim import run_events, topics
+from motor_sim import nodes, run_events, topics
 from motor_sim.drive import CommandMailbox, Deadlines, PeerGate, Watchdog, wait_for
 from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
@@ -46,7 +46,7 @@ class MotorSimNode(Node):
     """Adapts :class:`motor_sim.plant.Plant` to topics and parameters."""
 
     def __init__(self, **kwargs) -> None:
-        super().__init__("motor_sim", **kwargs)
+        super().__init__(nodes.PLANT, **kwargs)
         self._accepting_runtime_changes = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
         declare_settings(self, SETTINGS)
@@ -356,6 +356,10 @@ class MotorSimNode(Node):
             if remaining > 0.0:
                 executor.spin_once(timeout_sec=min(remaining, 0.1))
                 continue
+            if remaining < -deadlines.period:
+                # Late: take what already arrived (commands, parameter requests) without
+                # waiting, so a loop that cannot keep up does not starve its executor.
+                executor.spin_once(timeout_sec=0.0)
             deadlines.take()
             self.late_steps = deadlines.late_steps
             self._apply_events(self.plant.stamp_ns)
@@ -433,7 +437,7 @@ def _spin(node: MotorSimNode) -> None:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``motor_sim_node``."""
-    return run_node("motor_sim", MotorSimNode, _spin, args)
+    return run_node(nodes.PLANT, MotorSimNode, _spin, args)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from motor_sim.reports import (
     REPORT_MESSAGE,
@@ -19,6 +18,7 @@ from motor_sim.reports import (
     parse_report,
     summed_counts,
 )
+from motor_sim.ros import qos
 
 __all__ = [
     "REPORT_MESSAGE",
@@ -31,14 +31,7 @@ __all__ = [
     "summed_counts",
 ]
 
-#: transient_local so a report published before the recorder matched is still delivered;
-#: keep_last 100: one report per node for runs of up to 100 publishing nodes.
-REPORT_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    history=HistoryPolicy.KEEP_LAST,
-    depth=100,
-)
+REPORT_QOS = qos.REPORT
 
 
 def make_report(node_name: str, counts: Mapping[str, int]) -> DiagnosticStatus:

@@ -11,7 +11,7 @@ from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
-from motor_sim import topics
+from motor_sim import nodes, topics
 from motor_sim.change_policy import VoltageSourceChanges
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import messages
@@ -23,7 +23,7 @@ class VoltageSourceNode(LockstepNode):
     """Publishes ``profile(t)`` on the command topic for every state stamped ``t``."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("voltage_source", **kwargs)
+        super().__init__(nodes.VOLTAGE_SOURCE, **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.declare_parameter(
             "profile",
@@ -64,7 +64,7 @@ class VoltageSourceNode(LockstepNode):
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``voltage_source``."""
     return run_node(
-        "voltage_source", lambda: VoltageSourceNode(), lambda node: node.spin_until_finished(), args
+        nodes.VOLTAGE_SOURCE, VoltageSourceNode, lambda node: node.spin_until_finished(), args
     )
 
 
