@@ -232,23 +232,15 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
 
 
 def test_plant_parameters_at_runtime(start_process, parameter_client) -> None:
-    proc = start_process(
-        [
-            *PLANT,
-            "-p",
-            "timing_mode:=realtime",
-            "-p",
-            "wait_for_subscribers:=0",
-            "-p",
-            "duration:=0.0",
-        ]
-    )
+    # Lockstep with nobody driving it: the plant waits for a command of step 0 and serves its
+    # parameter services meanwhile, with no 1 kHz loop competing for the CPU.
+    proc = start_process([*PLANT, "-p", "wait_for_subscribers:=0", "-p", "duration:=0.0"])
     client = parameter_client("motor_sim")
     assert proc.poll() is None
 
     for name, value in (
         ("period", 0.002),
-        ("timing_mode", "lockstep"),
+        ("timing_mode", "realtime"),
         ("model_file", DC_MOTOR + "x"),
     ):
         ok, reason = client.set(name, value)
