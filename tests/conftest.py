@@ -22,17 +22,65 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import temp_guard
 from process_guard import DEFAULT_DEADLINE, Deadline, descendants, describe, stop_leftovers
 
 DOMAIN_IDS = range(110, 231)
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    config.stash[_PRIVATE_TMP] = temp_guard.isolate()
     config.addinivalue_line(
         "markers",
         f"deadline(seconds): fail the test after this many seconds (default {DEFAULT_DEADLINE:g}), "
         "naming the processes still running",
     )
+
+
+#: Test modules whose tests start ROS nodes or node processes (besides the fixtures below).
+ROS_MODULES = frozenset(
+    {
+        "test_controller_node",
+        "test_faults",
+        "test_hot_swap",
+        "test_node_parameters",
+        "test_param_tool",
+        "test_realtime",
+        "test_recorder",
+        "test_replay",
+        "test_ros_runs",
+        "test_shutdown_hang",
+        "test_split_hosts",
+        "test_stress_runs",
+    }
+)
+#: Fixtures that mean a test talks DDS.
+ROS_FIXTURES = frozenset({"rclpy_context", "start_process", "ros_env"})
+#: Test modules that take long (minutes on two cores) and are not needed for a quick check.
+SLOW_MODULES = frozenset(
+    {
+        "test_bench",
+        "test_closed_loop",
+        "test_colcon",
+        "test_faults",
+        "test_fuzz_files",
+        "test_reproduce",
+        "test_stress_runs",
+    }
+)
+BENCH_MODULES = frozenset({"test_bench"})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark tests ``ros``, ``slow`` and ``bench`` by module and fixtures (see pytest.ini)."""
+    for item in items:
+        module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
+        if module in ROS_MODULES or ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.ros)
+        if module in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+        if module in BENCH_MODULES:
+            item.add_marker(pytest.mark.bench)
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -68,8 +116,26 @@ def _no_leftover_processes(request: pytest.FixtureRequest) -> Iterator[None]:
         pytest.fail(f"{request.node.nodeid} left processes running (killed): {describe(left)}")
 
 
+def pytest_unconfigure(config: pytest.Config) -> None:
+    if _PRIVATE_TMP in config.stash:
+        temp_guard.finish(config.stash[_PRIVATE_TMP])
+
+
+@pytest.fixture(autouse=True)
+def _no_temp_leaks(request: pytest.FixtureRequest) -> Iterator[None]:
+    """Fail a test that leaves files or directories in the temp directory (they are removed)."""
+    private = request.config.stash[_PRIVATE_TMP]
+    before = temp_guard.entries(private)
+    yield
+    left = temp_guard.entries(private) - before
+    if left:
+        temp_guard.remove_entries(private, left)
+        pytest.fail(f"{request.node.nodeid} left in the temp directory (removed): {sorted(left)}")
+
+
 _BEFORE = pytest.StashKey[set]()
 _LONG_LIVED: set[int] = set()
+_PRIVATE_TMP = pytest.StashKey[Path]()
 VENV_BIN = Path(sys.executable).parent
 LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_ros_domains"
 

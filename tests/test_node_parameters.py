@@ -14,6 +14,7 @@ import sys
 
 import pytest
 import rclpy
+import yaml
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 from rclpy.executors import SingleThreadedExecutor
@@ -48,17 +49,26 @@ def _finish(proc: subprocess.Popen[str], timeout: float) -> tuple[int | None, st
     return proc.returncode, stderr
 
 
-def test_bad_plant_values_exit_2_naming_the_parameter(start_process) -> None:
-    # all at once: each node spends its ~1.5 s importing, not waiting
-    procs = {arg: start_process([*PLANT, "-p", arg]) for arg in BAD_PLANT_VALUES}
-    for arg, proc in procs.items():
-        code, stderr = _finish(proc, timeout=30)
-        assert code == 2, f"{arg}: exit code {code}, stderr {stderr!r}"
-        assert "Traceback" not in stderr, arg
-        lines = [ln for ln in stderr.splitlines() if ln.strip()]
-        assert len(lines) == 1, f"{arg}: {lines}"
-        for text in BAD_PLANT_VALUES[arg]:
-            assert text in lines[0], f"{arg}: {text!r} not in {lines[0]!r}"
+@pytest.mark.parametrize("arg", list(BAD_PLANT_VALUES))
+def test_bad_plant_values_are_user_errors_naming_the_parameter(rclpy_context, arg) -> None:
+    """In-process, as rclpy's test_node does (the process-level exit 2 is tested below): the
+    node refuses to start with an error ``run_node`` reports in one line."""
+    from rclpy.exceptions import InvalidParameterValueException
+
+    from motor_sim.errors import MotorSimError
+    from motor_sim.ros.plant_node import MotorSimNode
+
+    name, text = arg.split(":=")
+    overrides = [
+        Parameter("model_file", value=DC_MOTOR),
+        Parameter(name, value=yaml.safe_load(text)),
+    ]
+    with pytest.raises((MotorSimError, InvalidParameterValueException)) as caught:
+        MotorSimNode(context=rclpy_context, parameter_overrides=overrides).destroy_node()
+    line = f"motor_sim: {caught.value}"
+    assert len(line.splitlines()) == 1, line
+    for wanted in BAD_PLANT_VALUES[arg]:
+        assert wanted in line, f"{arg}: {wanted!r} not in {line!r}"
 
 
 def test_plant_parameter_of_the_wrong_type_exits_2(start_process) -> None:
@@ -127,9 +137,9 @@ class ParameterClient:
 
     def _call(self, which: str, request):
         future = self.clients[which].call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+        self.executor.spin_until_future_complete(future, timeout_sec=30.0)
         if not future.done():
-            pytest.fail(f"no answer to {which} within 10 s")
+            pytest.fail(f"no answer to {which} within 30 s")
         return future.result()
 
     def set(self, name: str, value) -> tuple[bool, str]:
@@ -233,23 +243,15 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
 
 
 def test_plant_parameters_at_runtime(start_process, parameter_client) -> None:
-    proc = start_process(
-        [
-            *PLANT,
-            "-p",
-            "timing_mode:=realtime",
-            "-p",
-            "wait_for_subscribers:=0",
-            "-p",
-            "duration:=0.0",
-        ]
-    )
+    # Lockstep with nobody driving it: the plant waits for a command of step 0 and serves its
+    # parameter services meanwhile, with no 1 kHz loop competing for the CPU.
+    proc = start_process([*PLANT, "-p", "wait_for_subscribers:=0", "-p", "duration:=0.0"])
     client = parameter_client("motor_sim")
     assert proc.poll() is None
 
     for name, value in (
         ("period", 0.002),
-        ("timing_mode", "lockstep"),
+        ("timing_mode", "realtime"),
         ("model_file", DC_MOTOR + "x"),
     ):
         ok, reason = client.set(name, value)

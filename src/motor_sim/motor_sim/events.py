@@ -20,12 +20,15 @@ from typing import Any
 
 import yaml
 
+from motor_sim import nodes
+from motor_sim.errors import MotorSimError
+
 KINDS = ("parameter", "reference", "swap", "load_torque")
-PLANT_NODE = "motor_sim"
-REFERENCE_NODE = "reference_generator"
+PLANT_NODE = nodes.PLANT
+REFERENCE_NODE = nodes.REFERENCE
 
 
-class EventError(ValueError):
+class EventError(MotorSimError, ValueError):
     """An event is malformed; the message names its index and key."""
 
 

@@ -18,15 +18,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT, PUBLICATION_REPORT
+from motor_sim.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_report
+from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT
+from servo_sim.errors import ServoSimError
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-# rosbags' readers and type store, rclpy's report parser and the decompressors are imported
-# where a bag is read: the in-process run and `servo-sim --help` use this module's types only.
-REPORT_TOPIC = PUBLICATION_REPORT
-REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
+# rosbags' readers and type store and the decompressors are imported where a bag is read:
+# the in-process run and `servo-sim --help` use this module's types only.
 
 
 @functools.lru_cache(maxsize=1)
@@ -64,7 +64,7 @@ SIGNALS_SUFFIX = "/signals"
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
-class BagError(ValueError):
+class BagError(ServoSimError, ValueError):
     """A path that is no readable bag, or a bag without the expected topics."""
 
 
@@ -335,8 +335,6 @@ def _collect(
     for topic, msgtype in wanted.items():
         items = per_topic[topic]
         if msgtype == REPORT_TYPE:
-            from motor_sim.ros.reports import ReportError, parse_report
-
             if topic != REPORT_TOPIC:
                 continue  # a DiagnosticStatus elsewhere is no publication report
             for _, msg in items:

@@ -1,7 +1,8 @@
 """The ``servo-sim`` command line (``servo-sim -h`` lists the commands).
 
 User errors (a bad file, an existing output, a bad bag) print one line naming the problem and
-exit with code 2; a run that fails exits 1 and says which node failed.
+exit with code 2; a run that fails exits 1 and says which node failed; any other exception is a
+bug and ends with its traceback (exit 1).
 """
 
 from __future__ import annotations
@@ -11,10 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from servo_sim.foxglove_bridge import BridgeError
-from servo_sim.split_hosts import SplitHostsError
-
-USER_ERROR = 2
+from servo_sim.errors import INTERRUPTED, USER_ERROR, USER_ERRORS
 
 
 def _run_all(
@@ -246,23 +244,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``servo-sim``."""
+    """Entry point of ``servo-sim``.
+
+    A user error (:data:`servo_sim.errors.USER_ERRORS`) prints one line and returns 2; a failed
+    run returns its :class:`~servo_sim.run_result.RunError` code; anything else is a bug and
+    propagates with its traceback (exit 1).
+    """
     from servo_sim.run_result import RunError
 
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    # ConfigError, OutputError, BagError, PlantError and BondGraphError are ValueErrors, caught
-    # as such: their modules pull in yaml, numpy, rosbags and sympy, which `--help` does not need.
-    except (ValueError, SplitHostsError, BridgeError) as err:
-        print(f"servo-sim {args.command}: {err}", file=sys.stderr)
-        return USER_ERROR
     except RunError as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return err.exit_code
+    except USER_ERRORS as err:
+        print(f"servo-sim {args.command}: {err}", file=sys.stderr)
+        return USER_ERROR
     except KeyboardInterrupt:
         print(f"servo-sim {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

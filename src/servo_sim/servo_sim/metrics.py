@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from motor_sim import nodes
+
 MetricValue = float | str | None
 
 #: Unit of each quantity that can be analysed.
@@ -148,7 +150,7 @@ def tracking_error(
 
 def voltage_limit(run_info: Mapping[str, Any] | None) -> float | None:
     """The drive's ``voltage_max`` (V) when saturation is enabled, else None (no limit known)."""
-    plant = lookup(run_info, "parameters", "motor_sim")
+    plant = lookup(run_info, "parameters", nodes.PLANT)
     if not isinstance(plant, Mapping):
         return None
     if not bool(plant.get("saturation_enabled", True)):
@@ -475,7 +477,7 @@ def _inertia_metrics(
     return out
 
 
-# Columns of format_table: (metric key, header, format); units in the headers.
+# Columns of format_table: (metric key, header); units in the headers.
 _TABLE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("quantity", "y"),
     ("rise_time", "rise [s]"),

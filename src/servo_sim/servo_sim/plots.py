@@ -20,7 +20,9 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from motor_sim import nodes
 from servo_sim import metrics
+from servo_sim.errors import ServoSimError
 
 Run = tuple[str, Mapping[str, np.ndarray], Mapping[str, Any]]
 
@@ -30,7 +32,7 @@ EVENT_STYLE = {"color": "0.35", "linestyle": ":", "linewidth": 1.0}
 LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
 
 
-class PlotError(ValueError):
+class PlotError(ServoSimError, ValueError):
     """The runs hold none of the columns a plot needs."""
 
 
@@ -110,14 +112,14 @@ SYMBOLS: Mapping[str, str] = {
     "initial_current": "i(0)",
     "period": "Δt",
     "model_file": "model",
-    "equations": "equations",
+    "plant_equations": "equations",
 }
 
 # Parameters that differ between runs without being what the runs compare.
 _IGNORED_KEYS = frozenset(
     {"output", "topics", "wait_for", "wait_for_subscribers", "use_sim_time", "command_source"}
 )
-_IGNORED_NODES = frozenset({"recorder"})
+_IGNORED_NODES = frozenset({nodes.RECORDER})
 
 
 # ----------------------------------------------------------------------------- legend labels

@@ -8,9 +8,8 @@ The log timestamp of each message is *simulation* time: for types whose first fi
 read straight from the CDR bytes, for all others it is the latest ``/clock`` time received.
 
 Finishing: when every node in ``wait_for`` has published its publication report
-(:mod:`motor_sim.ros.reports`) and every recorded topic has at least the reported number of
-messages,
-the bag is closed and one JSON line is printed on stdout::
+(:mod:`motor_sim.reports`) and every recorded topic has at least the reported number of
+messages, the bag is closed and one JSON line is printed on stdout::
 
     {"event": "recorder_finished", "reason": "complete", "complete": true, "counts": {...},
      "missing": {}, "missing_reports": [], "bag": "<output>"}
@@ -43,18 +42,17 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rosbags.interfaces import Nodetype
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.storage_mcap import McapWriter
-from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from motor_sim import run_events
+from motor_sim import nodes, run_events
+from motor_sim.ros import qos
 from motor_sim.ros.executors import spinning
+from motor_sim.ros.rclpy_compat import queued
 from motor_sim.ros.reports import (
     REPORT_QOS,
     REPORT_TOPIC,
@@ -63,8 +61,9 @@ from motor_sim.ros.reports import (
     parse_report,
     summed_counts,
 )
-from motor_sim.ros.take import queued
 from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
+from servo_sim import rosbags_compat
+from servo_sim.errors import USER_ERRORS, ServoSimError
 
 TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
 
@@ -75,11 +74,7 @@ EXTRA_TYPES = {
 }
 
 # Data topics: never drop (reliable, keep-all); volatile because only live data is recorded.
-DATA_QOS = QoSProfile(
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-    history=HistoryPolicy.KEEP_ALL,
-)
+DATA_QOS = qos.RELIABLE_ALL
 
 FLUSH_PERIOD = 0.5  # s of wall time between chunk closes / commits: bounds the loss on SIGKILL
 BATCH_PAUSE = 0.002  # s the loop sleeps after draining a burst, so the next one is larger
@@ -125,17 +120,21 @@ def leading_stamp_ns(
     return _time_ns(getattr(first, "stamp", first))
 
 
+class RecorderConfigError(ServoSimError, ValueError):
+    """A recorder parameter that is missing, malformed or inconsistent (exit 2, nothing written)."""
+
+
 def known_types(extra_topics: list[str], extra_types: list[str]) -> dict[str, str]:
     """Topic -> type table: motor_sim's contract, the recorder's extras, then user additions."""
     if len(extra_topics) != len(extra_types):
-        raise ValueError(
+        raise RecorderConfigError(
             f"extra_topics ({len(extra_topics)}) and topic_types ({len(extra_types)}) "
             "must be parallel arrays of the same length"
         )
     table = {**MESSAGE_TYPES, **EXTRA_TYPES}
     for topic, msgtype in zip(extra_topics, extra_types, strict=True):
         if msgtype not in TYPESTORE.fielddefs:
-            raise ValueError(f"{topic}: type {msgtype!r} is not in the Jazzy typestore")
+            raise RecorderConfigError(f"{topic}: type {msgtype!r} is not in the Jazzy typestore")
         table[topic] = msgtype
     return table
 
@@ -150,7 +149,7 @@ class Recorder(Node):
     """Records the configured topics into one bag; see the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("recorder", **kwargs)
+        super().__init__(nodes.RECORDER, **kwargs)
         params = self._declare_parameters()
         output = Path(params["output"])
         topics = list(params["topics"])
@@ -160,20 +159,20 @@ class Recorder(Node):
         table = known_types(list(params["extra_topics"]), list(params["topic_types"]))
 
         if not str(output) or str(output) == ".":
-            raise ValueError("parameter 'output' (bag directory to create) is required")
+            raise RecorderConfigError("parameter 'output' (bag directory to create) is required")
         if output.exists():
-            raise ValueError(f"output {output} exists already; refusing to overwrite it")
+            raise RecorderConfigError(f"output {output} exists already; refusing to overwrite it")
         if storage not in ("mcap", "sqlite3"):
-            raise ValueError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
+            raise RecorderConfigError(f"storage must be 'mcap' or 'sqlite3', got {storage!r}")
         if unknown := [t for t in topics if t not in table]:
-            raise ValueError(
+            raise RecorderConfigError(
                 f"unknown topics {unknown}: add them with extra_topics/topic_types "
                 f"(known: {sorted(table)})"
             )
         if REPORT_TOPIC not in topics:
             topics.append(REPORT_TOPIC)
         if len(set(topics)) != len(topics):
-            raise ValueError(f"topics lists a topic twice: {topics}")
+            raise RecorderConfigError(f"topics lists a topic twice: {topics}")
 
         self.output = output
         self.counts = dict.fromkeys(topics, 0)
@@ -341,13 +340,7 @@ class Recorder(Node):
 
     def _flush(self) -> None:
         """Push what was recorded so far to the OS, so a SIGKILL loses at most FLUSH_PERIOD."""
-        storage = self._writer.storage
-        if isinstance(storage, McapWriter):
-            if storage.chunk.msgs:
-                storage.close_chunk()
-            storage.bio.flush()
-        elif isinstance(storage, Sqlite3Writer):
-            storage.conn.commit()
+        rosbags_compat.flush(self._writer)
 
     def close(self, reason: str) -> dict[str, Any]:
         """Close the bag (idempotent) and return the summary that main prints."""
@@ -386,7 +379,7 @@ def main(args: list[str] | None = None) -> int:
     try:
         try:
             recorder = Recorder()
-        except (ValueError, ParameterException) as err:
+        except (*USER_ERRORS, ParameterException) as err:
             print(f"recorder: {err}", file=sys.stderr)
             return EXIT_BAD_PARAMETERS
         # The EventsExecutor stops delivering raw keep-all samples here once about 5000 are
@@ -394,7 +387,7 @@ def main(args: list[str] | None = None) -> int:
         try:
             with spinning(recorder, "single") as executor:
                 # spin_once in a loop rather than spin_until_future_complete, whose per-call
-                # bookkeeping grew the recorder's memory by ~290 bytes per message (1e6 soak).
+                # bookkeeping grew the recorder's memory with every message (the 1e6 soak).
                 while rclpy.ok(context=recorder.context) and not recorder.done.done():
                     executor.spin_once(timeout_sec=0.1)
                     if recorder.drain():

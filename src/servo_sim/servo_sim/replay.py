@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from servo_sim.errors import ServoSimError
 from servo_sim.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
@@ -42,7 +43,7 @@ STALL_TIMEOUT = 30.0  # s without an acknowledgement before a full writer histor
 STALLED = 1
 
 
-class ReplayError(Exception):
+class ReplayError(ServoSimError):
     """A user error: printed as one line, exit code 2."""
 
 
@@ -309,17 +310,12 @@ def message_class(msgtype: str, topic: str = "") -> type:
 
 def qos_for(topic: str) -> Any:
     """Reliable, keep-all, volatile; the publication report keeps its transient_local QoS."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
+    from motor_sim.ros.qos import RELIABLE_ALL
     from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC
 
     if topic == REPORT_TOPIC:
         return REPORT_QOS
-    return QoSProfile(
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-        history=HistoryPolicy.KEEP_ALL,
-    )
+    return RELIABLE_ALL
 
 
 def _messages(source: Path, topics: dict[str, str]) -> Iterator[tuple[str, int, bytes]]:

@@ -13,7 +13,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from motor_sim import models
+from motor_sim import models, nodes
+from servo_sim.errors import ServoSimError
 
 RUN_JSON = "run.json"
 _VERSIONED = (
@@ -29,7 +30,7 @@ _VERSIONED = (
 )
 
 
-class OutputError(ValueError):
+class OutputError(ServoSimError, ValueError):
     """The output directory cannot be used; the message says why and what to do."""
 
 
@@ -154,8 +155,8 @@ def summarize(
         domain_id,
         started,
         wall,
-        plant_end=last("motor_sim", "plant_finished"),
-        recorder_end=last("recorder", "recorder_finished"),
+        plant_end=last(nodes.PLANT, "plant_finished"),
+        recorder_end=last(nodes.RECORDER, "recorder_finished"),
         exit_codes={name: p.poll() for name, p in procs.items()},
         interrupted=interrupted,
         failure=failure,

@@ -6,8 +6,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from servo_sim.errors import ServoSimError
 
-class RunError(RuntimeError):
+
+class RunError(ServoSimError, RuntimeError):
     """A run could not complete; the message says which node failed and when."""
 
     def __init__(self, message: str, exit_code: int = 1) -> None:

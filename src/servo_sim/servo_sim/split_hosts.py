@@ -12,10 +12,13 @@ from __future__ import annotations
 import subprocess
 from dataclasses import dataclass
 
-PLANT_HOST_NODES = ("motor_sim", "recorder")
+from motor_sim import nodes
+from servo_sim.errors import ServoSimError
+
+PLANT_HOST_NODES = (nodes.PLANT, nodes.RECORDER)
 
 
-class SplitHostsError(RuntimeError):
+class SplitHostsError(ServoSimError, RuntimeError):
     """The namespaces could not be set up (not root, no ``ip``, namespaces not permitted)."""
 
 

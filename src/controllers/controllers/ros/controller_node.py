@@ -16,7 +16,9 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
-from controllers.base import GainError, Measurement, Reference
+from controllers.base import Measurement, Reference
+from controllers.change_policy import GainChanges
+from controllers.errors import USER_ERRORS, ControllerConfigError
 from controllers.registry import (
     GAIN_RANGES,
     SIGNAL_NAMES,
@@ -26,7 +28,7 @@ from controllers.registry import (
     gains_from_parameters,
     law_kind,
 )
-from motor_sim import topics
+from motor_sim import nodes, topics
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
@@ -52,7 +54,7 @@ class ControllerNode(LockstepNode):
     """Adapts a :class:`controllers.base.ControlLaw` to the plant's topics and parameters."""
 
     def __init__(self, kind: str, **kwargs: Any) -> None:
-        super().__init__(f"{kind}_controller", **kwargs)
+        super().__init__(nodes.controller(kind), **kwargs)
         self.kind = kind
         law_cls, _ = law_kind(kind)
         self._gain_names = list(default_gains(kind))
@@ -83,10 +85,12 @@ class ControllerNode(LockstepNode):
         )
         self._declared = True
         self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
+        self.changes = GainChanges(kind, self.law, self._gain_values())
         wanted = set(self.get_parameter("signals").value)
         unknown = wanted - {SIGNAL_NAMES[s] for s in law_cls.SIGNALS}
         if unknown:
-            raise ValueError(f"signals: unknown signal {sorted(unknown)[0]!r} for {kind}")
+            unknown_name = sorted(unknown)[0]
+            raise ControllerConfigError(f"signals: unknown signal {unknown_name!r} for {kind}")
         self._signals = [(s, SIGNAL_NAMES[s]) for s in law_cls.SIGNALS if SIGNAL_NAMES[s] in wanted]
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()
@@ -130,23 +134,12 @@ class ControllerNode(LockstepNode):
         return {p.name: p.value for p in self.get_parameters(self._gain_names)}
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
-        """Validate the gains as a whole; on success they apply from the next step."""
+        """Validate the gains as a whole (:mod:`controllers.change_policy`); on success they
+        apply from the next step."""
         if not self._declared:
             return SetParametersResult(successful=True)
-        proposed = self._gain_values()
-        for p in params:
-            if p.name in ("signals", "signal_topics", "plant_node", "wait_for_subscribers"):
-                return SetParametersResult(successful=False, reason=f"{p.name}: read-only")
-            if p.name in proposed:
-                proposed[p.name] = p.value
-        try:
-            gains = gains_from_parameters(self.kind, proposed)
-            if getattr(gains, "feedback", None) != getattr(self.law.gains, "feedback", None):
-                raise GainError("feedback: cannot change during a run")
-            self.law.set_gains(gains)
-        except (GainError, TypeError, ValueError) as err:
-            return SetParametersResult(successful=False, reason=str(err))
-        return SetParametersResult(successful=True)
+        reason = self.changes.set({p.name: p.value for p in params})
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         theta, omega = inputs["state"]
@@ -173,10 +166,11 @@ class ControllerNode(LockstepNode):
 
 def _main(kind: str, args: list[str] | None) -> int:
     return run_node(
-        f"{kind}_controller",
+        nodes.controller(kind),
         lambda: ControllerNode(kind),
         lambda node: node.spin_until_finished(),
         args,
+        USER_ERRORS,
     )
 
 

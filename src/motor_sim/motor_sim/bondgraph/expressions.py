@@ -1,4 +1,5 @@
-"""Safe parsing of the small sympy expressions that model files contain."""
+"""Restricted parsing of the small sympy expressions that model files contain (``eval`` with
+restricted globals: not a sandbox, so model files are trusted input)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ from collections.abc import Mapping
 
 import sympy as sp
 from sympy.parsing.sympy_parser import parse_expr
+
+from motor_sim.errors import MotorSimError
 
 # Names an expression may use besides its own symbols; nothing else of sympy is reachable.
 _FUNCTIONS: dict[str, object] = {
@@ -31,7 +34,7 @@ _PARSER_NAMES: dict[str, object] = {
 }
 
 
-class ExpressionError(ValueError):
+class ExpressionError(MotorSimError, ValueError):
     """An expression text that does not parse or uses names it may not use."""
 
 

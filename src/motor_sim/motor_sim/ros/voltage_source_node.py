@@ -11,8 +11,9 @@ from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
-from motor_sim import topics
-from motor_sim.profiles import ProfileError, parse_profile_text
+from motor_sim import nodes, topics
+from motor_sim.change_policy import VoltageSourceChanges
+from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import messages
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
@@ -22,7 +23,7 @@ class VoltageSourceNode(LockstepNode):
     """Publishes ``profile(t)`` on the command topic for every state stamped ``t``."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__("voltage_source", **kwargs)
+        super().__init__(nodes.VOLTAGE_SOURCE, **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.declare_parameter(
             "profile",
@@ -31,7 +32,9 @@ class VoltageSourceNode(LockstepNode):
                 description="Terminal voltage profile in V, YAML (e.g. {type: step, final: 6.0})."
             ),
         )
-        self.profile = parse_profile_text("profile", self.get_parameter("profile").value)
+        self.changes = VoltageSourceChanges(
+            parse_profile_text("profile", self.get_parameter("profile").value)
+        )
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
@@ -44,29 +47,24 @@ class VoltageSourceNode(LockstepNode):
         )
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
-        """Accept a new profile only if it parses; it applies from the next step."""
-        parsed = {}
-        for p in params:
-            if p.name == "profile":
-                try:
-                    parsed[p.name] = parse_profile_text(p.name, p.value)
-                except ProfileError as err:
-                    return SetParametersResult(successful=False, reason=str(err))
-        if "profile" in parsed and hasattr(self, "profile"):
-            self.profile = parsed["profile"] or self.profile
-        return SetParametersResult(successful=True)
+        """A new profile must parse and not be empty (:mod:`motor_sim.change_policy`); it applies
+        from the next step."""
+        if not hasattr(self, "changes"):
+            return SetParametersResult(successful=True)  # the declaration: parsed just after
+        reason = self.changes.set({p.name: p.value for p in params})
+        return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
         t = stamp_ns * 1e-9
         messages.set_stamp(self._command.header.stamp, stamp_ns)
-        self._command.vector.x = self.profile(t).value
+        self._command.vector.x = self.changes.profile(t).value
         self.publish(topics.VOLTAGE_COMMAND, self._command)
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``voltage_source``."""
     return run_node(
-        "voltage_source", lambda: VoltageSourceNode(), lambda node: node.spin_until_finished(), args
+        nodes.VOLTAGE_SOURCE, VoltageSourceNode, lambda node: node.spin_until_finished(), args
     )
 
 
