@@ -136,11 +136,16 @@ class ParameterClient:
                 pytest.fail(f"{node_name}: {name} parameter service not available within 20 s")
 
     def _call(self, which: str, request):
-        future = self.clients[which].call_async(request)
-        self.executor.spin_until_future_complete(future, timeout_sec=30.0)
-        if not future.done():
-            pytest.fail(f"no answer to {which} within 30 s")
-        return future.result()
+        # A response sent before the server matched this client's response reader is lost
+        # (volatile), which happens when discovery is slow on a loaded machine: ask again.
+        # Every request here is idempotent.
+        for _ in range(3):
+            future = self.clients[which].call_async(request)
+            self.executor.spin_until_future_complete(future, timeout_sec=10.0)
+            if future.done():
+                return future.result()
+            self.clients[which].remove_pending_request(future)
+        pytest.fail(f"no answer to {which} in 3 tries of 10 s")
 
     def set(self, name: str, value) -> tuple[bool, str]:
         """Set one parameter; (successful, reason)."""
