@@ -42,7 +42,9 @@ ROS_MODULES = frozenset(
     {
         "test_controller_node",
         "test_faults",
+        "test_foxglove_bridge",
         "test_hot_swap",
+        "test_lab",
         "test_node_parameters",
         "test_param_tool",
         "test_realtime",
@@ -64,6 +66,7 @@ SLOW_MODULES = frozenset(
         "test_colcon",
         "test_faults",
         "test_fuzz_files",
+        "test_lab",
         "test_reproduce",
         "test_stress_runs",
     }
