@@ -237,11 +237,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from servo_sim import bench_cli, param_tool, replay
     from servo_sim.lab import server as lab_server
+    from servo_sim.study import cli as study_cli
 
     param_tool.add_subparser(sub)
     lab_server.add_subparser(sub)
     replay.add_subparser(sub)
     bench_cli.add_subparser(sub)
+    study_cli.add_subparsers(sub)
     return parser
 
 

@@ -42,6 +42,7 @@ TOP_LEVEL_KEYS = (
     "active",
     "sweep",
     "events",
+    "criteria",
 )
 PLANT_NODE = "motor_sim"
 CONTROLLER_KEYS = ("type", "gains", "design")

@@ -1,0 +1,154 @@
+"""A chunk of a study: sets ``start .. start + n`` run as one vectorised batch, one row each.
+
+:func:`run_chunk` is the worker function every executor runs (a process of the local pool or a
+Dask worker): plain numpy/pyarrow, no rclpy import on this path. It returns an Arrow table with
+the fixed :func:`schema`, so chunks of any size concatenate to the same bytes.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from controllers.base import GainError
+from motor_sim.plant import PlantError
+from servo_sim.batch import BatchError, simulate_batch, variant
+from servo_sim.experiment import Experiment, load_experiments
+from servo_sim.metrics import METRIC_UNITS
+from servo_sim.study.criteria import LABEL_METRICS, Criterion, judge
+from servo_sim.study.sets import set_experiment, set_metrics
+from servo_sim.study.spec import Parameter
+
+#: Per-set columns besides the parameters and the metrics.
+COUNT_COLUMNS = ("rejected_commands", "clamped_commands")
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """What a worker needs: the experiment file (same path on every worker), its overrides, the
+    varied parameters, the sets' values and the criteria."""
+
+    experiment: str
+    overrides: tuple[tuple[str, Any], ...]
+    params: tuple[Parameter, ...]
+    start: int
+    values: dict[str, np.ndarray]
+    criteria: tuple[Criterion, ...]
+
+    @property
+    def size(self) -> int:
+        """Number of sets in the chunk."""
+        return len(next(iter(self.values.values())))
+
+
+def metric_columns() -> list[tuple[str, pa.DataType]]:
+    """Metric name -> Arrow type: strings for the labels, float64 for the rest."""
+    return [(k, pa.string() if k in LABEL_METRICS else pa.float64()) for k in METRIC_UNITS]
+
+
+def schema(keys: Sequence[str]) -> pa.Schema:
+    """The results schema: set_id, one float64 column per varied key, metrics, counts, verdict."""
+    fields = [pa.field("set_id", pa.int64(), nullable=False)]
+    fields += [pa.field(k, pa.float64()) for k in keys]
+    fields += [pa.field(k, t) for k, t in metric_columns()]
+    fields += [pa.field(k, pa.int64()) for k in COUNT_COLUMNS]
+    fields += [
+        pa.field("passed", pa.bool_()),
+        pa.field("failed", pa.string()),
+        pa.field("error", pa.string()),
+    ]
+    return pa.schema(fields)
+
+
+@functools.lru_cache(maxsize=4)
+def _base(path: str, mtime_ns: int, overrides: tuple[tuple[str, Any], ...]) -> Experiment:
+    return load_experiments(path, dict(overrides))[0]
+
+
+def base_experiment(path: str, overrides: tuple[tuple[str, Any], ...] = ()) -> Experiment:
+    """The study's experiment, loaded once per worker process (keyed by the file's mtime)."""
+    return _base(path, os.stat(path).st_mtime_ns, overrides)
+
+
+def run_chunk(task: ChunkTask) -> pa.Table:
+    """Run the chunk's valid sets as one batch and return one row per set, in set order."""
+    base = base_experiment(task.experiment, task.overrides)
+    n = task.size
+    exps: list[Experiment | None] = []
+    errors: list[str | None] = []
+    for j in range(n):
+        values = {k: float(v[j]) for k, v in task.values.items()}
+        try:
+            exps.append(set_experiment(base, task.params, values))
+            errors.append(None)
+        except (GainError, PlantError, ValueError, TypeError) as err:
+            exps.append(None)
+            errors.append(str(err))
+    valid = [j for j in range(n) if exps[j] is not None]
+    # A batch of one set sums its products in another order than a batch of several (numpy's
+    # einsum path for one column); running a lone set twice keeps results independent of the
+    # chunking.
+    run = [exps[j] for j in valid]
+    batch = simulate_batch(run if len(run) != 1 else run * 2) if run else None
+    rows: dict[str, list[Any]] = {f.name: [] for f in schema(list(task.values))}
+    metric_names = [k for k, _ in metric_columns()]
+    position = {j: b for b, j in enumerate(valid)}
+    for j in range(n):
+        rows["set_id"].append(task.start + j)
+        for k, v in task.values.items():
+            rows[k].append(float(v[j]))
+        if exps[j] is None:
+            for k in (*metric_names, *COUNT_COLUMNS, "failed"):
+                rows[k].append(None)
+            rows["passed"].append(False)
+            rows["error"].append(errors[j])
+            continue
+        b = position[j]
+        metrics = set_metrics(batch, b, exps[j])
+        for k in metric_names:
+            rows[k].append(metrics.get(k))
+        rows["rejected_commands"].append(int(batch.rejected_commands[b]))
+        rows["clamped_commands"].append(int(batch.clamped_commands[b]))
+        passed, failed = judge(task.criteria, metrics)
+        rows["passed"].append(passed)
+        rows["failed"].append(failed)
+        rows["error"].append(None)
+    return pa.table(rows, schema=schema(list(task.values)))
+
+
+def check_runnable(task: ChunkTask) -> None:
+    """Run the first set of a study for a few steps, so a spec the batch refuses (Coulomb
+    friction, a second controller) fails before any worker starts; raises BatchError."""
+    base = base_experiment(task.experiment, task.overrides)
+    values = {k: float(v[0]) for k, v in task.values.items()}
+    exp = set_experiment(base, task.params, values)
+    short = min(exp.duration, 5 * exp.plant_settings.period)
+    simulate_batch([variant(exp, plant={"duration": short})] * 2)
+
+
+def chunk_bounds(n_sets: int, chunk_size: int) -> list[tuple[int, int]]:
+    """(start, stop) of every chunk."""
+    return [(s, min(s + chunk_size, n_sets)) for s in range(0, n_sets, chunk_size)]
+
+
+def default_chunk_size(steps: int) -> int:
+    """Sets per chunk so a chunk's traces stay near 128 MB (17 float64 rows per set and step)."""
+    return int(np.clip(1_000_000 // (steps + 1), 2, 1000))
+
+
+__all__ = [
+    "BatchError",
+    "ChunkTask",
+    "base_experiment",
+    "check_runnable",
+    "chunk_bounds",
+    "default_chunk_size",
+    "run_chunk",
+    "schema",
+]

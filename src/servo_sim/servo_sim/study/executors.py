@@ -1,0 +1,87 @@
+"""Where chunks run: this machine's cores (a process pool) or a Dask cluster, one interface.
+
+Both are ``concurrent.futures.Executor`` s (Dask's client hands out one), so the study loop is
+the same code for either. Pool workers are *spawned* (a fresh interpreter that imports only the
+chunk worker: no rclpy, no inherited ROS state) and ignore SIGINT, so Ctrl-C reaches only the
+study loop, which then keeps the chunks already running.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import re
+import signal
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from servo_sim.study.spec import StudyError
+
+_ADDRESS = re.compile(r"^tcp://[^\s:/]+:\d{1,5}$")
+#: Seconds to wait for a Dask scheduler to answer before giving up.
+CONNECT_TIMEOUT = 10.0
+
+
+@dataclass(frozen=True)
+class Where:
+    """What ran the chunks (recorded in study.json)."""
+
+    kind: str
+    workers: int
+    address: str | None = None
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def default_workers() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+@contextmanager
+def local(workers: int | None = None) -> Iterator[tuple[Executor, Where]]:
+    """A pool of ``workers`` spawned processes (default: one per core)."""
+    n = workers or default_workers()
+    if n < 1:
+        raise StudyError(f"--workers: expected >= 1, got {n}")
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint
+    )
+    try:
+        yield pool, Where("local processes", n)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextmanager
+def dask(address: str) -> Iterator[tuple[Executor, Where]]:
+    """The Dask cluster whose scheduler listens at ``tcp://HOST:PORT``."""
+    if not _ADDRESS.match(address):
+        raise StudyError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+    except (OSError, TimeoutError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise StudyError(f"--scheduler {address}: unreachable ({reason})") from None
+    try:
+        workers = len(client.scheduler_info().get("workers", {}))
+        if workers == 0:
+            raise StudyError(f"--scheduler {address}: the cluster has no workers")
+        yield client.get_executor(pure=False), Where("dask", workers, address)
+    finally:
+        client.close()
+
+
+def executor(scheduler: str | None, workers: int | None):
+    """The executor context of the command line's ``--scheduler`` / ``--workers``."""
+    if scheduler:
+        if workers:
+            raise StudyError("--workers is for the local pool; a Dask cluster has its own workers")
+        return dask(scheduler)
+    return local(workers)

@@ -1,0 +1,92 @@
+"""One set of a study: its experiment, and its metrics from a batch trace as a recorded run's.
+
+:func:`set_experiment` is what the batch runs and what ``--replay-set`` runs alone, so a replayed
+set is the same experiment. :func:`set_table` is the table ``servo_sim.export.build_table``
+makes from that set's bag, so :func:`set_metrics` equals ``servo-sim metrics`` of the replay.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from controllers.motor_design import MotorParameterError, voltage_referred_model
+from controllers.registry import default_signals
+from servo_sim.batch import BatchTrace, variant
+from servo_sim.experiment import Experiment
+from servo_sim.export import CONTROLLER_SIGNALS
+from servo_sim.metrics import compute_metrics
+from servo_sim.study.spec import Parameter
+
+_EXPORTED = {name for name, _ in CONTROLLER_SIGNALS}
+
+
+def set_experiment(
+    base: Experiment, params: Sequence[Parameter], values: Mapping[str, float]
+) -> Experiment:
+    """``base`` with one set's values; raises GainError/PlantError for invalid ones.
+
+    The controller keeps the gains designed for the nominal plant (a robustness study asks how
+    that design copes); only the *true* voltage-referred inertia, which the J_hat error is
+    measured against, follows the set's plant.
+    """
+    by_kind: dict[str, dict[str, float]] = {"model": {}, "plant": {}, "gains": {}}
+    for p in params:
+        by_kind[p.kind][p.name] = float(values[p.key])
+    exp = variant(
+        base,
+        gains=by_kind["gains"] or None,
+        model=by_kind["model"] or None,
+        plant=by_kind["plant"] or None,
+    )
+    spec = exp.controllers[0]
+    design = (base.raw.get("controllers") or [{}])[0].get("design") or {}
+    if design.get("voltage_referred") and by_kind["model"]:
+        try:
+            true = voltage_referred_model(exp.plant_settings.model_values).inertia
+        except MotorParameterError:
+            true = None
+        exp = dataclasses.replace(exp, controllers=(dataclasses.replace(spec, true_inertia=true),))
+    return exp
+
+
+def run_info(exp: Experiment) -> dict[str, Any]:
+    """The parts of run.json the metrics read."""
+    return {
+        "parameters": {"motor_sim": dict(exp.plant_params)},
+        "controller": exp.controller_info(),
+        "model_values": dict(exp.plant_settings.model_values),
+    }
+
+
+def set_table(batch: BatchTrace, i: int, kind: str) -> dict[str, np.ndarray]:
+    """Set ``i`` as the per-step table of its recorded run (``build_table`` of its bag)."""
+    n = len(batch.stamp_ns)
+    table: dict[str, np.ndarray] = {"t": batch.stamp_ns / 1e9}
+    for name in ("theta", "omega", "current", "tach_voltage"):
+        values = batch.plant[name][i]
+        if name in ("theta", "omega") or np.isfinite(values).any():
+            table[name] = values
+    # /motor/voltage of step k+1 is the voltage held from step k on (build_table's shift).
+    table["voltage"] = np.append(batch.plant["voltage"][i][1:], np.nan)
+    if batch.load_torque is not None:
+        table["load_torque"] = np.append(batch.load_torque, batch.load_torque[-1:])
+    table["theta_ref"] = batch.reference["theta"]
+    table["omega_ref"] = batch.reference["omega"]
+    table["accel_ref"] = batch.reference["accel"]
+    table["voltage_command"] = batch.command[i]
+    table["controller"] = np.full(n, batch.node, dtype=object)
+    for signal, name in default_signals(kind).items():
+        if name in _EXPORTED:
+            values = batch.signals[signal][i]
+            if np.isfinite(values).any():
+                table[name] = values
+    return table
+
+
+def set_metrics(batch: BatchTrace, i: int, exp: Experiment) -> dict[str, Any]:
+    """The metrics of set ``i`` (``servo_sim.metrics.compute_metrics`` of its table)."""
+    return compute_metrics(set_table(batch, i, exp.controllers[0].kind), run_info(exp))
