@@ -21,7 +21,7 @@ from servo_sim.study.spec import StudyError
 
 _ADDRESS = re.compile(r"^tcp://[^\s:/]+:\d{1,5}$")
 #: Seconds to wait for a Dask scheduler to answer before giving up.
-CONNECT_TIMEOUT = 10.0
+CONNECT_TIMEOUT = 5.0
 
 
 @dataclass(frozen=True)

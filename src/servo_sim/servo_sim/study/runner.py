@@ -158,64 +158,49 @@ def run_chunk_with_rss(task: ChunkTask):
 
 
 def run_study(req: StudyRequest) -> StudyResult:
-    """Run (or resume) a study into ``req.out``."""
+    """Run (or resume) a study into ``req.out``.
+
+    Everything that can be refused (the spec, the batch's structure, the scheduler) is checked
+    before the directory is created or touched.
+    """
     out = req.out
     record = store.prepare(out, req.resume, req.overwrite) if req.resume else None
     plan = _plan(req, record)
     _, spec, _ = plan["_objects"]
     tasks = _tasks(plan)
     check_runnable(tasks[0])  # the batch's refusals (friction, structure) before any worker
-    if not req.resume:
-        store.prepare(out, False, req.overwrite)
     table_schema = schema(spec.keys)
     done = store.done_chunks(out, len(tasks), table_schema) if req.resume else set()
     if req.resume and (out / store.RESULTS).is_file() and not (out / store.CHUNKS).is_dir():
         done = set(range(len(tasks)))
+    todo = [i for i in range(len(tasks)) if i not in done]
     record_out = {k: v for k, v in plan.items() if not k.startswith("_")}
     record_out.update(record or {})
     record_out.update(status="running", versions=versions())
-    store.write_record(out, record_out)
-    todo = [i for i in range(len(tasks)) if i not in done]
-    started = time.perf_counter()
-    interrupted = False
     workers: dict[str, float] = dict(record_out.get("worker_peak_rss_mb", {}))
-    bar = tqdm(
-        total=spec.samples,
-        initial=sum(tasks[i].size for i in done),
-        unit="set",
-        disable=not req.progress,
-        file=sys.stderr,
-        dynamic_ncols=True,
-    )
-    computed = 0
+    started = time.perf_counter()
+    computed, interrupted = 0, False
     if todo:
         with executor(req.scheduler, req.workers) as (pool, where):
+            if not req.resume:
+                store.prepare(out, False, req.overwrite)
             record_out["executor"] = {
                 "kind": where.kind,
                 "workers": where.workers,
                 "address": where.address,
             }
             store.write_record(out, record_out)
-            futures: dict[Future, int] = {
-                pool.submit(run_chunk_with_rss, tasks[i]): i for i in todo
-            }
-            pending = set(futures)
-            try:
-                while pending:
-                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        computed += _keep(out, f, futures[f], workers)
-                        bar.update(tasks[futures[f]].size)
-            except KeyboardInterrupt:
-                interrupted = True
-                running = [f for f in pending if not f.cancel()]
-                try:
-                    for f in running:  # already running: wait for them and keep them
-                        if not f.cancelled():
-                            computed += _keep(out, f, futures[f], workers)
-                except KeyboardInterrupt:
-                    pass
-    bar.close()
+            started = time.perf_counter()
+            bar = tqdm(
+                total=spec.samples,
+                initial=sum(tasks[i].size for i in done),
+                unit="set",
+                disable=not req.progress,
+                file=sys.stderr,
+                dynamic_ncols=True,
+            )
+            computed, interrupted = _collect(out, pool, tasks, todo, workers, bar)
+            bar.close()
     wall = time.perf_counter() - started
     record_out["worker_peak_rss_mb"] = workers
     passed = None
@@ -227,18 +212,46 @@ def run_study(req: StudyRequest) -> StudyResult:
         results = store.read_results(out)
         passed = int(np.count_nonzero(results.column("passed").to_numpy(zero_copy_only=False)))
         record_out.update(status="complete", passed=passed)
+    rate = (
+        sum(tasks[i].size for i in todo) / wall if todo and wall > 0 and not interrupted else None
+    )
     record_out.setdefault("runs", []).append(
         {
             "computed_chunks": computed,
             "wall_time": wall,
             "interrupted": interrupted,
-            "sets_per_s": (
-                sum(tasks[i].size for i in todo) / wall if wall > 0 and not interrupted else None
-            ),
+            "sets_per_s": rate,
         }
     )
     store.write_record(out, record_out)
     return StudyResult(out, spec.samples, len(tasks), computed, wall, interrupted, passed)
+
+
+def _collect(out: Path, pool, tasks, todo, workers, bar) -> tuple[int, bool]:
+    """Submit the missing chunks and keep each as it finishes; (chunks kept, interrupted).
+
+    On Ctrl-C the chunks not yet started are cancelled and the running ones are waited for and
+    kept (a second Ctrl-C abandons them).
+    """
+    futures: dict[Future, int] = {pool.submit(run_chunk_with_rss, tasks[i]): i for i in todo}
+    pending = set(futures)
+    computed = 0
+    try:
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                computed += _keep(out, f, futures[f], workers)
+                bar.update(tasks[futures[f]].size)
+    except KeyboardInterrupt:
+        running = [f for f in pending if not f.cancel()]
+        try:
+            for f in running:
+                if not f.cancelled():
+                    computed += _keep(out, f, futures[f], workers)
+        except KeyboardInterrupt:
+            pass
+        return computed, True
+    return computed, False
 
 
 def _keep(out: Path, future: Future, index: int, workers: dict[str, float]) -> int:

@@ -17,11 +17,21 @@ from controllers.motor_design import MotorParameterError, voltage_referred_model
 from controllers.registry import default_signals
 from servo_sim.batch import BatchTrace, variant
 from servo_sim.experiment import Experiment
-from servo_sim.export import CONTROLLER_SIGNALS
 from servo_sim.metrics import compute_metrics
 from servo_sim.study.spec import Parameter
 
-_EXPORTED = {name for name, _ in CONTROLLER_SIGNALS}
+#: The names of ``servo_sim.export.CONTROLLER_SIGNALS`` (export reads bags, whose message types
+#: import rclpy; the worker path must not, so the names are repeated here and a test keeps them
+#: equal).
+EXPORTED_SIGNALS = (
+    "error",
+    "error_rate",
+    "sliding_surface",
+    "inertia_estimate",
+    "u_a",
+    "u_s1",
+    "u_s2",
+)
 
 
 def set_experiment(
@@ -80,7 +90,7 @@ def set_table(batch: BatchTrace, i: int, kind: str) -> dict[str, np.ndarray]:
     table["voltage_command"] = batch.command[i]
     table["controller"] = np.full(n, batch.node, dtype=object)
     for signal, name in default_signals(kind).items():
-        if name in _EXPORTED:
+        if name in EXPORTED_SIGNALS:
             values = batch.signals[signal][i]
             if np.isfinite(values).any():
                 table[name] = values

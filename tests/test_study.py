@@ -1,0 +1,188 @@
+"""Studies: the same results file for any chunking, worker count and executor; resume; errors."""
+
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from study_probe import modules_after_a_chunk
+
+from servo_sim import cli, paths
+from servo_sim.export import CONTROLLER_SIGNALS
+from servo_sim.runs import load_run, run_metrics
+from servo_sim.study import executors, store
+from servo_sim.study.chunks import ChunkTask, base_experiment
+from servo_sim.study.loopback import loopback_cluster
+from servo_sim.study.runner import StudyRequest, run_study
+from servo_sim.study.sets import EXPORTED_SIGNALS
+from servo_sim.study.spec import draw_values, parse_spec
+
+ARSMC = paths.config_dir() / "experiments" / "arsmc_motor.yaml"
+MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=normal(50,10)")
+N = 7
+
+
+def _study(out: Path, **kw) -> Path:
+    req = StudyRequest(
+        experiment=ARSMC,
+        out=out,
+        monte_carlo=MC,
+        samples=N,
+        seed=11,
+        duration=0.05,
+        criteria=("iae<=0.008845",),
+        progress=False,
+        **kw,
+    )
+    result = run_study(req)
+    assert not result.interrupted and result.n_sets == N
+    return out / store.RESULTS
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The study on two local workers in chunks of 3."""
+    return _study(tmp_path_factory.mktemp("ref") / "study", chunk_size=3, workers=2)
+
+
+def test_rows_are_the_sets_and_the_criteria(reference):
+    table = pq.read_table(reference)
+    assert table.column("set_id").to_pylist() == list(range(N))
+    base = base_experiment(str(ARSMC), (("duration", 0.05),))
+    values = draw_values(parse_spec(base, monte_carlo=MC, samples=N, seed=11))
+    for key, drawn in values.items():
+        np.testing.assert_array_equal(table.column(key).to_numpy(), drawn)
+    iae = table.column("iae").to_numpy()
+    assert np.all(np.isfinite(iae)) and iae.min() < 0.008845 < iae.max()  # both verdicts occur
+    assert table.column("passed").to_pylist() == [bool(v <= 0.008845) for v in iae]
+
+
+def test_one_worker_and_chunks_of_one_give_the_same_bytes(reference, tmp_path):
+    again = _study(tmp_path / "study", chunk_size=1, workers=1)
+    assert again.read_bytes() == reference.read_bytes()
+
+
+def test_loopback_dask_cluster_gives_the_same_bytes(reference, tmp_path):
+    with loopback_cluster(tmp_path / "cluster", workers=2) as address:
+        assert address.startswith("tcp://127.0.0.1:")
+        on_dask = _study(tmp_path / "study", chunk_size=2, scheduler=address)
+    assert on_dask.read_bytes() == reference.read_bytes()
+    record = store.read_record(tmp_path / "study")
+    assert record["executor"] == {"kind": "dask", "workers": 2, "address": address}
+
+
+def test_row_metrics_equal_the_replayed_runs_metrics(reference, capsys):
+    study = reference.parent
+    row = pq.read_table(reference).slice(4, 1).to_pylist()[0]
+    assert cli.main(["sweep", str(study), "--replay-set", "4"]) == 0
+    assert "set 4" in capsys.readouterr().out
+    metrics = run_metrics(load_run(study / "replays" / "set-4"))
+    for key, value in metrics.items():
+        if isinstance(value, float):
+            assert math.isclose(row[key], value, rel_tol=1e-8, abs_tol=1e-10), key
+        else:
+            assert row[key] == value, key
+
+
+def test_worker_path_does_not_import_rclpy():
+    base = base_experiment(str(ARSMC), (("duration", 0.01),))
+    spec = parse_spec(base, monte_carlo=MC, samples=2, seed=1)
+    task = ChunkTask(str(ARSMC), (("duration", 0.01),), spec.parameters, 0, draw_values(spec), ())
+    with executors.local(1) as (pool, _):
+        loaded = pool.submit(modules_after_a_chunk, task).result(timeout=300)
+    assert "servo_sim" in loaded and "numpy" in loaded
+    assert "rclpy" not in loaded
+
+
+def test_worker_signal_names_are_the_exported_ones():
+    assert tuple(name for name, _ in CONTROLLER_SIGNALS) == EXPORTED_SIGNALS
+
+
+def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
+    args = [
+        sys.executable,
+        "-m",
+        "servo_sim.cli",
+        "sweep",
+        str(ARSMC),
+        "--monte-carlo",
+        MC[0],
+        "--samples",
+        "30",
+        "--duration",
+        "1.0",
+        "--chunk-size",
+        "1",
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
+    whole = tmp_path / "whole"
+    subprocess.run([*args, "--out", str(whole)], check=True, timeout=600)
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([*args, "--out", str(cut)], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not list((cut / store.CHUNKS).glob("chunk-*.parquet")):
+        assert proc.poll() is None and time.monotonic() < deadline, "no chunk was ever written"
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, f"the study finished before the interrupt reached it: {err}"
+    assert "--resume continues" in err and "Traceback" not in err
+    kept = len(list((cut / store.CHUNKS).glob("chunk-*.parquet")))
+    assert 1 <= kept < 30 and not (cut / store.RESULTS).exists()
+    assert store.read_record(cut)["status"] == "interrupted"
+    subprocess.run([*args[:4], str(cut), "--resume", "--no-progress"], check=True, timeout=600)
+    record = store.read_record(cut)
+    assert record["status"] == "complete" and record["runs"][-1]["computed_chunks"] == 30 - kept
+    assert (cut / store.RESULTS).read_bytes() == (whole / store.RESULTS).read_bytes()
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (
+            ["--monte-carlo", "plant.model.nope=uniform(0,1)", "--samples", "3"],
+            "plant.model.nope: unknown model value",
+        ),
+        (["--grid", "controllers.0.gains.k_s=10:50:0"], "empty range"),
+        (["--grid", "controllers.0.gains.k_s=10:10:3"], "empty range"),
+        (
+            ["--monte-carlo", "controllers.0.gains.k=beta(1,2)", "--samples", "3"],
+            "unknown distribution 'beta'",
+        ),
+        (["--monte-carlo", "controllers.0.gains.k=uniform(2,1)", "--samples", "3"], "A < B"),
+        (["--monte-carlo", "controllers.0.gains.k=normal(1,-1)", "--samples", "3"], "SIGMA > 0"),
+        (["--grid", "plant.period=0.001:0.002:2"], "the same for every set"),
+        (["--grid", "plant.model.load_coulomb_friction=0.01:0.02:2"], "Coulomb friction"),
+        (["--grid", "controllers.0.gains.k=1:2:2", "--criterion", "iae<0.1"], "--criterion"),
+        (
+            ["--grid", "controllers.0.gains.k=1:2:2", "--scheduler", "tcp://127.0.0.1:{port}"],
+            "unreachable",
+        ),
+    ],
+)
+def test_bad_specs_give_one_line_and_exit_2(tmp_path, capsys, monkeypatch, options, message):
+    monkeypatch.setattr(executors, "CONNECT_TIMEOUT", 1.0)
+    options = [o.replace("{port}", str(_closed_port())) for o in options]
+    out = tmp_path / "study"
+    code = cli.main(["sweep", str(ARSMC), "--duration", "0.01", "--out", str(out), *options])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("servo-sim sweep: ") and err.count("\n") == 1, err
+    assert message in err
+    assert not out.exists()
