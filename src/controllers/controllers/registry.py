@@ -11,6 +11,7 @@ from typing import Any
 
 from controllers.arsmc import Arsmc, ArsmcGains
 from controllers.base import ControlLaw, GainError, Gains
+from controllers.lti import Lti, LtiGains
 from controllers.pid import Pid, PidGains
 from controllers.smc import Smc, SmcGains
 
@@ -18,6 +19,7 @@ LAWS: dict[str, tuple[type[ControlLaw], type[Gains]]] = {
     "pid": (Pid, PidGains),
     "smc": (Smc, SmcGains),
     "arsmc": (Arsmc, ArsmcGains),
+    "lti": (Lti, LtiGains),
 }
 
 #: Gains whose ``None`` ("choose automatically") is written as 0.0 in ROS parameters.

@@ -29,6 +29,7 @@ MODULES = {
     "pid_controller": ["controllers.ros.controller_node", "pid"],
     "smc_controller": ["controllers.ros.controller_node", "smc"],
     "arsmc_controller": ["controllers.ros.controller_node", "arsmc"],
+    "lti_controller": ["controllers.ros.controller_node", "lti"],
     RECORDER_NODE: ["servo_sim.recorder_node"],
 }
 

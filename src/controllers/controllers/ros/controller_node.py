@@ -195,5 +195,10 @@ def arsmc_main(args: list[str] | None = None) -> int:
     return _main("arsmc", args)
 
 
+def lti_main(args: list[str] | None = None) -> int:
+    """Entry point of ``lti_controller`` (a python-control LTI controller, controllers.lti)."""
+    return _main("lti", args)
+
+
 if __name__ == "__main__":
     sys.exit(_main(sys.argv[1], [sys.argv[0], *sys.argv[2:]]))
