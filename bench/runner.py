@@ -26,13 +26,15 @@ from bench import (
     realtime,
     recorder,
     scaling,
+    study_scaling,
 )
 from bench.common import BENCH_DIR, ROOT, Row, Section, machine
 
-SECTIONS = (end_to_end, offline, batch_sweep, lockstep, realtime, recorder, scaling, nonlinear)
+SECTIONS = (end_to_end, offline, batch_sweep, lockstep, realtime, recorder, scaling, nonlinear,
+            study_scaling)
 KEYS = {"end_to_end": "end_to_end", "offline": "offline", "nonlinear": "nonlinear",
         "batch_sweep": "batch", "lockstep": "lockstep", "realtime": "realtime",
-        "recorder": "recorder", "scaling": "scaling"}  # fmt: skip
+        "recorder": "recorder", "scaling": "scaling", "study_scaling": "study"}  # fmt: skip
 COLUMNS = ("scenario", "this project", "alternative", "ratio", "accuracy")
 
 
@@ -156,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", default="",
                         help="comma-separated section keys to re-run; the others are read from "
                              "the existing results.json (end_to_end,offline,nonlinear,batch,"
-                             "lockstep,realtime,recorder,scaling)")  # fmt: skip
+                             "lockstep,realtime,recorder,scaling,study)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.out:
         out_md, out_json = Path(args.out) / "BENCHMARKS.md", Path(args.out) / "results.json"

@@ -1,4 +1,4 @@
-"""python-control interop: the exported plant equals the plant, runs convert, LTI controllers run."""
+"""python-control interop: the exported plant is the plant, runs convert, LTI controllers run."""
 
 from __future__ import annotations
 

@@ -1,0 +1,134 @@
+"""Section 8: ``servo-sim sweep`` studies on 1 and 2 local workers and a loopback Dask cluster.
+
+An ARSMC Monte-Carlo over the true load inertia and k_s (0.1 s of the real motor, 100 steps per
+set), N = 1e3, 1e4, 1e5 sets, against the single-core batch: the same chunks run one after the
+other in this process with no executor. Every study's results.parquet is compared byte for byte
+with the default executor's. Per-chunk overhead is the intercept of a linear fit of chunk time
+over chunk size; memory is each worker's peak RSS as study.json records it.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.common import EXPERIMENTS, Row, Section, fmt_time
+from servo_sim.study import store
+from servo_sim.study.chunks import ChunkTask, base_experiment, run_chunk
+from servo_sim.study.loopback import loopback_cluster
+from servo_sim.study.runner import StudyRequest, run_study
+from servo_sim.study.spec import draw_values, parse_spec
+
+EXPERIMENT = EXPERIMENTS / "arsmc_motor.yaml"
+DURATION = 0.1
+MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=uniform(30,70)")
+CHUNK = 250
+
+
+def _request(out: Path, n: int, **kw) -> StudyRequest:
+    return StudyRequest(experiment=EXPERIMENT, out=out, monte_carlo=MC, samples=n, seed=1,
+                        duration=DURATION, chunk_size=CHUNK, progress=False, **kw)  # fmt: skip
+
+
+def _tasks(n: int, chunk: int) -> list[ChunkTask]:
+    overrides = (("duration", DURATION),)
+    base = base_experiment(str(EXPERIMENT), overrides)
+    spec = parse_spec(base, monte_carlo=MC, samples=n, seed=1)
+    values = draw_values(spec)
+    return [ChunkTask(str(EXPERIMENT), overrides, spec.parameters, s,
+                      {k: v[s : s + chunk] for k, v in values.items()}, ())
+            for s in range(0, n, chunk)]  # fmt: skip
+
+
+def _single_core(n: int) -> float:
+    """Sets/s of the chunks run one after the other in this process (no executor)."""
+    tasks = _tasks(n, CHUNK)
+    t0 = time.perf_counter()
+    for task in tasks:
+        run_chunk(task)
+    return n / (time.perf_counter() - t0)
+
+
+def _chunk_overhead() -> dict[str, float]:
+    """Linear fit of one chunk's time over its size: intercept = fixed cost per chunk."""
+    sizes = [10, 100, 400]
+    times = []
+    for size in sizes:
+        task = _tasks(size, size)[0]
+        run_chunk(task)  # warm caches
+        t0 = time.perf_counter()
+        run_chunk(task)
+        times.append(time.perf_counter() - t0)
+    slope, intercept = np.polyfit(sizes, times, 1)
+    return {"sizes": sizes, "times": times, "per_set": float(slope), "per_chunk": float(intercept)}
+
+
+def _study(out: Path, n: int, **kw) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    result = run_study(_request(out, n, **kw))
+    wall = time.perf_counter() - t0
+    record = store.read_record(out)
+    rss = list(record.get("worker_peak_rss_mb", {}).values())
+    return {"wall": wall, "sets_per_s": n / wall, "chunks": result.chunks,
+            "worker_peak_rss_mb": rss, "bytes": (out / store.RESULTS).read_bytes()}  # fmt: skip
+
+
+def run(quick: bool) -> Section:
+    sec = Section("study", "8. Studies: servo-sim sweep on 1 and 2 workers and a Dask cluster")
+    sizes = [100, 500] if quick else [1000, 10000, 100000]
+    raw: dict[str, Any] = {"duration": DURATION, "chunk_size": CHUNK, "monte_carlo": list(MC)}
+    raw["chunk_overhead"] = _chunk_overhead()
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        with loopback_cluster(root / "cluster", workers=2) as address:
+            for n in sizes:
+                single = _single_core(n)
+                one = _study(root / f"w1-{n}", n, workers=1)
+                two = _study(root / f"w2-{n}", n, workers=2)
+                dask = _study(root / f"dask-{n}", n, scheduler=address)
+                identical = one["bytes"] == two["bytes"] == dask["bytes"]
+                entry = {
+                    "single_core_sets_per_s": single,
+                    "identical_parquet": identical,
+                    **{f"{k}_{name}": v for name, r in (("w1", one), ("w2", two), ("dask", dask))
+                       for k, v in r.items() if k != "bytes"},
+                }  # fmt: skip
+                entry["speedup_w2_over_w1"] = two["sets_per_s"] / one["sets_per_s"]
+                entry["efficiency_w2"] = entry["speedup_w2_over_w1"] / 2
+                entry["speedup_dask_over_w1"] = dask["sets_per_s"] / one["sets_per_s"]
+                raw[str(n)] = entry
+                rss = max(one["worker_peak_rss_mb"] + two["worker_peak_rss_mb"])
+                sec.rows.append(Row(
+                    f"N = {n}: 1 / 2 local workers / Dask (scheduler + 2 workers)",
+                    f"{one['sets_per_s']:.0f} / {two['sets_per_s']:.0f} / "
+                    f"{dask['sets_per_s']:.0f} sets/s",
+                    f"single-core batch {single:.0f} sets/s",
+                    f"2 workers {entry['speedup_w2_over_w1']:.2f}x 1 worker (efficiency "
+                    f"{entry['efficiency_w2']:.0%}), Dask {entry['speedup_dask_over_w1']:.2f}x",
+                    f"Parquet identical: {identical}; worker peak RSS {rss:.0f} MB",
+                ))  # fmt: skip
+    sec.raw = raw
+    ov = raw["chunk_overhead"]
+    sec.notes.append(
+        f"ARSMC on the real motor, {DURATION:g} s ({int(DURATION * 1000)} steps) per set, true "
+        f"load inertia and k_s drawn uniformly, chunks of {CHUNK} sets. Rates are sets over the "
+        "wall time of run_study, including the workers' start (spawned processes import numpy, "
+        "scipy, python-control: a few seconds, which dominates at N = 1e3). The single-core "
+        "batch runs the same chunks in the benchmark's process without an executor."
+    )
+    sec.notes.append(
+        f"Per chunk: {fmt_time(ov['per_chunk'])} fixed cost plus {fmt_time(ov['per_set'])} per "
+        f"set (linear fit over chunk sizes {ov['sizes']}); a set's cost is mostly its own "
+        "plant set-up (model values validated, equations derived, initial state solved) and its "
+        "metrics, not the stepping, so the rate hardly depends on the chunk size above ~100."
+    )
+    sec.notes.append(
+        "Memory: a worker holds one chunk's traces at a time (17 float64 rows per set and step), "
+        "so its peak RSS depends on the chunk size and duration, not on N; the driver holds "
+        "the parameter values (8 bytes per set and key) and one row per finished set."
+    )
+    return sec
