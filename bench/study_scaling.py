@@ -9,6 +9,7 @@ over chunk size; memory is each worker's peak RSS as study.json records it.
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -27,6 +28,7 @@ EXPERIMENT = EXPERIMENTS / "arsmc_motor.yaml"
 DURATION = 0.1
 MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=uniform(30,70)")
 CHUNK = 250
+SIZES_VARIABLE = "SERVO_SIM_BENCH_STUDY_SIZES"
 
 
 def _request(out: Path, n: int, **kw) -> StudyRequest:
@@ -54,15 +56,18 @@ def _single_core(n: int) -> float:
 
 
 def _chunk_overhead() -> dict[str, float]:
-    """Linear fit of one chunk's time over its size: intercept = fixed cost per chunk."""
-    sizes = [10, 100, 400]
+    """Linear fit of one chunk's time (median of 3) over its size: intercept = cost per chunk."""
+    sizes = [2, 50, 250, 500]
     times = []
     for size in sizes:
         task = _tasks(size, size)[0]
         run_chunk(task)  # warm caches
-        t0 = time.perf_counter()
-        run_chunk(task)
-        times.append(time.perf_counter() - t0)
+        samples = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            run_chunk(task)
+            samples.append(time.perf_counter() - t0)
+        times.append(float(np.median(samples)))
     slope, intercept = np.polyfit(sizes, times, 1)
     return {"sizes": sizes, "times": times, "per_set": float(slope), "per_chunk": float(intercept)}
 
@@ -73,13 +78,24 @@ def _study(out: Path, n: int, **kw) -> dict[str, Any]:
     wall = time.perf_counter() - t0
     record = store.read_record(out)
     rss = list(record.get("worker_peak_rss_mb", {}).values())
-    return {"wall": wall, "sets_per_s": n / wall, "chunks": result.chunks,
-            "worker_peak_rss_mb": rss, "bytes": (out / store.RESULTS).read_bytes()}  # fmt: skip
+    done = record["runs"][-1]["chunks_done_at"]
+    workers = record["executor"]["workers"]
+    # Steady rate: the sets of the chunks after each worker's first, over the time they took.
+    steady = None
+    if len(done) > workers:
+        sets = sum(size for _, size in done[workers:])
+        steady = sets / (done[-1][0] - done[workers - 1][0])
+    return {"wall": wall, "sets_per_s": n / wall, "steady_sets_per_s": steady,
+            "first_chunks_s": done[workers - 1][0] if len(done) >= workers else None,
+            "chunks": result.chunks, "worker_peak_rss_mb": rss,
+            "bytes": (out / store.RESULTS).read_bytes()}  # fmt: skip
 
 
 def run(quick: bool) -> Section:
     sec = Section("study", "8. Studies: servo-sim sweep on 1 and 2 workers and a Dask cluster")
     sizes = [100, 500] if quick else [1000, 10000, 100000]
+    if os.environ.get(SIZES_VARIABLE):  # e.g. "1000,10000" on a machine too loaded for 1e5
+        sizes = [int(v) for v in os.environ[SIZES_VARIABLE].split(",")]
     raw: dict[str, Any] = {"duration": DURATION, "chunk_size": CHUNK, "monte_carlo": list(MC)}
     raw["chunk_overhead"] = _chunk_overhead()
     with tempfile.TemporaryDirectory() as tmp:
@@ -100,15 +116,26 @@ def run(quick: bool) -> Section:
                 entry["speedup_w2_over_w1"] = two["sets_per_s"] / one["sets_per_s"]
                 entry["efficiency_w2"] = entry["speedup_w2_over_w1"] / 2
                 entry["speedup_dask_over_w1"] = dask["sets_per_s"] / one["sets_per_s"]
+                if one["steady_sets_per_s"] and two["steady_sets_per_s"]:
+                    entry["steady_speedup_w2_over_w1"] = (
+                        two["steady_sets_per_s"] / one["steady_sets_per_s"]
+                    )
                 raw[str(n)] = entry
                 rss = max(one["worker_peak_rss_mb"] + two["worker_peak_rss_mb"])
+                def steady(r):
+                    v = r["steady_sets_per_s"]
+                    return f"{v:.0f}" if v else "-"
+
                 sec.rows.append(Row(
                     f"N = {n}: 1 / 2 local workers / Dask (scheduler + 2 workers)",
                     f"{one['sets_per_s']:.0f} / {two['sets_per_s']:.0f} / "
-                    f"{dask['sets_per_s']:.0f} sets/s",
+                    f"{dask['sets_per_s']:.0f} sets/s (after start-up: {steady(one)} / "
+                    f"{steady(two)} / {steady(dask)})",
                     f"single-core batch {single:.0f} sets/s",
                     f"2 workers {entry['speedup_w2_over_w1']:.2f}x 1 worker (efficiency "
-                    f"{entry['efficiency_w2']:.0%}), Dask {entry['speedup_dask_over_w1']:.2f}x",
+                    f"{entry['efficiency_w2']:.0%}; after start-up "
+                    f"{entry.get('steady_speedup_w2_over_w1', float('nan')):.2f}x), Dask "
+                    f"{entry['speedup_dask_over_w1']:.2f}x",
                     f"Parquet identical: {identical}; worker peak RSS {rss:.0f} MB",
                 ))  # fmt: skip
     sec.raw = raw
@@ -117,7 +144,9 @@ def run(quick: bool) -> Section:
         f"ARSMC on the real motor, {DURATION:g} s ({int(DURATION * 1000)} steps) per set, true "
         f"load inertia and k_s drawn uniformly, chunks of {CHUNK} sets. Rates are sets over the "
         "wall time of run_study, including the workers' start (spawned processes import numpy, "
-        "scipy, python-control: a few seconds, which dominates at N = 1e3). The single-core "
+        "scipy, python-control: a few seconds, which dominates at N = 1e3); 'after start-up' "
+        "counts the sets of the chunks after each worker's first over the time they took "
+        "(study.json's chunks_done_at). The single-core "
         "batch runs the same chunks in the benchmark's process without an executor."
     )
     sec.notes.append(

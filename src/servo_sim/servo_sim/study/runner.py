@@ -180,6 +180,7 @@ def run_study(req: StudyRequest) -> StudyResult:
     workers: dict[str, float] = dict(record_out.get("worker_peak_rss_mb", {}))
     started = time.perf_counter()
     computed, interrupted = 0, False
+    done_at: list[tuple[float, int]] = []
     if todo:
         with executor(req.scheduler, req.workers) as (pool, where):
             if not req.resume:
@@ -199,7 +200,7 @@ def run_study(req: StudyRequest) -> StudyResult:
                 file=sys.stderr,
                 dynamic_ncols=True,
             )
-            computed, interrupted = _collect(out, pool, tasks, todo, workers, bar)
+            computed, interrupted = _collect(out, pool, tasks, todo, workers, bar, done_at)
             bar.close()
     wall = time.perf_counter() - started
     record_out["worker_peak_rss_mb"] = workers
@@ -221,13 +222,14 @@ def run_study(req: StudyRequest) -> StudyResult:
             "wall_time": wall,
             "interrupted": interrupted,
             "sets_per_s": rate,
+            "chunks_done_at": done_at,
         }
     )
     store.write_record(out, record_out)
     return StudyResult(out, spec.samples, len(tasks), computed, wall, interrupted, passed)
 
 
-def _collect(out: Path, pool, tasks, todo, workers, bar) -> tuple[int, bool]:
+def _collect(out: Path, pool, tasks, todo, workers, bar, done_at) -> tuple[int, bool]:
     """Submit the missing chunks and keep each as it finishes; (chunks kept, interrupted).
 
     On Ctrl-C the chunks not yet started are cancelled and the running ones are waited for and
@@ -236,12 +238,14 @@ def _collect(out: Path, pool, tasks, todo, workers, bar) -> tuple[int, bool]:
     futures: dict[Future, int] = {pool.submit(run_chunk_with_rss, tasks[i]): i for i in todo}
     pending = set(futures)
     computed = 0
+    t0 = time.perf_counter()
     try:
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in finished:
                 computed += _keep(out, f, futures[f], workers)
                 bar.update(tasks[futures[f]].size)
+                done_at.append((time.perf_counter() - t0, tasks[futures[f]].size))
     except KeyboardInterrupt:
         running = [f for f in pending if not f.cancel()]
         try:
