@@ -31,6 +31,7 @@ def time_response(
         inputs=np.vstack([np.asarray(table[c], dtype=float) for c in inputs]) if inputs else None,
         output_labels=list(outputs),
         input_labels=list(inputs) or None,
+        issiso=len(outputs) == 1 and len(inputs) == 1,
         title=run.name,
         sysname=run.name,
     )
