@@ -93,7 +93,7 @@ def _study(out: Path, n: int, **kw) -> dict[str, Any]:
 
 def run(quick: bool) -> Section:
     sec = Section("study", "8. Studies: servo-sim sweep on 1 and 2 workers and a Dask cluster")
-    sizes = [100, 500] if quick else [1000, 10000, 100000]
+    sizes = [40] if quick else [1000, 10000, 100000]
     if os.environ.get(SIZES_VARIABLE):  # e.g. "1000,10000" on a machine too loaded for 1e5
         sizes = [int(v) for v in os.environ[SIZES_VARIABLE].split(",")]
     raw: dict[str, Any] = {"duration": DURATION, "chunk_size": CHUNK, "monte_carlo": list(MC)}

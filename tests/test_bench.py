@@ -6,7 +6,7 @@ import json
 
 from servo_sim import bench_cli
 
-SECTIONS = ("## 0.", "## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "## 7.")
+SECTIONS = ("## 0.", "## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "## 7.", "## 8.")
 
 
 def test_quick_suite_writes_all_sections(tmp_path):
