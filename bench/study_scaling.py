@@ -56,18 +56,19 @@ def _single_core(n: int) -> float:
 
 
 def _chunk_overhead() -> dict[str, float]:
-    """Linear fit of one chunk's time (median of 3) over its size: intercept = cost per chunk."""
-    sizes = [2, 50, 250, 500]
+    """Linear fit of one chunk's time (best of 5: the machine is shared) over its size: the
+    intercept is the cost per chunk."""
+    sizes = [2, 25, 100, 250]
     times = []
     for size in sizes:
         task = _tasks(size, size)[0]
         run_chunk(task)  # warm caches
         samples = []
-        for _ in range(3):
+        for _ in range(5):
             t0 = time.perf_counter()
             run_chunk(task)
             samples.append(time.perf_counter() - t0)
-        times.append(float(np.median(samples)))
+        times.append(min(samples))
     slope, intercept = np.polyfit(sizes, times, 1)
     return {"sizes": sizes, "times": times, "per_set": float(slope), "per_chunk": float(intercept)}
 

@@ -7,6 +7,7 @@ on other hosts, with the project installed and the experiment files at the same 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -30,6 +31,8 @@ def loopback_cluster(workdir: Path, workers: int = 2) -> Iterator[str]:
     scheduler_file = workdir / "scheduler.json"
     common = ["--no-dashboard"]
     procs: list[subprocess.Popen] = []
+    # Dask's scratch space (locks, spilled data) in workdir, not in the system temp directory.
+    env = {**os.environ, "DASK_TEMPORARY_DIRECTORY": str(workdir / "scratch")}
     log = (workdir / "cluster.log").open("w")
     try:
         procs.append(
@@ -46,6 +49,7 @@ def loopback_cluster(workdir: Path, workers: int = 2) -> Iterator[str]:
                     *common,
                 ],
                 stdout=log,
+                env=env,
                 stderr=subprocess.STDOUT,
             )
         )
@@ -73,6 +77,7 @@ def loopback_cluster(workdir: Path, workers: int = 2) -> Iterator[str]:
                         *common,
                     ],
                     stdout=log,
+                    env=env,
                     stderr=subprocess.STDOUT,
                 )
             )
