@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import math
 import signal
 import socket
@@ -186,3 +187,54 @@ def test_bad_specs_give_one_line_and_exit_2(tmp_path, capsys, monkeypatch, optio
     assert err.startswith("servo-sim sweep: ") and err.count("\n") == 1, err
     assert message in err
     assert not out.exists()
+
+
+def test_study_plot_of_monte_carlo_and_grid(reference, tmp_path, capsys):
+    study = reference.parent
+    assert cli.main(["study-plot", str(study), "--out", str(tmp_path / "mc"), "--worst", "3"]) == 0
+    names = sorted(p.name for p in (tmp_path / "mc").iterdir())
+    assert names == [
+        "hist_iae.png",
+        "scatter_iae_controllers.0.gains.k_s.png",
+        "scatter_iae_plant.model.load_inertia.png",
+        "worst_cases.csv",
+    ]
+    rows = list(csv.DictReader((tmp_path / "mc" / "worst_cases.csv").open()))
+    iae = pq.read_table(reference).column("iae").to_numpy()
+    assert [float(r["iae"]) for r in rows] == sorted(iae, reverse=True)[:3]
+    assert rows[0]["replay"] == f"servo-sim sweep {study} --replay-set {int(np.argmax(iae))}"
+    grid = tmp_path / "grid"
+    code = cli.main(
+        [
+            "sweep",
+            str(ARSMC),
+            "--duration",
+            "0.05",
+            "--out",
+            str(grid),
+            "--workers",
+            "1",
+            "--grid",
+            "controllers.0.gains.k_s=30:70:3",
+            "--grid",
+            "controllers.0.gains.k=5,15",
+            "--criterion",
+            "iae<=0.008845",
+            "--no-progress",
+        ]
+    )
+    assert code == 0
+    table = pq.read_table(grid / store.RESULTS)
+    assert table.column("controllers.0.gains.k_s").to_pylist() == [
+        30.0,
+        30.0,
+        50.0,
+        50.0,
+        70.0,
+        70.0,
+    ]
+    assert table.column("controllers.0.gains.k").to_pylist() == [5.0, 15.0] * 3
+    capsys.readouterr()
+    assert cli.main(["study-plot", str(grid), "--metric", "chattering"]) == 0
+    assert (grid / "plots" / "map_chattering.png").stat().st_size > 0
+    assert "map_chattering.png" in capsys.readouterr().out
