@@ -9,7 +9,9 @@ over chunk size; memory is each worker's peak RSS as study.json records it.
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -17,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.common import EXPERIMENTS, Row, Section, fmt_time
+from bench.common import BENCH_DIR, EXPERIMENTS, Row, Section, fmt_time
 from servo_sim.study import store
 from servo_sim.study.chunks import ChunkTask, base_experiment, run_chunk
 from servo_sim.study.loopback import loopback_cluster
@@ -29,6 +31,8 @@ DURATION = 0.1
 MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=uniform(30,70)")
 CHUNK = 250
 SIZES_VARIABLE = "SERVO_SIM_BENCH_STUDY_SIZES"
+ALL_VARIABLE = "SERVO_SIM_BENCH_STUDY_ALL"
+CONFIGS = ("w1", "w2", "dask")
 
 
 def _request(out: Path, n: int, **kw) -> StudyRequest:
@@ -92,53 +96,90 @@ def _study(out: Path, n: int, **kw) -> dict[str, Any]:
             "bytes": (out / store.RESULTS).read_bytes()}  # fmt: skip
 
 
+def _fmt(value: float | None, spec: str = ".0f") -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _row(n: int, e: dict[str, Any]) -> Row:
+    """A table row from one N's raw entry (configurations not measured at this N are '-')."""
+    rate = {c: e.get(f"sets_per_s_{c}") for c in CONFIGS}
+    steady = {c: e.get(f"steady_sets_per_s_{c}") for c in CONFIGS}
+    rss = [v for c in CONFIGS for v in e.get(f"worker_peak_rss_mb_{c}", [])]
+    ratio = []
+    if e.get("speedup_w2_over_w1") is not None:
+        ratio.append(f"2 workers {e['speedup_w2_over_w1']:.2f}x 1 worker (efficiency "
+                     f"{e['efficiency_w2']:.0%}; after start-up "
+                     f"{_fmt(e.get('steady_speedup_w2_over_w1'), '.2f')}x)")  # fmt: skip
+    if e.get("single_core_sets_per_s") and rate["w2"]:
+        ratio.append(f"2 workers after start-up {_fmt(steady['w2'])} vs single-core "
+                     f"{e['single_core_sets_per_s']:.0f}")  # fmt: skip
+    if rate["dask"] and rate["w2"]:
+        ratio.append(f"Dask {rate['dask'] / rate['w2']:.2f}x 2 local workers")
+    return Row(
+        f"N = {n}: 1 / 2 local workers / Dask (scheduler + 2 workers)"
+        + (f" [{e['measured_at']}]" if e.get("measured_at") else ""),
+        " / ".join(_fmt(rate[c]) for c in CONFIGS) + " sets/s (after start-up: "
+        + " / ".join(_fmt(steady[c]) for c in CONFIGS) + ")",
+        f"single-core batch {_fmt(e.get('single_core_sets_per_s'))} sets/s",
+        "; ".join(ratio) or "-",
+        f"Parquet identical across executors: {e['identical_parquet']}; worker peak RSS "
+        f"{max(rss):.0f} MB" if rss else "-",
+    )
+
+
+def _previous() -> dict[str, Any]:
+    """Raw entries of an earlier run of this section with the same study (to keep sizes not
+    re-run, e.g. when only N = 1e5 is re-measured)."""
+    path = BENCH_DIR / "results.json"
+    if not path.is_file():
+        return {}
+    raw = json.loads(path.read_text()).get("sections", {}).get("study", {}).get("raw", {})
+    same = (raw.get("duration"), raw.get("chunk_size"), raw.get("monte_carlo")) == (
+        DURATION, CHUNK, list(MC))
+    return {k: v for k, v in raw.items() if k.isdigit()} if same else {}
+
+
 def run(quick: bool) -> Section:
     sec = Section("study", "8. Studies: servo-sim sweep on 1 and 2 workers and a Dask cluster")
     sizes = [40] if quick else [1000, 10000, 100000]
-    if os.environ.get(SIZES_VARIABLE):  # e.g. "1000,10000" on a machine too loaded for 1e5
-        sizes = [int(v) for v in os.environ[SIZES_VARIABLE].split(",")]
+    chosen = os.environ.get(SIZES_VARIABLE)  # e.g. "100000": re-measure one size only
+    if chosen:
+        sizes = [int(v) for v in chosen.split(",")]
     raw: dict[str, Any] = {"duration": DURATION, "chunk_size": CHUNK, "monte_carlo": list(MC)}
+    if chosen and not quick:
+        raw.update(_previous())
     raw["chunk_overhead"] = _chunk_overhead()
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         with loopback_cluster(root / "cluster", workers=2) as address:
             for n in sizes:
-                single = _single_core(n)
-                one = _study(root / f"w1-{n}", n, workers=1)
-                two = _study(root / f"w2-{n}", n, workers=2)
-                dask = _study(root / f"dask-{n}", n, scheduler=address)
-                identical = one["bytes"] == two["bytes"] == dask["bytes"]
-                entry = {
-                    "single_core_sets_per_s": single,
-                    "identical_parquet": identical,
-                    **{f"{k}_{name}": v for name, r in (("w1", one), ("w2", two), ("dask", dask))
-                       for k, v in r.items() if k != "bytes"},
-                }  # fmt: skip
-                entry["speedup_w2_over_w1"] = two["sets_per_s"] / one["sets_per_s"]
-                entry["efficiency_w2"] = entry["speedup_w2_over_w1"] / 2
-                entry["speedup_dask_over_w1"] = dask["sets_per_s"] / one["sets_per_s"]
-                if one["steady_sets_per_s"] and two["steady_sets_per_s"]:
-                    entry["steady_speedup_w2_over_w1"] = (
-                        two["steady_sets_per_s"] / one["steady_sets_per_s"]
-                    )
+                # At 1e5 only the two parallel executors run (1 worker and the single-core
+                # batch scale linearly, measured at 1e3 and 1e4); ALL_VARIABLE runs all four.
+                every = n < 100000 or bool(os.environ.get(ALL_VARIABLE))
+                results = {}
+                if every:
+                    results["w1"] = _study(root / f"w1-{n}", n, workers=1)
+                results["w2"] = _study(root / f"w2-{n}", n, workers=2)
+                results["dask"] = _study(root / f"dask-{n}", n, scheduler=address)
+                entry: dict[str, Any] = {
+                    "measured_at": stamp,
+                    "single_core_sets_per_s": _single_core(n) if every else None,
+                    "identical_parquet": len({r["bytes"] for r in results.values()}) == 1,
+                }
+                for name, r in results.items():
+                    entry.update({f"{k}_{name}": v for k, v in r.items() if k != "bytes"})
+                if "w1" in results:
+                    one, two = results["w1"], results["w2"]
+                    entry["speedup_w2_over_w1"] = two["sets_per_s"] / one["sets_per_s"]
+                    entry["efficiency_w2"] = entry["speedup_w2_over_w1"] / 2
+                    if one["steady_sets_per_s"] and two["steady_sets_per_s"]:
+                        entry["steady_speedup_w2_over_w1"] = (
+                            two["steady_sets_per_s"] / one["steady_sets_per_s"]
+                        )
                 raw[str(n)] = entry
-                rss = max(one["worker_peak_rss_mb"] + two["worker_peak_rss_mb"])
-                def steady(r):
-                    v = r["steady_sets_per_s"]
-                    return f"{v:.0f}" if v else "-"
-
-                sec.rows.append(Row(
-                    f"N = {n}: 1 / 2 local workers / Dask (scheduler + 2 workers)",
-                    f"{one['sets_per_s']:.0f} / {two['sets_per_s']:.0f} / "
-                    f"{dask['sets_per_s']:.0f} sets/s (after start-up: {steady(one)} / "
-                    f"{steady(two)} / {steady(dask)})",
-                    f"single-core batch {single:.0f} sets/s",
-                    f"2 workers {entry['speedup_w2_over_w1']:.2f}x 1 worker (efficiency "
-                    f"{entry['efficiency_w2']:.0%}; after start-up "
-                    f"{entry.get('steady_speedup_w2_over_w1', float('nan')):.2f}x), Dask "
-                    f"{entry['speedup_dask_over_w1']:.2f}x",
-                    f"Parquet identical: {identical}; worker peak RSS {rss:.0f} MB",
-                ))  # fmt: skip
+                shutil.rmtree(root / f"w1-{n}", ignore_errors=True)
+    sec.rows = [_row(int(n), raw[n]) for n in sorted((k for k in raw if k.isdigit()), key=int)]
     sec.raw = raw
     ov = raw["chunk_overhead"]
     sec.notes.append(
