@@ -68,6 +68,7 @@ CASES = {
     "open_loop_step": ("open_loop_step", 0.2, {}),
     "smc_general": ("smc_general", 0.5, {}),
     "pid_tach_speed": ("pid_speed_ki_sweep", 0.2, {"sweep": None}),
+    "lti_position": ("lti_position", 0.2, {}),  # a python-control C(s) in the node shell
 }
 
 
