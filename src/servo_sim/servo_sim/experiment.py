@@ -43,6 +43,7 @@ TOP_LEVEL_KEYS = (
     "active",
     "sweep",
     "events",
+    "criteria",
 )
 PLANT_NODE = nodes.PLANT
 CONTROLLER_KEYS = ("type", "gains", "design")
