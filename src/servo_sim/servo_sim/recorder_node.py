@@ -52,7 +52,7 @@ from rosbags.typesys.store import Typestore
 from motor_sim import nodes, run_events
 from motor_sim.ros import qos
 from motor_sim.ros.executors import spinning
-from motor_sim.ros.rclpy_compat import queued
+from motor_sim.ros.rclpy_compat import RCLError, queued
 from motor_sim.ros.reports import (
     REPORT_QOS,
     REPORT_TOPIC,
@@ -397,6 +397,10 @@ def main(args: list[str] | None = None) -> int:
                 reason = recorder.done.result()
         except (KeyboardInterrupt, ExternalShutdownException):
             reason = "signal"
+        except RCLError:
+            if rclpy.ok(context=recorder.context):
+                raise  # a real failure, not a signal that shut the context down mid-call
+            reason = "signal"  # SIGTERM/SIGINT landed between rclpy.ok() and spin_once
     finally:
         if recorder is not None:
             summary = recorder.close(reason)
