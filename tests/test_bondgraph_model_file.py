@@ -107,9 +107,8 @@ def test_unknown_element_type(tmp_path: Path) -> None:
     err = _error(tmp_path, GOOD.replace("type: R,", "type: RR,"))
     assert err.key == "elements.R1.type"
     assert err.line == 8
-    assert "unknown element type 'RR' (expected one of Se, Sf, R, C, I, TF, MTF, GY, 0, 1)" in str(
-        err
-    )
+    expected = "Se, Sf, R, C, I, TF, MTF, GY, MGY, MSe, MSf, OpAmp, De, Df, 0, 1"
+    assert f"unknown element type 'RR' (expected one of {expected})" in str(err)
 
 
 def test_dangling_bond(tmp_path: Path) -> None:

@@ -56,6 +56,8 @@ class StateEquations:
     nonlinear: tuple[NonlinearResistor, ...] = ()
     output_nonlinear_gain: np.ndarray | None = None
     input_defaults: dict[str, float] = field(default_factory=dict)
+    #: Initial state from the model's ``initial:`` block (``None``: all zero).
+    initial_state: np.ndarray | None = None
 
     @property
     def n_states(self) -> int:

@@ -171,7 +171,7 @@ class _State:
     def _two_port(self, tp: Element, bonds: tuple[Bond, ...]) -> list[tuple[Bond, str, str]]:
         """TF: effort in on one port, out on the other; GY: effort in on both or out on both."""
         a, b = bonds
-        same = tp.kind is ElementKind.GY
+        same = tp.kind.is_gyrator
         known = [x for x in (a, b) if x.name in self.stroke]
         if len(known) == 2:
             at_a = self.stroke[a.name] == tp.name
@@ -194,7 +194,7 @@ class _State:
 
 
 def assign_causality(model: BondGraphModel) -> CausalAssignment:
-    """Assign causality by SCAP: sources, then storage (integral preferred), then R, then the rest.
+    """Assign causality by SCAP: sensors and sources, storage (integral preferred), R, the rest.
 
     Raises
     ------
@@ -205,9 +205,17 @@ def assign_causality(model: BondGraphModel) -> CausalAssignment:
     state = _State(model)
     elements = model.elements
     try:
-        for e in model.sources():
+        # Step 0: activated bonds (sensors) first, then sources and modulated sources (op-amps
+        # are modulated effort sources); modulation never moves a stroke.
+        fixed = [e for e in elements.values() if e.kind.is_sensor]
+        fixed += [
+            e
+            for e in elements.values()
+            if (e.kind.imposes_effort or e.kind.imposes_flow) and not e.kind.is_sensor
+        ]
+        for e in fixed:
             (b,) = model.bonds_of(e.name)
-            stroke_at = b.other(e.name) if e.kind is ElementKind.SE else e.name
+            stroke_at = b.other(e.name) if e.kind.imposes_effort else e.name
             state.assign(b, stroke_at, e.name)
         for e in elements.values():
             if e.kind.is_storage:
@@ -322,7 +330,7 @@ def _rigid_partner(assignment: CausalAssignment, name: str) -> str:
             break
         if det.kind.is_two_port:
             (bond,) = [b for b in model.bonds_of(det_name) if b is not bond]
-            if det.kind is ElementKind.GY:
+            if det.kind.is_gyrator:
                 var = "e" if var == "f" else "f"
             continue
         passes = (det.kind is ElementKind.ONE and var == "f") or (

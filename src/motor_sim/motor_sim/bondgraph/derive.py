@@ -9,6 +9,7 @@ adds the reflected inertia (compliance) to its partner: an effective mass matrix
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from motor_sim.bondgraph.elements import (
     BondGraphModel,
     Element,
     ElementKind,
+    InitialKind,
     OutputKind,
     ResistorLaw,
 )
@@ -43,6 +45,19 @@ class SymbolicResistor:
     coulomb_level: sp.Expr | None
 
 
+@dataclass(frozen=True)
+class Modulation:
+    """A nonlinear signal term: ``symbol = expression(x, u, other modulations, R efforts)``.
+
+    It stands for a signal-modulated modulus (MTF/MGY) or a nonlinear MSe/MSf expression; the
+    linear bond equations are solved with it as an opaque symbol and it is substituted after.
+    """
+
+    symbol: sp.Symbol
+    element: str
+    expression: sp.Expr
+
+
 @dataclass(frozen=True, eq=False)
 class SymbolicEquations:
     """State equations in sympy form: ``x' = rhs(x, u, r)``, ``y = outputs(x, u, r)``.
@@ -60,6 +75,26 @@ class SymbolicEquations:
     rhs: sp.Matrix
     outputs: dict[str, sp.Expr]
     state_units: dict[str, str]
+    signals: dict[str, sp.Expr] = dataclasses.field(default_factory=dict)
+    modulations: tuple[Modulation, ...] = ()
+    initial: dict[sp.Symbol, sp.Expr] = dataclasses.field(default_factory=dict)
+    #: Effort and flow of every bond in states, inputs, R efforts and modulations (for power).
+    bond_variables: dict[str, tuple[sp.Expr, sp.Expr]] = dataclasses.field(default_factory=dict)
+
+    @property
+    def is_linear_form(self) -> bool:
+        """Whether the equations fit ``x' = Ax + Bu + G r(Fx + Hu)`` (no nonlinear modulation)."""
+        return not self.modulations
+
+    def closed(self, expr: sp.Expr) -> sp.Expr:
+        """``expr`` with every modulation and nonlinear R effort replaced: a function of x, u."""
+        for res in self.resistors:
+            expr = expr.subs(res.effort, res.law.subs(FLOW, res.flow))
+        for mod in reversed(self.modulations):
+            expr = expr.subs(mod.symbol, mod.expression)
+            for res in self.resistors:
+                expr = expr.subs(res.effort, res.law.subs(FLOW, res.flow))
+        return expr
 
     @property
     def closed_rhs(self) -> sp.Matrix:
@@ -135,6 +170,33 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
     pseudo: dict[str, sp.Symbol] = {}
     dx: dict[sp.Symbol, sp.Expr] = {}
     eqs: list[sp.Expr] = []
+    sig = {name: _sym(name) for name in model.signal_names()}
+    modulated = set(sig.values()) | set(inputs)
+    mods: dict[sp.Symbol, tuple[str, sp.Expr]] = {}
+    bonds_by_name = {b.name: b for b in model.bonds}
+
+    def bond_of(target: str) -> Bond:
+        return bonds_by_name.get(target) or model.bonds_of(target)[0]
+
+    def opaque(name: str, expr: sp.Expr, linear_ok: bool) -> sp.Expr:
+        """``expr`` itself if linear in signals and inputs (and allowed), else a new symbol."""
+        if linear_ok and _is_linear(expr, modulated):
+            return expr
+        z = _sym(f"z_{name}")
+        mods[z] = (name, expr)
+        return z
+
+    for spec in model.signals:
+        if spec.kind is OutputKind.INTEGRAL_OF_FLOW:
+            states.append(sig[spec.name])
+            dx[sig[spec.name]] = f[bond_of(spec.target).name]
+            units[spec.name] = "integral of flow (signal)"
+        elif spec.kind is OutputKind.EXPRESSION:
+            expr = parse_expression(spec.target, {**params, **sig, **_named(inputs)})
+            eqs.append(sig[spec.name] - opaque(spec.name, expr, True))
+        else:
+            var = e if spec.kind is OutputKind.EFFORT else f
+            eqs.append(sig[spec.name] - var[bond_of(spec.target).name])
 
     for el in model.elements.values():
         bonds = model.bonds_of(el.name)
@@ -145,7 +207,9 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
         if k.is_two_port:
             p1, p2 = _ports(model, el.name)
             m = el.modulus
-            if k is ElementKind.GY:
+            if m.free_symbols & modulated:
+                m = opaque(el.name, m, False)
+            if k.is_gyrator:
                 eqs += [e[p1.name] - m * f[p2.name], e[p2.name] - m * f[p1.name]]
             else:
                 eta = el.efficiency if el.efficiency is not None else sp.Integer(1)
@@ -158,6 +222,19 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
             eqs.append(eb - input_of[el.name])
         elif k is ElementKind.SF:
             eqs.append(fb - input_of[el.name])
+        elif k is ElementKind.MSE:
+            eqs.append(eb - opaque(el.name, el.expression, True))
+        elif k is ElementKind.MSF:
+            eqs.append(fb - opaque(el.name, el.expression, True))
+        elif k is ElementKind.DE:
+            eqs += [fb, sig[el.name] - eb]
+        elif k is ElementKind.DF:
+            eqs += [eb, sig[el.name] - fb]
+        elif k is ElementKind.OPAMP:
+            diff = e[bond_of(el.minus).name] - (e[bond_of(el.plus).name] if el.plus else 0)
+            # Ideal: the nullator (zero input voltage, zero input current) and a free output,
+            # which is the limit G -> oo of e_out = -G (e_minus - e_plus).
+            eqs.append(diff if el.ideal else eb + el.modulus * diff)
         elif k is ElementKind.R:
             if el.is_nonlinear:
                 if not causality.resistance_causality(el.name):
@@ -189,7 +266,22 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
                 eqs.append((eb if k is ElementKind.I else s * fb) - pseudo[el.name])
 
     unknowns = [e[b.name] for b in model.bonds] + [f[b.name] for b in model.bonds]
-    solution = _solve(eqs, unknowns, model)
+    unknowns += [v for v in sig.values() if v not in states]
+    try:
+        solution = _solve(eqs, unknowns, model)
+    except BondGraphError:
+        ideal = tuple(
+            n for n, x in model.elements.items() if x.kind is ElementKind.OPAMP and x.ideal
+        )
+        if not ideal:
+            raise
+        storages = tuple(n for n, x in model.elements.items() if x.kind.is_storage)
+        raise CausalityError(
+            f"model '{model.name}': in the ideal limit of op-amp(s) {', '.join(ideal)} a storage "
+            f"element ({', '.join(storages)}) is in derivative causality: its state is fixed by "
+            "the inputs (add a series resistor, or give the op-amp a finite gain)",
+            (*ideal, *storages),
+        ) from None
     dx = {x: sp.expand(v.subs(solution)) for x, v in dx.items()}
     _reflect(model, causality, pseudo, solution, dx, states, inputs, f, e)
 
@@ -204,20 +296,24 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
         s = 1 if b.head == name else -1
         flow = flow_of(b) * s
         loop = sorted(str(v) for v in flow.free_symbols & r_syms)
-        if loop:
+        if loop and not mods:
             raise BondGraphError(
                 f"flow of nonlinear R '{name}' depends on nonlinear effort(s) {', '.join(loop)}: "
                 "an algebraic loop through a nonlinear law is not supported"
             )
         resistors.append(_resistor(el, sym, flow))
+    signal_subs = {v: sp.expand(solution[v]) for v in sig.values() if v in solution}
+    modulations = _order_modulations(model, mods, signal_subs, resistors)
 
-    outputs, extra_states = _outputs(model, solution, e, f, params)
+    outputs, extra_states = _outputs(model, solution, e, f, params, sig, inputs)
     for x, rate in extra_states.items():
         states.append(x)
         dx[x] = rate
         units[x.name] = "integral of flow"
-    rhs = sp.Matrix([_tidy(dx[x], [*states, *inputs, *r_syms]) for x in states])
-    outputs = {k: _tidy(v, [*states, *inputs, *r_syms]) for k, v in outputs.items()}
+    variables = [*states, *inputs, *r_syms, *(m.symbol for m in modulations)]
+    rhs = sp.Matrix([_tidy(sp.expand(dx[x].subs(signal_subs)), variables) for x in states])
+    outputs = {k: _tidy(v, variables) for k, v in outputs.items()}
+    signals = {spec: _tidy(signal_subs.get(sym, sym), variables) for spec, sym in sig.items()}
     result = SymbolicEquations(
         model=model,
         causality=causality,
@@ -228,9 +324,97 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
         rhs=rhs,
         outputs=outputs,
         state_units=units,
+        signals=signals,
+        modulations=modulations,
+        initial=_initial_states(model, causality, states, params),
+        bond_variables={
+            b.name: (solution[e[b.name]].subs(signal_subs), solution[f[b.name]].subs(signal_subs))
+            for b in model.bonds
+        },
     )
-    _check_linear(result)
+    if result.is_linear_form:
+        _check_linear(result)
     return result
+
+
+def _named(symbols: list[sp.Symbol]) -> dict[str, sp.Symbol]:
+    """Symbols by name."""
+    return {str(v): v for v in symbols}
+
+
+def _is_linear(expr: sp.Expr, variables: set[sp.Symbol]) -> bool:
+    """Whether ``expr`` is affine in ``variables`` (coefficients free of them)."""
+    used = expr.free_symbols & variables
+    try:
+        return all(not (sp.diff(expr, v).free_symbols & variables) for v in used) and not any(
+            isinstance(a, sp.Piecewise | sp.Heaviside | sp.Min | sp.Max | sp.sign | sp.Abs)
+            and a.free_symbols & variables
+            for a in sp.preorder_traversal(expr)
+        )
+    except (TypeError, ValueError):
+        return False
+
+
+def _order_modulations(
+    model: BondGraphModel,
+    mods: dict[sp.Symbol, tuple[str, sp.Expr]],
+    signal_subs: Mapping[sp.Symbol, sp.Expr],
+    resistors: list[SymbolicResistor],
+) -> tuple[Modulation, ...]:
+    """Modulations in evaluation order; a cycle among them is an algebraic loop through a
+    nonlinear modulation, which has no explicit solution: a ``CausalityError`` naming them."""
+    exprs = {z: sp.expand(sp.sympify(expr).subs(signal_subs)) for z, (_, expr) in mods.items()}
+    effort_of = {r.effort: r for r in resistors}
+    owner = {z: name for z, (name, _) in mods.items()} | {r.effort: r.name for r in resistors}
+
+    def deps(node: sp.Symbol) -> set[sp.Symbol]:
+        expr = exprs[node] if node in exprs else effort_of[node].flow
+        return expr.free_symbols & set(owner)
+
+    order: list[sp.Symbol] = []
+    mark: dict[sp.Symbol, int] = {}
+
+    def visit(node: sp.Symbol, path: list[sp.Symbol]) -> None:
+        if mark.get(node) == 2:
+            return
+        if mark.get(node) == 1:
+            cycle = path[path.index(node) :]
+            names = tuple(dict.fromkeys(owner[c] for c in cycle))
+            raise CausalityError(
+                f"model '{model.name}': algebraic loop through a nonlinear modulation: "
+                f"{' -> '.join(names)} -> {names[0]} (no storage in integral causality breaks it)",
+                names,
+            )
+        mark[node] = 1
+        for d in sorted(deps(node), key=str):
+            visit(d, [*path, node])
+        mark[node] = 2
+        order.append(node)
+
+    for node in sorted(owner, key=str):
+        visit(node, [])
+    return tuple(Modulation(z, mods[z][0], exprs[z]) for z in order if z in exprs)
+
+
+def _initial_states(
+    model: BondGraphModel,
+    causality: CausalAssignment,
+    states: list[sp.Symbol],
+    params: Mapping[str, sp.Symbol],
+) -> dict[sp.Symbol, sp.Expr]:
+    """Initial state expressions from ``initial:`` (q = C e, p = I f); unnamed states start at 0."""
+    out: dict[sp.Symbol, sp.Expr] = {}
+    for name, ic in model.initial.items():
+        el = model.elements[name]
+        if not causality.storage[name].integral:
+            raise BondGraphError(
+                f"model '{model.name}': initial condition of '{name}', which is in derivative "
+                "causality (its state is its partner's)"
+            )
+        x = _sym(f"{'p' if el.kind is ElementKind.I else 'q'}_{name}")
+        value = ic.value if ic.kind is InitialKind.STATE else el.modulus * ic.value
+        out[x] = value
+    return {x: out[x] for x in states if x in out}
 
 
 def _junction_equations(
@@ -333,6 +517,8 @@ def _outputs(
     e: Mapping[str, sp.Symbol],
     f: Mapping[str, sp.Symbol],
     params: Mapping[str, sp.Symbol],
+    sig: Mapping[str, sp.Symbol],
+    inputs: list[sp.Symbol],
 ) -> tuple[dict[str, sp.Expr], dict[sp.Symbol, sp.Expr]]:
     """Output expressions and the extra states that integrals of flow add."""
     bonds = {b.name: b for b in model.bonds}
@@ -354,11 +540,11 @@ def _outputs(
     names = {o.name: _sym(o.name) for o in model.outputs}
     for _ in range(len(pending) + 1):
         for name, text in list(pending.items()):
-            expr = parse_expression(
-                text, {**params, **{k: v for k, v in names.items() if k != name}}
-            )
+            others = {k: v for k, v in names.items() if k != name}
+            expr = parse_expression(text, {**params, **sig, **_named(inputs), **others})
             used = {str(s) for s in expr.free_symbols} & set(names)
             if used <= set(raw):
+                expr = expr.subs({v: solution.get(v, v) for v in sig.values()})
                 raw[name] = sp.expand(expr.subs({names[k]: raw[k] for k in used}))
                 del pending[name]
     if pending:
@@ -418,6 +604,12 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
     """
     resolved = model.resolve_values(values)
     sym = derive_symbolic(model)
+    if not sym.is_linear_form:
+        names = ", ".join(sorted({m.element for m in sym.modulations}))
+        raise BondGraphError(
+            f"model '{model.name}' has nonlinear signal modulation ({names}): it has no "
+            "x' = Ax + Bu + G r(Fx + Hu) form; use motor_sim.bondgraph.general.derive_general"
+        )
     numeric = _numeric_matrices(sym)
     args = [resolved[n] for n in sym.parameters]
     mats = {
@@ -456,6 +648,13 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
         nonlinear=tuple(resistors),
         output_nonlinear_gain=mats["E"] if resistors else None,
         input_defaults=defaults,
+        initial_state=(
+            np.array(
+                [float(sym.initial[x].subs(subs)) if x in sym.initial else 0.0 for x in sym.states]
+            )
+            if sym.initial
+            else None
+        ),
     )
 
 

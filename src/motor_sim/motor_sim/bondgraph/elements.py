@@ -23,6 +23,12 @@ class ElementKind(enum.Enum):
     TF = "TF"
     MTF = "MTF"
     GY = "GY"
+    MGY = "MGY"
+    MSE = "MSe"
+    MSF = "MSf"
+    OPAMP = "OpAmp"
+    DE = "De"
+    DF = "Df"
     ZERO = "0"
     ONE = "1"
 
@@ -30,6 +36,26 @@ class ElementKind(enum.Enum):
     def is_source(self) -> bool:
         """Whether the element is an effort or flow source."""
         return self in (ElementKind.SE, ElementKind.SF)
+
+    @property
+    def imposes_effort(self) -> bool:
+        """Fixed-causality one-ports that impose effort: Se, MSe, OpAmp and the flow sensor Df."""
+        return self in (ElementKind.SE, ElementKind.MSE, ElementKind.OPAMP, ElementKind.DF)
+
+    @property
+    def imposes_flow(self) -> bool:
+        """Fixed-causality one-ports that impose flow: Sf, MSf and the effort sensor De."""
+        return self in (ElementKind.SF, ElementKind.MSF, ElementKind.DE)
+
+    @property
+    def is_sensor(self) -> bool:
+        """Whether the element is an activated bond's sensing end (De, Df): it draws no power."""
+        return self in (ElementKind.DE, ElementKind.DF)
+
+    @property
+    def is_gyrator(self) -> bool:
+        """Whether the element is a (modulated) gyrator."""
+        return self in (ElementKind.GY, ElementKind.MGY)
 
     @property
     def is_storage(self) -> bool:
@@ -44,7 +70,7 @@ class ElementKind(enum.Enum):
     @property
     def is_two_port(self) -> bool:
         """Whether the element is a transformer or gyrator."""
-        return self in (ElementKind.TF, ElementKind.MTF, ElementKind.GY)
+        return self in (ElementKind.TF, ElementKind.MTF, ElementKind.GY, ElementKind.MGY)
 
     @property
     def n_ports(self) -> int | None:
@@ -60,6 +86,7 @@ class SourceRole(enum.Enum):
     COMMAND = "command"
     LOAD_TORQUE = "load_torque"
     FIXED = "fixed"
+    REFERENCE = "reference"
 
 
 class ResistorLaw(enum.Enum):
@@ -100,7 +127,10 @@ class Element:
     ``modulus`` is the parameter expression (resistance, inertance, compliance, TF/GY modulus or
     Coulomb level); ``efficiency`` is the TF/MTF efficiency expression; sources carry an input name,
     a role and a default value; nonlinear R elements carry ``law`` and ``law_expression`` (in the
-    symbol ``flow``).
+    symbol ``flow``). Signal-driven elements: ``expression`` is the effort (MSe) or flow (MSf) in
+    signals, inputs and parameters; an MTF/MGY ``modulus`` may contain signals; an OpAmp senses the
+    efforts of ``minus`` and ``plus`` (``None`` = ground) with open-loop ``modulus`` (gain) G, or
+    the limit G -> oo when ``ideal``.
     """
 
     name: str
@@ -112,6 +142,10 @@ class Element:
     default: float = 0.0
     law: ResistorLaw = ResistorLaw.LINEAR
     law_expression: sp.Expr | None = None
+    expression: sp.Expr | None = None
+    minus: str | None = None
+    plus: str | None = None
+    ideal: bool = False
     description: str = ""
     line: int | None = None
 
@@ -166,6 +200,24 @@ class OutputSpec:
     line: int | None = None
 
 
+class InitialKind(enum.Enum):
+    """How an initial condition of a storage element is given."""
+
+    EFFORT = "effort"  # C: q(0) = C e(0)
+    FLOW = "flow"  # I: p(0) = I f(0)
+    STATE = "state"  # the charge or momentum itself
+
+
+@dataclass(frozen=True)
+class InitialCondition:
+    """Initial value of one storage element's state, as a parameter expression."""
+
+    element: str
+    kind: InitialKind
+    value: sp.Expr
+    line: int | None = None
+
+
 @dataclass(frozen=True, eq=False)
 class BondGraphModel:
     """A loaded bond graph model; compared and hashed by identity so derivations can be cached."""
@@ -178,6 +230,8 @@ class BondGraphModel:
     outputs: tuple[OutputSpec, ...]
     layout: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     path: str = ""
+    signals: tuple[OutputSpec, ...] = ()
+    initial: Mapping[str, InitialCondition] = field(default_factory=dict)
 
     def defaults(self) -> dict[str, float]:
         """Default value of every parameter, by name."""
@@ -186,6 +240,11 @@ class BondGraphModel:
     def bonds_of(self, element: str) -> tuple[Bond, ...]:
         """Bonds attached to ``element``, in file order."""
         return tuple(b for b in self.bonds if element in (b.tail, b.head))
+
+    def signal_names(self) -> tuple[str, ...]:
+        """Names of the signals (activated bonds): the ``signals:`` block, then De/Df sensors."""
+        sensors = tuple(n for n, e in self.elements.items() if e.kind.is_sensor)
+        return tuple(s.name for s in self.signals) + sensors
 
     def sources(self) -> tuple[Element, ...]:
         """Source elements in file order (their order is the input order)."""

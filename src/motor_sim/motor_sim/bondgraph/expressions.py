@@ -7,8 +7,19 @@ from collections.abc import Mapping
 import sympy as sp
 from sympy.parsing.sympy_parser import parse_expr
 
+
+def _sat(x: sp.Expr) -> sp.Expr:
+    """Unit saturation ``sat(x) = max(-1, min(1, x))``, the boundary-layer switching function."""
+    return sp.Max(-1, sp.Min(1, x))
+
+
 # Names an expression may use besides its own symbols; nothing else of sympy is reachable.
 _FUNCTIONS: dict[str, object] = {
+    "Piecewise": sp.Piecewise,
+    "Heaviside": sp.Heaviside,
+    "And": sp.And,
+    "Or": sp.Or,
+    "sat": _sat,
     "sign": sp.sign,
     "Abs": sp.Abs,
     "abs": sp.Abs,

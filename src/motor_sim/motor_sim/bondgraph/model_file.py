@@ -17,6 +17,8 @@ from motor_sim.bondgraph.elements import (
     BondGraphModel,
     Element,
     ElementKind,
+    InitialCondition,
+    InitialKind,
     OutputKind,
     OutputSpec,
     ParameterSpec,
@@ -27,7 +29,7 @@ from motor_sim.bondgraph.errors import ModelFileError
 from motor_sim.bondgraph.expressions import ExpressionError, parse_expression
 
 _TOP_REQUIRED = ("name", "parameters", "elements", "bonds", "outputs")
-_TOP_OPTIONAL = ("description", "layout")
+_TOP_OPTIONAL = ("description", "layout", "signals", "initial")
 _PARAM_REQUIRED = ("value", "unit", "description", "min", "max")
 _PARAM_OPTIONAL = ("min_exclusive",)
 _COMMON = ("type", "description")
@@ -39,12 +41,20 @@ _ELEMENT_KEYS: dict[ElementKind, tuple[tuple[str, ...], tuple[str, ...]]] = {
     ElementKind.C: (("parameter",), ("parameter",)),
     ElementKind.I: (("parameter",), ("parameter",)),
     ElementKind.TF: (("parameter", "efficiency"), ("parameter",)),
-    ElementKind.MTF: (("parameter", "efficiency"), ("parameter",)),
+    ElementKind.MTF: (("parameter", "efficiency", "orientation"), ("parameter",)),
     ElementKind.GY: (("parameter",), ("parameter",)),
+    ElementKind.MGY: (("parameter",), ("parameter",)),
+    ElementKind.MSE: (("expression",), ("expression",)),
+    ElementKind.MSF: (("expression",), ("expression",)),
+    ElementKind.OPAMP: (("minus", "plus", "gain", "ideal"), ("minus",)),
+    ElementKind.DE: ((), ()),
+    ElementKind.DF: ((), ()),
     ElementKind.ZERO: ((), ()),
     ElementKind.ONE: ((), ()),
 }
 _OUTPUT_KINDS = tuple(k.value for k in OutputKind)
+# MTF orientations: the project's TF convention, or the BondLib/20-sim one (modulus inverted).
+_ORIENTATIONS = ("f1 = m f2", "f2 = m f1")
 
 
 class _Reader:
@@ -193,10 +203,23 @@ def _parse_model(r: _Reader, root: yaml.Node) -> BondGraphModel:
     description = r.string(top["description"][1], "description") if "description" in top else ""
     parameters = _parse_parameters(r, top["parameters"][1])
     symbols = {n: sp.Symbol(n, real=True) for n in parameters}
-    elements = _parse_elements(r, top["elements"][1], symbols)
+    signal_node = top["signals"][1] if "signals" in top else None
+    extra = _signal_symbols(r, top["elements"][1], signal_node, symbols)
+    elements = _parse_elements(r, top["elements"][1], symbols, extra)
     bonds = _parse_bonds(r, top["bonds"][1], elements)
     _check_ports(r, top["elements"][1], elements, bonds)
-    outputs = _parse_outputs(r, top["outputs"][1], elements, bonds, symbols)
+    _check_signal_ends(r, top["elements"][1], elements, bonds)
+    signals = (
+        _parse_outputs(r, signal_node, elements, bonds, {**symbols, **extra}, "signals")
+        if signal_node is not None
+        else ()
+    )
+    outputs = _parse_outputs(r, top["outputs"][1], elements, bonds, {**symbols, **extra})
+    clash = {o.name for o in outputs} & {s.name for s in signals}
+    if clash:
+        name = sorted(clash)[0]
+        raise r.error(top["outputs"][1], f"outputs.{name}", f"'{name}' is also a signal name")
+    initial = _parse_initial(r, top["initial"][1], elements, symbols) if "initial" in top else {}
     layout = _parse_layout(r, top["layout"][1], elements) if "layout" in top else {}
     return BondGraphModel(
         name=name,
@@ -207,6 +230,8 @@ def _parse_model(r: _Reader, root: yaml.Node) -> BondGraphModel:
         outputs=outputs,
         layout=layout,
         path=r.path,
+        signals=signals,
+        initial=initial,
     )
 
 
@@ -247,9 +272,12 @@ def _parse_parameters(r: _Reader, node: yaml.Node) -> dict[str, ParameterSpec]:
 
 
 def _parse_elements(
-    r: _Reader, node: yaml.Node, symbols: Mapping[str, sp.Symbol]
+    r: _Reader,
+    node: yaml.Node,
+    symbols: Mapping[str, sp.Symbol],
+    signals: Mapping[str, sp.Symbol],
 ) -> dict[str, Element]:
-    """The ``elements:`` section."""
+    """The ``elements:`` section; ``signals`` are the names signal-driven elements may use."""
     elements: dict[str, Element] = {}
     inputs: set[str] = set()
     kinds = {k.value: k for k in ElementKind}
@@ -273,7 +301,30 @@ def _parse_elements(
         if "description" in fields:
             values["description"] = r.string(fields["description"][1], f"{key}.description")
         if "parameter" in fields:
-            values["modulus"] = r.expression(fields["parameter"][1], f"{key}.parameter", symbols)
+            allowed_names = {**symbols, **signals} if kind.is_two_port else symbols
+            values["modulus"] = r.expression(
+                fields["parameter"][1], f"{key}.parameter", allowed_names
+            )
+            if kind in (ElementKind.TF, ElementKind.GY) and values["modulus"].free_symbols & set(
+                signals.values()
+            ):
+                raise r.error(fields["parameter"][1], f"{key}.parameter", "use MTF/MGY")
+        if "orientation" in fields:
+            text = r.string(fields["orientation"][1], f"{key}.orientation")
+            if text not in _ORIENTATIONS:
+                raise r.error(
+                    fields["orientation"][1],
+                    f"{key}.orientation",
+                    f"unknown orientation '{text}' (expected one of {', '.join(_ORIENTATIONS)})",
+                )
+            if text == _ORIENTATIONS[1]:
+                values["modulus"] = 1 / values["modulus"]
+        if "expression" in fields and kind in (ElementKind.MSE, ElementKind.MSF):
+            values["expression"] = r.expression(
+                fields["expression"][1], f"{key}.expression", {**symbols, **signals}
+            )
+        if kind is ElementKind.OPAMP:
+            values.update(_parse_opamp(r, fields, key, symbols))
         if "efficiency" in fields:
             values["efficiency"] = r.expression(
                 fields["efficiency"][1], f"{key}.efficiency", symbols
@@ -284,6 +335,121 @@ def _parse_elements(
             values.update(_parse_resistor(r, fields, key, symbols))
         elements[ename] = Element(**values)
     return elements
+
+
+def _parse_opamp(
+    r: _Reader,
+    fields: dict[str, tuple[yaml.Node, yaml.Node]],
+    key: str,
+    symbols: Mapping[str, sp.Symbol],
+) -> dict[str, Any]:
+    """Sensed nodes, open-loop gain and ideality of an OpAmp."""
+    values: dict[str, Any] = {"minus": r.string(fields["minus"][1], f"{key}.minus")}
+    if "plus" in fields:
+        values["plus"] = r.string(fields["plus"][1], f"{key}.plus")
+    ideal = r.boolean(fields["ideal"][1], f"{key}.ideal") if "ideal" in fields else False
+    values["ideal"] = ideal
+    if "gain" in fields:
+        values["modulus"] = r.expression(fields["gain"][1], f"{key}.gain", symbols)
+    elif not ideal:
+        raise r.error(fields["type"][1], f"{key}.gain", "missing required key (or ideal: true)")
+    return values
+
+
+def _signal_symbols(
+    r: _Reader,
+    elements: yaml.Node,
+    signals: yaml.Node | None,
+    symbols: Mapping[str, sp.Symbol],
+) -> dict[str, sp.Symbol]:
+    """Names usable in signal expressions: signals, De/Df sensors and source inputs.
+
+    A lenient pre-scan: the sections are validated in full when they are parsed.
+    """
+    names: list[str] = []
+    if isinstance(elements, yaml.MappingNode):
+        for knode, vnode in elements.value:
+            if not isinstance(vnode, yaml.MappingNode):
+                continue
+            fields = {str(k.value): v for k, v in vnode.value if isinstance(k, yaml.ScalarNode)}
+            kind = fields.get("type")
+            kind_text = str(kind.value) if isinstance(kind, yaml.ScalarNode) else ""
+            if kind_text in ("De", "Df"):
+                names.append(str(knode.value))
+            if kind_text in ("Se", "Sf"):
+                inp = fields.get("input")
+                names.append(
+                    str(inp.value) if isinstance(inp, yaml.ScalarNode) else str(knode.value)
+                )
+    if signals is not None:
+        for name, (knode, _) in r.mapping(signals, "signals", optional=None).items():
+            r.identifier(knode, f"signals.{name}")
+            if name in symbols:
+                raise r.error(knode, f"signals.{name}", f"signal '{name}' is also a parameter name")
+            names.append(name)
+    return {n: sp.Symbol(n, real=True) for n in names}
+
+
+def _check_signal_ends(
+    r: _Reader, node: yaml.Node, elements: Mapping[str, Element], bonds: tuple[Bond, ...]
+) -> None:
+    """Sensors sit on the junction whose variable is single-valued; op-amps sense efforts."""
+    entries = r.mapping(node, "elements", optional=None)
+    bond_names = {b.name for b in bonds}
+    for ename, el in elements.items():
+        knode = entries[ename][0]
+        if el.kind.is_sensor:
+            (b,) = [x for x in bonds if ename in (x.tail, x.head)]
+            other = elements[b.other(ename)]
+            wanted = ElementKind.ZERO if el.kind is ElementKind.DE else ElementKind.ONE
+            if other.kind is not wanted:
+                what = (
+                    "an effort sensor (De)" if wanted is ElementKind.ZERO else "a flow sensor (Df)"
+                )
+                raise r.error(
+                    knode,
+                    f"elements.{ename}",
+                    f"{what} must be bonded to a {wanted.value}-junction, not to '{other.name}'",
+                )
+        if el.kind is ElementKind.OPAMP:
+            fields = r.mapping(entries[ename][1], f"elements.{ename}", optional=None)
+            for end in ("minus", "plus"):
+                target = getattr(el, end)
+                if target is None:
+                    continue
+                tnode = fields[end][1]
+                if target not in elements and target not in bond_names:
+                    raise r.error(
+                        tnode,
+                        f"elements.{ename}.{end}",
+                        f"'{target}' is not a declared element or bond",
+                    )
+                _check_output_target(
+                    r, tnode, f"elements.{ename}.{end}", OutputKind.EFFORT, elements.get(target)
+                )
+
+
+def _parse_initial(
+    r: _Reader,
+    node: yaml.Node,
+    elements: Mapping[str, Element],
+    symbols: Mapping[str, sp.Symbol],
+) -> dict[str, InitialCondition]:
+    """The optional ``initial:`` section: ``C: {effort: e0}``, ``I: {flow: f0}`` or ``{state:}``."""
+    out: dict[str, InitialCondition] = {}
+    for ename, (knode, vnode) in r.mapping(node, "initial", optional=None).items():
+        key = f"initial.{ename}"
+        el = elements.get(ename)
+        if el is None or not el.kind.is_storage:
+            raise r.error(knode, key, f"'{ename}' is not a declared I or C element")
+        allowed = ("effort", "state") if el.kind is ElementKind.C else ("flow", "state")
+        fields = r.mapping(vnode, key, (), allowed)
+        if len(fields) != 1:
+            raise r.error(vnode, key, f"give exactly one of {', '.join(allowed)}")
+        (kname,) = fields
+        value = r.expression(fields[kname][1], f"{key}.{kname}", symbols)
+        out[ename] = InitialCondition(ename, InitialKind(kname), value, knode.start_mark.line + 1)
+    return out
 
 
 def _parse_source(
@@ -419,18 +585,19 @@ def _parse_outputs(
     elements: Mapping[str, Element],
     bonds: tuple[Bond, ...],
     symbols: Mapping[str, sp.Symbol],
+    section: str = "outputs",
 ) -> tuple[OutputSpec, ...]:
-    """The ``outputs:`` section (expressions are checked for names here, for linearity later)."""
-    entries = r.mapping(node, "outputs", optional=None)
-    if not entries:
+    """The ``outputs:`` (or ``signals:``) section; expressions are checked for names here."""
+    entries = r.mapping(node, section, optional=None)
+    if not entries and section == "outputs":
         raise r.error(node, "outputs", "a model needs at least one output (theta, omega, ...)")
     names = set(entries)
     bond_names = {b.name for b in bonds}
     outputs: list[OutputSpec] = []
     for oname, (knode, vnode) in entries.items():
-        key = f"outputs.{oname}"
+        key = f"{section}.{oname}"
         r.identifier(knode, key)
-        if oname in symbols or oname in elements:
+        if (section == "outputs" and oname in symbols) or oname in elements:
             raise r.error(knode, key, f"output name '{oname}' clashes with a parameter/element")
         fields = r.mapping(vnode, key, (), (*_OUTPUT_KINDS, "unit", "description"))
         kinds = [k for k in _OUTPUT_KINDS if k in fields]

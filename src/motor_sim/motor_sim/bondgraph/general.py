@@ -1,0 +1,82 @@
+"""Numeric state equations of any bond graph, signal modulation included: ``x' = f(x, u)``.
+
+For models whose modulated terms (MTF/MGY moduli that are signals, nonlinear MSe/MSf
+expressions) leave the linear form that :func:`motor_sim.bondgraph.derive` hands the exact
+integrator. The closed right-hand side (every modulation and nonlinear R law substituted in
+evaluation order) is compiled once with ``lambdify``; step it with
+:class:`motor_sim.rk4.RungeKutta4Stepper`. Linear models work too (the same numbers as ``derive``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from motor_sim.bondgraph.derive import derive_symbolic
+from motor_sim.bondgraph.elements import BondGraphModel
+
+
+@dataclass(frozen=True)
+class GeneralEquations:
+    """``x' = f(x, u)``, ``y = g(x, u)`` and the signals ``s(x, u)``, with named vectors (SI)."""
+
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    signal_names: tuple[str, ...]
+    initial_state: np.ndarray
+    _rhs: Callable[..., object] = field(repr=False)
+    _out: Callable[..., object] = field(repr=False)
+    _sig: Callable[..., object] = field(repr=False)
+    input_defaults: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_states(self) -> int:
+        """Number of states."""
+        return len(self.state_names)
+
+    def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Right-hand side ``x'`` at state ``x`` and input ``u``."""
+        return np.asarray(self._rhs(*x, *u), dtype=float).reshape(-1)
+
+    def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Output vector at state ``x`` and input ``u``."""
+        return np.asarray(self._out(*x, *u), dtype=float).reshape(-1)
+
+    def signals(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Signal vector (the activated bonds) at state ``x`` and input ``u``."""
+        return np.asarray(self._sig(*x, *u), dtype=float).reshape(-1)
+
+
+def derive_general(
+    model: BondGraphModel, values: Mapping[str, float] | None = None
+) -> GeneralEquations:
+    """Compiled nonlinear state equations of ``model`` at parameter ``values``."""
+    resolved = model.resolve_values(values)
+    sym = derive_symbolic(model)
+    subs = {sym.parameters[n]: v for n, v in resolved.items()}
+    args = [*sym.states, *sym.inputs]
+
+    def compile_(exprs: list[sp.Expr]) -> Callable[..., object]:
+        if not exprs:
+            return lambda *_: np.zeros(0)
+        closed = sp.Matrix([sym.closed(e).subs(subs) for e in exprs])
+        return sp.lambdify(args, closed, "numpy")
+
+    x0 = np.array(
+        [float(sym.initial[x].subs(subs)) if x in sym.initial else 0.0 for x in sym.states]
+    )
+    return GeneralEquations(
+        state_names=tuple(str(x) for x in sym.states),
+        input_names=tuple(str(u) for u in sym.inputs),
+        output_names=tuple(sym.outputs),
+        signal_names=tuple(sym.signals),
+        initial_state=x0,
+        _rhs=compile_(list(sym.rhs)),
+        _out=compile_(list(sym.outputs.values())),
+        _sig=compile_(list(sym.signals.values())),
+        input_defaults={src.input_name or src.name: src.default for src in model.sources()},
+    )
