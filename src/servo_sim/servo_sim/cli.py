@@ -108,7 +108,12 @@ def _cmd_graph(args: argparse.Namespace) -> int:
     from motor_sim.bondgraph import describe, load_model, render_png
 
     model = load_model(args.model)
-    render_png(model, Path(args.out))
+    if args.block_diagram:
+        from motor_sim.bondgraph.block_diagram import render_block_diagram
+
+        render_block_diagram(model, Path(args.out))
+    else:
+        render_png(model, Path(args.out))
     print(describe(model))
     print(f"wrote {args.out}")
     return 0
@@ -206,6 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
     graph = sub.add_parser("graph", help="render a bond graph model and print its equations")
     graph.add_argument("model", help="model file (config/models/*.yaml)")
     graph.add_argument("--out", required=True, help="PNG file to write")
+    graph.add_argument(
+        "--block-diagram",
+        action="store_true",
+        help="draw the block diagram derived from the causal bond graph (paper Fig 4)",
+    )
     graph.set_defaults(func=_cmd_graph)
 
     plot = sub.add_parser("plot", help="plot one or more runs (several on one axis)")
@@ -235,9 +245,10 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
         cmd.set_defaults(func=func)
 
-    from servo_sim import bench_cli, param_tool, replay
+    from servo_sim import bench_cli, param_tool, replay, tf_cli
     from servo_sim.lab import server as lab_server
 
+    tf_cli.add_subparser(sub)
     param_tool.add_subparser(sub)
     lab_server.add_subparser(sub)
     replay.add_subparser(sub)

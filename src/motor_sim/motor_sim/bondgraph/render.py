@@ -18,6 +18,7 @@ _HALF_ARROW = 0.2  # data units
 _STROKE = 0.26
 _DERIVATIVE_COLOUR = "#c0392b"
 _BOND_COLOUR = "#1f3a5f"
+_SIGNAL_COLOUR = "#d35400"
 
 
 def _auto_layout(model: BondGraphModel) -> dict[str, tuple[float, float]]:
@@ -93,7 +94,8 @@ def render_png(model: BondGraphModel, path: str | os.PathLike[str]) -> None:
     ax.set_title(title, fontsize=13, fontweight="bold")
     legend = (
         "half-arrow: positive power direction    |  causal stroke at the end that "
-        "receives the effort    red: derivative causality (reflected)"
+        "receives the effort    red: derivative causality (reflected)    dashed full arrow: "
+        "signal (activated bond)"
     )
     if problem:
         legend = f"causality not assigned: {problem}"
@@ -152,6 +154,7 @@ def _draw(
                 color=colour,
                 style="italic",
             )
+    _draw_signals(ax, model, pos)
     for bond in model.bonds:
         a, b = model.elements[bond.tail], model.elements[bond.head]
         pa, pb = pos[bond.tail], pos[bond.head]
@@ -170,6 +173,11 @@ def _draw(
         bx = end[0] - _HALF_ARROW * (ux * math.cos(0.6)) + _HALF_ARROW * nx * math.sin(0.6)
         by = end[1] - _HALF_ARROW * (uy * math.cos(0.6)) + _HALF_ARROW * ny * math.sin(0.6)
         ax.plot([end[0], bx], [end[1], by], color=colour, lw=1.6, solid_capstyle="round")
+        if a.kind.is_sensor or b.kind.is_sensor:
+            # An activated bond (sensor): a full arrow, as in block diagrams.
+            cx = end[0] - _HALF_ARROW * (ux * math.cos(0.6)) - _HALF_ARROW * nx * math.sin(0.6)
+            cy = end[1] - _HALF_ARROW * (uy * math.cos(0.6)) - _HALF_ARROW * ny * math.sin(0.6)
+            ax.plot([end[0], cx], [end[1], cy], color=colour, lw=1.6, solid_capstyle="round")
         if causal is not None:
             at = end if causal.stroke_end[bond.name] == bond.head else start
             h = _STROKE / 2
@@ -189,4 +197,30 @@ def _draw(
             va="center",
             fontsize=7,
             color="#777777",
+        )
+
+
+def _draw_signals(ax: Axes, model: BondGraphModel, pos: dict[str, tuple[float, float]]) -> None:
+    """Signals (activated bonds into modulated elements and op-amps) as dashed full arrows."""
+    from motor_sim.bondgraph.block_diagram import block_diagram
+
+    try:
+        arrows = [a for a in block_diagram(model).arrows if a.variable == "signal"]
+    except CausalityError:
+        return
+    for arrow in arrows:
+        p, q = pos[arrow.tail], pos[arrow.head]
+        ax.annotate(
+            "",
+            xy=_trim(q, p, (0.35, 0.2)),
+            xytext=_trim(p, q, (0.25, 0.2)),
+            arrowprops={"arrowstyle": "-|>", "color": _SIGNAL_COLOUR, "lw": 1.1, "ls": "--"},
+        )
+        ax.text(
+            (p[0] + q[0]) / 2,
+            (p[1] + q[1]) / 2 + 0.12,
+            arrow.label,
+            fontsize=7,
+            color=_SIGNAL_COLOUR,
+            ha="center",
         )

@@ -8,12 +8,21 @@ for a speed output) cancels exactly instead of leaving a near pole-zero pair.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 import sympy as sp
 
 from motor_sim.bondgraph.derive import SymbolicEquations, derive_symbolic
-from motor_sim.bondgraph.elements import BondGraphModel
+from motor_sim.bondgraph.elements import (
+    Bond,
+    BondGraphModel,
+    Element,
+    ElementKind,
+    OutputKind,
+    OutputSpec,
+    SourceRole,
+)
 from motor_sim.bondgraph.errors import BondGraphError
 
 S = sp.Symbol("s")
@@ -85,3 +94,47 @@ def transfer_function(
 
     num, den = transfer_coefficients(model, input_name, output_name, values)
     return control.tf(num, den, inputs=input_name, outputs=output_name)
+
+
+def cut_at_signal(model: BondGraphModel, signal: str) -> BondGraphModel:
+    """``model`` with the activated bond ``signal`` cut open, to read a loop gain.
+
+    Every element driven by the signal reads a new input ``<signal>_cut`` instead (its source
+    is a zero-power Se on a sensed node), and the signal itself becomes the output
+    ``loop_<signal>``: the loop gain is ``-H(<signal>_cut -> loop_<signal>)``.
+    """
+    if signal not in model.signal_names():
+        raise BondGraphError(
+            f"model '{model.name}' has no signal '{signal}' (signals: {list(model.signal_names())})"
+        )
+    old = sp.Symbol(signal, real=True)
+    new = sp.Symbol(f"{signal}_cut", real=True)
+    elements = {}
+    for name, el in model.elements.items():
+        changes = {}
+        for attr in ("expression", "modulus"):
+            value = getattr(el, attr)
+            if value is not None and old in value.free_symbols:
+                changes[attr] = value.subs(old, new)
+        elements[name] = dataclasses.replace(el, **changes) if changes else el
+    src, node, probe = f"{signal}_cut_src", f"{signal}_cut_node", f"{signal}_cut_probe"
+    elements[src] = Element(src, ElementKind.SE, role=SourceRole.REFERENCE, input_name=str(new))
+    elements[node] = Element(node, ElementKind.ZERO)
+    elements[probe] = Element(probe, ElementKind.DE)
+    bonds = (
+        *model.bonds,
+        Bond(f"{signal}_cut_b1", src, node),
+        Bond(f"{signal}_cut_b2", node, probe),
+    )
+    outputs = (*model.outputs, OutputSpec(f"loop_{signal}", OutputKind.EXPRESSION, signal))
+    return dataclasses.replace(model, elements=elements, bonds=bonds, outputs=outputs)
+
+
+def loop_gain_coefficients(
+    model: BondGraphModel, signal: str, values: Mapping[str, float] | None = None
+) -> tuple[list[float], list[float]]:
+    """Loop gain ``L(s)`` broken at ``signal`` (negative feedback sign taken out)."""
+    num, den = transfer_coefficients(
+        cut_at_signal(model, signal), f"{signal}_cut", f"loop_{signal}", values
+    )
+    return [-c for c in num], den
