@@ -33,7 +33,8 @@ def test_console_scripts_are_the_documented_executables() -> None:
     """The expectation below is not just read back from setup.py: these names are the interface."""
     found = {pkg: console_scripts(WORKSPACE / "src" / pkg / "setup.py") for pkg in PACKAGES}
     assert "motor_sim_node" in found["motor_sim"]
-    assert {"pid_controller", "smc_controller", "arsmc_controller"} <= set(found["controllers"])
+    expected = {"pid_controller", "smc_controller", "arsmc_controller", "bond_graph_controller"}
+    assert expected <= set(found["controllers"])
     assert {"servo-sim", "recorder"} <= set(found["servo_sim"])
 
 

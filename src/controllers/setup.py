@@ -23,6 +23,7 @@ setup(
             "pid_controller = controllers.ros.controller_node:pid_main",
             "smc_controller = controllers.ros.controller_node:smc_main",
             "arsmc_controller = controllers.ros.controller_node:arsmc_main",
+            "bond_graph_controller = controllers.ros.controller_node:bond_graph_main",
             "reference_generator = controllers.ros.reference_node:main",
         ],
     },

@@ -11,6 +11,7 @@ from typing import Any
 
 from controllers.arsmc import Arsmc, ArsmcGains
 from controllers.base import ControlLaw, GainError, Gains
+from controllers.bond_graph import BondGraphGains, BondGraphLaw, model_signals
 from controllers.pid import Pid, PidGains
 from controllers.smc import Smc, SmcGains
 
@@ -18,6 +19,7 @@ LAWS: dict[str, tuple[type[ControlLaw], type[Gains]]] = {
     "pid": (Pid, PidGains),
     "smc": (Smc, SmcGains),
     "arsmc": (Arsmc, ArsmcGains),
+    "bond_graph": (BondGraphLaw, BondGraphGains),
 }
 
 #: Gains whose ``None`` ("choose automatically") is written as 0.0 in ROS parameters.
@@ -47,11 +49,22 @@ SIGNAL_NAMES = {
 DEFAULT_SIGNALS = ("e", "e_dot", "p", "i", "d", "s", "J_hat", "u_a", "u_s1", "u_s2")
 
 
-def default_signals(kind: str) -> dict[str, str]:
+def default_signals(kind: str, params: Mapping[str, Any] | None = None) -> dict[str, str]:
     """Law signal -> published name of what a ``kind`` controller publishes by default, in the
-    law's order (the order of the names in ``/<node>/signals``)."""
+    law's order (the order of the names in ``/<node>/signals``). A bond-graph controller
+    publishes every output of its model (``params`` names the model) under its own name."""
     law_cls, _ = law_kind(kind)
+    if kind == "bond_graph":
+        gains = gains_from_parameters(kind, params or {})
+        return {s: s for s in model_signals(gains)}
     return {s: SIGNAL_NAMES[s] for s in law_cls.SIGNALS if s in DEFAULT_SIGNALS}
+
+
+def signal_names(law: ControlLaw) -> dict[str, str]:
+    """Law signal -> published name for every signal ``law`` has (its own name if unmapped)."""
+    if isinstance(law, BondGraphLaw):
+        return {s: s for s in law.SIGNALS}
+    return {s: SIGNAL_NAMES[s] for s in law.SIGNALS}
 
 
 #: Allowed range of each numeric gain as declared to ROS (the law's own validate() adds the
@@ -72,6 +85,7 @@ GAIN_RANGES = {
     "inertia_max": (0.0, 1e9),
     "inertia_estimate_initial": (0.0, 1e9),
     "boundary_width": (0.0, 1e9),
+    "substeps": (1.0, 1e6),
 }
 
 

@@ -51,12 +51,23 @@ class RungeKutta4Stepper:
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """State after one period from ``x`` with the input vector ``u`` held."""
-        f, h = self._f, self.h
-        x = np.asarray(x, dtype=float)
-        for _ in range(self.substeps):
-            k1 = f(x, u)
-            k2 = f(x + 0.5 * h * k1, u)
-            k3 = f(x + 0.5 * h * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
+        return rk4_steps(self._f, x, u, self.period, self.substeps)
+
+
+def rk4_steps(
+    f: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    x: np.ndarray,
+    u: np.ndarray,
+    duration: float,
+    steps: int,
+) -> np.ndarray:
+    """``x`` advanced by ``duration`` s in ``steps`` equal RK4 steps of ``x' = f(x, u)``."""
+    h = duration / steps
+    x = np.asarray(x, dtype=float)
+    for _ in range(steps):
+        k1 = f(x, u)
+        k2 = f(x + 0.5 * h * k1, u)
+        k3 = f(x + 0.5 * h * k2, u)
+        k4 = f(x + h * k3, u)
+        x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x

@@ -305,6 +305,8 @@ def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings
                 f"unknown gain for {kind} (known: {', '.join(sorted(gains))})",
             )
     gains.update(given)
+    if kind == "bond_graph" and isinstance(gains.get("model_file"), str) and gains["model_file"]:
+        gains["model_file"] = str((doc.path.parent / gains["model_file"]).resolve())
     values = settings.model_values
     true_inertia = values.get("inertia")
     if kind == "pid" and "tach_constant" not in given and "tach_constant" in values:

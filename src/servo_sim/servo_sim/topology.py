@@ -29,13 +29,14 @@ MODULES = {
     "pid_controller": ["controllers.ros.controller_node", "pid"],
     "smc_controller": ["controllers.ros.controller_node", "smc"],
     "arsmc_controller": ["controllers.ros.controller_node", "arsmc"],
+    "bond_graph_controller": ["controllers.ros.controller_node", "bond_graph"],
     RECORDER_NODE: ["servo_sim.recorder_node"],
 }
 
 
 def published_signals(spec: ControllerSpec) -> dict[str, str]:
     """Law signal -> published name, in message order, of what ``/<node>/signals`` carries."""
-    return default_signals(spec.kind)
+    return default_signals(spec.kind, spec.gains)
 
 
 def recorded_topics(

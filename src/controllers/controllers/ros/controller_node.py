@@ -1,4 +1,4 @@
-"""One node shell hosting a control law: pid_controller, smc_controller, arsmc_controller.
+"""One node shell hosting a control law: pid, smc, arsmc and bond_graph controllers.
 
 For every plant step it waits for the state (and the tachogenerator voltage when the law feeds
 back on it) and the reference stamped with that step, runs the law, and publishes the voltage
@@ -19,12 +19,12 @@ from rclpy.parameter import Parameter
 from controllers.base import GainError, Measurement, Reference
 from controllers.registry import (
     GAIN_RANGES,
-    SIGNAL_NAMES,
     default_gains,
     default_signals,
     gain_descriptions,
     gains_from_parameters,
     law_kind,
+    signal_names,
 )
 from motor_sim import topics
 from motor_sim.ros import messages
@@ -63,9 +63,10 @@ class ControllerNode(LockstepNode):
             self.declare_parameter(
                 name, default, _gain_descriptor(name, default, texts.get(name, ""))
             )
+        self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
         self.declare_parameter(
             "signals",
-            list(default_signals(kind).values()),
+            list(default_signals(kind, self._gain_values()).values()),
             ParameterDescriptor(
                 description="Internal signals to publish, all in one message per step on "
                 "/<node>/signals.",
@@ -82,12 +83,12 @@ class ControllerNode(LockstepNode):
             ),
         )
         self._declared = True
-        self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
         wanted = set(self.get_parameter("signals").value)
-        unknown = wanted - {SIGNAL_NAMES[s] for s in law_cls.SIGNALS}
+        names = signal_names(self.law)
+        unknown = wanted - set(names.values())
         if unknown:
             raise ValueError(f"signals: unknown signal {sorted(unknown)[0]!r} for {kind}")
-        self._signals = [(s, SIGNAL_NAMES[s]) for s in law_cls.SIGNALS if SIGNAL_NAMES[s] in wanted]
+        self._signals = [(s, name) for s, name in names.items() if name in wanted]
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
@@ -193,6 +194,11 @@ def smc_main(args: list[str] | None = None) -> int:
 def arsmc_main(args: list[str] | None = None) -> int:
     """Entry point of ``arsmc_controller``."""
     return _main("arsmc", args)
+
+
+def bond_graph_main(args: list[str] | None = None) -> int:
+    """Entry point of ``bond_graph_controller``: a controller model file run as the law."""
+    return _main("bond_graph", args)
 
 
 if __name__ == "__main__":
