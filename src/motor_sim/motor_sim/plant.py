@@ -83,7 +83,7 @@ class Plant:
                 raise PlantError(
                     f"model: output '{name}' is required, outputs are {eqs.output_names}"
                 )
-        for name in ("voltage", "load_torque"):
+        for name in (eqs.command_input, "load_torque"):
             if name not in eqs.input_names:
                 raise PlantError(f"model: input '{name}' is required, inputs are {eqs.input_names}")
         if not voltage_max > 0.0:
@@ -94,7 +94,7 @@ class Plant:
         self.voltage_max = float(voltage_max)
         self.stepper = ExactStepper(eqs, self.period, substeps)
         self._u = np.array([eqs.input_defaults.get(n, 0.0) for n in eqs.input_names], dtype=float)
-        self._i_voltage = eqs.input_index("voltage")
+        self._i_voltage = eqs.input_index(eqs.command_input)
         self._i_load = eqs.input_index("load_torque")
         self._rows = {q: eqs.output_index(q) for q in OUTPUT_QUANTITIES if q in eqs.output_names}
         self._sample_rows = tuple(
@@ -135,6 +135,13 @@ class Plant:
                 raise PlantError(f"initial.{q}: the model has no output '{q}'")
         C = self.eqs.C[[self._rows[q] for q in names]]
         y = np.array([float(initial.get(q, 0.0)) for q in names])
+        if C.shape[0] != C.shape[1] and not y.any():
+            # A model with more states (a whole closed loop): at rest, from its own initial state.
+            x0 = self.eqs.initial_state
+            self.x = np.zeros(self.eqs.n_states) if x0 is None else np.array(x0, dtype=float)
+            self.step_index = 0
+            self.stepper.reset()
+            return
         if C.shape[0] != C.shape[1]:
             raise PlantError(f"initial: {names} do not determine the model's states uniquely")
         try:

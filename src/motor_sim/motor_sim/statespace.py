@@ -58,6 +58,9 @@ class StateEquations:
     input_defaults: dict[str, float] = field(default_factory=dict)
     #: Initial state from the model's ``initial:`` block (``None``: all zero).
     initial_state: np.ndarray | None = None
+    #: The input the plant's command drives: the terminal voltage, or the reference (``v_ref``)
+    #: of a closed-loop model run as the plant (a whole-loop run).
+    command_input: str = "voltage"
 
     @property
     def n_states(self) -> int:

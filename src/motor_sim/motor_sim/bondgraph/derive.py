@@ -26,6 +26,7 @@ from motor_sim.bondgraph.elements import (
     InitialKind,
     OutputKind,
     ResistorLaw,
+    SourceRole,
 )
 from motor_sim.bondgraph.errors import BondGraphError, CausalityError
 from motor_sim.bondgraph.expressions import parse_expression
@@ -638,6 +639,7 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
         )
     defaults = {src.input_name or src.name: src.default for src in model.sources()}
     return StateEquations(
+        command_input=_command_input(model),
         state_names=tuple(str(x) for x in sym.states),
         input_names=tuple(str(u) for u in sym.inputs),
         output_names=tuple(sym.outputs),
@@ -656,6 +658,16 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
             else None
         ),
     )
+
+
+def _command_input(model: BondGraphModel) -> str:
+    """Input a plant command drives: the first ``command`` source, else the first ``reference``
+    source (a closed-loop model run as the plant), else ``voltage``."""
+    for role in (SourceRole.COMMAND, SourceRole.REFERENCE):
+        for src in model.sources():
+            if src.role is role:
+                return str(src.input_name)
+    return "voltage"
 
 
 @functools.lru_cache(maxsize=32)
