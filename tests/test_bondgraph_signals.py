@@ -189,7 +189,7 @@ def _power_balance(model, part, into, out_of, values=None, seed=0) -> tuple[floa
     powers = sp.lambdify(
         [*sym.states, *sym.inputs],
         [
-            (sym.bond_variables[n][0] * sym.bond_variables[n][1]).subs(subs).subs(zero)
+            sym.closed(sym.bond_variables[n][0] * sym.bond_variables[n][1]).subs(subs).subs(zero)
             for n in names
         ],
     )

@@ -162,7 +162,8 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
         raise _ProgramError("parameters", str(err)) from None
     input_names = [str(u) for u in sym.inputs]
     channels = {c: sp.Symbol(c, real=True) for c in CHANNELS}
-    exprs = {name: sp.Float(model.sources()[i].default) for i, name in enumerate(input_names)}
+    defaults = model.input_defaults()
+    exprs = {name: sp.Float(defaults[name]) for name in input_names}
     for name, text in _pairs(inputs, "inputs"):
         if name not in exprs:
             raise _ProgramError(

@@ -78,6 +78,9 @@ class SymbolicEquations:
     state_units: dict[str, str]
     signals: dict[str, sp.Expr] = dataclasses.field(default_factory=dict)
     modulations: tuple[Modulation, ...] = ()
+    #: Every modulation and nonlinear R effort with its expression (in states, inputs and the
+    #: entries before it), in an order that evaluates them one after the other.
+    evaluation: tuple[tuple[sp.Symbol, sp.Expr], ...] = ()
     initial: dict[sp.Symbol, sp.Expr] = dataclasses.field(default_factory=dict)
     #: Effort and flow of every bond in states, inputs, R efforts and modulations (for power).
     bond_variables: dict[str, tuple[sp.Expr, sp.Expr]] = dataclasses.field(default_factory=dict)
@@ -167,6 +170,7 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
     units: dict[str, str] = {}
     inputs = [_sym(src.input_name or src.name) for src in model.sources()]
     input_of = {src.name: sym for src, sym in zip(model.sources(), inputs, strict=True)}
+    inputs += [_sym(name) for name in model.signal_inputs]
     nl_effort: dict[str, sp.Symbol] = {}
     pseudo: dict[str, sp.Symbol] = {}
     dx: dict[sp.Symbol, sp.Expr] = {}
@@ -304,7 +308,7 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
             )
         resistors.append(_resistor(el, sym, flow))
     signal_subs = {v: sp.expand(solution[v]) for v in sig.values() if v in solution}
-    modulations = _order_modulations(model, mods, signal_subs, resistors)
+    modulations, evaluation = _order_modulations(model, mods, signal_subs, resistors)
 
     outputs, extra_states = _outputs(model, solution, e, f, params, sig, inputs)
     for x, rate in extra_states.items():
@@ -327,6 +331,7 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
         state_units=units,
         signals=signals,
         modulations=modulations,
+        evaluation=evaluation,
         initial=_initial_states(model, causality, states, params),
         bond_variables={
             b.name: (solution[e[b.name]].subs(signal_subs), solution[f[b.name]].subs(signal_subs))
@@ -361,9 +366,12 @@ def _order_modulations(
     mods: dict[sp.Symbol, tuple[str, sp.Expr]],
     signal_subs: Mapping[sp.Symbol, sp.Expr],
     resistors: list[SymbolicResistor],
-) -> tuple[Modulation, ...]:
-    """Modulations in evaluation order; a cycle among them is an algebraic loop through a
-    nonlinear modulation, which has no explicit solution: a ``CausalityError`` naming them."""
+) -> tuple[tuple[Modulation, ...], tuple[tuple[sp.Symbol, sp.Expr], ...]]:
+    """Modulations in evaluation order, and every nonlinear node with its expression.
+
+    A cycle among them is an algebraic loop through a nonlinear modulation, which has no
+    explicit solution: a ``CausalityError`` naming the elements.
+    """
     exprs = {z: sp.expand(sp.sympify(expr).subs(signal_subs)) for z, (_, expr) in mods.items()}
     effort_of = {r.effort: r for r in resistors}
     owner = {z: name for z, (name, _) in mods.items()} | {r.effort: r.name for r in resistors}
@@ -394,7 +402,9 @@ def _order_modulations(
 
     for node in sorted(owner, key=str):
         visit(node, [])
-    return tuple(Modulation(z, mods[z][0], exprs[z]) for z in order if z in exprs)
+    laws = {r.effort: r.law.subs(FLOW, r.flow) for r in resistors}
+    evaluation = tuple((node, exprs[node] if node in exprs else laws[node]) for node in order)
+    return tuple(Modulation(z, mods[z][0], exprs[z]) for z in order if z in exprs), evaluation
 
 
 def _initial_states(
@@ -637,7 +647,7 @@ def derive(model: BondGraphModel, values: Mapping[str, float] | None = None) -> 
                 coulomb_level=level,
             )
         )
-    defaults = {src.input_name or src.name: src.default for src in model.sources()}
+    defaults = model.input_defaults()
     return StateEquations(
         command_input=_command_input(model),
         state_names=tuple(str(x) for x in sym.states),

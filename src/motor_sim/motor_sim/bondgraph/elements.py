@@ -232,6 +232,19 @@ class BondGraphModel:
     path: str = ""
     signals: tuple[OutputSpec, ...] = ()
     initial: Mapping[str, InitialCondition] = field(default_factory=dict)
+    #: Signal inputs (activated bonds from outside the graph: measurements, references), by
+    #: name -> default value; they follow the sources' inputs in the input order.
+    signal_inputs: Mapping[str, float] = field(default_factory=dict)
+
+    def input_names(self) -> tuple[str, ...]:
+        """Every input in order: the sources' inputs, then the signal inputs."""
+        return tuple(str(s.input_name) for s in self.sources()) + tuple(self.signal_inputs)
+
+    def input_defaults(self) -> dict[str, float]:
+        """Default value of every input, by name."""
+        out = {str(s.input_name): s.default for s in self.sources()}
+        out.update(self.signal_inputs)
+        return out
 
     def defaults(self) -> dict[str, float]:
         """Default value of every parameter, by name."""

@@ -19,6 +19,18 @@ from motor_sim.bondgraph.derive import derive_symbolic
 from motor_sim.bondgraph.elements import BondGraphModel
 
 
+def _sign(v: float) -> float:
+    return float((v > 0) - (v < 0))
+
+
+def _heaviside(v: float, at_zero: float = 0.5) -> float:
+    return 1.0 if v > 0 else (0.0 if v < 0 else at_zero)
+
+
+# Scalar code: plain math is ~10x faster than numpy on single floats.
+_MODULES = [{"sign": _sign, "Heaviside": _heaviside}, "math"]
+
+
 @dataclass(frozen=True)
 class GeneralEquations:
     """``x' = f(x, u)``, ``y = g(x, u)`` and the signals ``s(x, u)``, with named vectors (SI)."""
@@ -58,13 +70,26 @@ def derive_general(
     resolved = model.resolve_values(values)
     sym = derive_symbolic(model)
     subs = {sym.parameters[n]: v for n, v in resolved.items()}
-    args = [*sym.states, *sym.inputs]
+    known = [*sym.states, *sym.inputs]
+    # Each nonlinear node (modulation, nonlinear R effort) is compiled on its own and evaluated
+    # in order: substituting them into each other would blow the expressions up.
+    nodes = []
+    for symbol, expr in sym.evaluation:
+        nodes.append(sp.lambdify(list(known), expr.subs(subs), _MODULES))
+        known.append(symbol)
 
     def compile_(exprs: list[sp.Expr]) -> Callable[..., object]:
         if not exprs:
             return lambda *_: np.zeros(0)
-        closed = sp.Matrix([sym.closed(e).subs(subs) for e in exprs])
-        return sp.lambdify(args, closed, "numpy")
+        fn = sp.lambdify(list(known), [e.subs(subs) for e in exprs], _MODULES)
+
+        def evaluate(*args: float) -> list[float]:
+            values = list(args)
+            for node in nodes:
+                values.append(node(*values))
+            return fn(*values)
+
+        return evaluate
 
     x0 = np.array(
         [float(sym.initial[x].subs(subs)) if x in sym.initial else 0.0 for x in sym.states]
@@ -78,5 +103,5 @@ def derive_general(
         _rhs=compile_(list(sym.rhs)),
         _out=compile_(list(sym.outputs.values())),
         _sig=compile_(list(sym.signals.values())),
-        input_defaults={src.input_name or src.name: src.default for src in model.sources()},
+        input_defaults=model.input_defaults(),
     )

@@ -29,7 +29,7 @@ from motor_sim.bondgraph.errors import ModelFileError
 from motor_sim.bondgraph.expressions import ExpressionError, parse_expression
 
 _TOP_REQUIRED = ("name", "parameters", "elements", "bonds", "outputs")
-_TOP_OPTIONAL = ("description", "layout", "signals", "initial")
+_TOP_OPTIONAL = ("description", "layout", "inputs", "signals", "initial")
 _PARAM_REQUIRED = ("value", "unit", "description", "min", "max")
 _PARAM_OPTIONAL = ("min_exclusive",)
 _COMMON = ("type", "description")
@@ -204,7 +204,14 @@ def _parse_model(r: _Reader, root: yaml.Node) -> BondGraphModel:
     parameters = _parse_parameters(r, top["parameters"][1])
     symbols = {n: sp.Symbol(n, real=True) for n in parameters}
     signal_node = top["signals"][1] if "signals" in top else None
+    signal_inputs = _parse_inputs(r, top["inputs"][1], symbols) if "inputs" in top else {}
     extra = _signal_symbols(r, top["elements"][1], signal_node, symbols)
+    for name in signal_inputs:
+        if name in extra:
+            raise r.error(
+                top["inputs"][1], f"inputs.{name}", f"'{name}' is already a signal or input"
+            )
+        extra[name] = sp.Symbol(name, real=True)
     elements = _parse_elements(r, top["elements"][1], symbols, extra)
     bonds = _parse_bonds(r, top["bonds"][1], elements)
     _check_ports(r, top["elements"][1], elements, bonds)
@@ -232,6 +239,7 @@ def _parse_model(r: _Reader, root: yaml.Node) -> BondGraphModel:
         path=r.path,
         signals=signals,
         initial=initial,
+        signal_inputs=signal_inputs,
     )
 
 
@@ -427,6 +435,21 @@ def _check_signal_ends(
                 _check_output_target(
                     r, tnode, f"elements.{ename}.{end}", OutputKind.EFFORT, elements.get(target)
                 )
+
+
+def _parse_inputs(
+    r: _Reader, node: yaml.Node, symbols: Mapping[str, sp.Symbol]
+) -> dict[str, float]:
+    """The optional ``inputs:`` section: signal inputs ``name: {value, unit, description}``."""
+    out: dict[str, float] = {}
+    for name, (knode, vnode) in r.mapping(node, "inputs", optional=None).items():
+        key = f"inputs.{name}"
+        r.identifier(knode, key)
+        if name in symbols:
+            raise r.error(knode, key, f"input '{name}' is also a parameter name")
+        fields = r.mapping(vnode, key, (), ("value", "unit", "description"))
+        out[name] = r.number(fields["value"][1], f"{key}.value") if "value" in fields else 0.0
+    return out
 
 
 def _parse_initial(

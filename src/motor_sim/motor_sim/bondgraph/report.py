@@ -64,8 +64,18 @@ def describe(model: BondGraphModel) -> str:
     for x in sym.states:
         lines.append(f"  {x}  [{sym.state_units.get(str(x), '')}]")
     lines += ["", "Inputs:"]
-    for u, src in zip(sym.inputs, model.sources(), strict=True):
+    for u, src in zip(sym.inputs, model.sources(), strict=False):
         lines.append(f"  {u}  (source {src.name}, {src.role.value if src.role else ''})")
+    for name in model.signal_inputs:
+        lines.append(f"  {name}  (signal input)")
+    if sym.signals:
+        lines += ["", "Signals (activated bonds):"]
+        for name, expr in sym.signals.items():
+            lines.append(f"  {name} = {sp.sstr(expr)}")
+    if sym.modulations:
+        lines += ["", "Nonlinear modulations (evaluated in this order):"]
+        for m in sym.modulations:
+            lines.append(f"  {m.symbol} ({m.element}) = {sp.sstr(m.expression)}")
     if sym.resistors:
         lines += ["", "Nonlinear resistors (effort symbol = law of flow):"]
         for r in sym.resistors:
