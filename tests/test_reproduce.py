@@ -105,3 +105,19 @@ def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None
     assert "overshoot, filter at rest [%]" in report
     for claim in rep.claims:
         assert claim.criterion and claim.criterion.replace("|", "\\|") in report
+
+
+def test_bond_graph_controllers_are_drawn_run_and_judged(rep) -> None:
+    from servo_sim.reproduce_bond_graph import FIGURES as BG_FIGURES
+
+    for name in BG_FIGURES:
+        image = imread(rep.out / name)
+        assert (image[..., :3] < 0.9).mean() > 0.005, f"{name} looks blank"
+    judged = {c.figure: c for c in rep.claims if c.figure in ("Fig 8", "Fig 9/10", "Fig 16-18")}
+    assert set(judged) == {"Fig 8", "Fig 9/10", "Fig 16-18"}
+    assert all(c.holds for c in judged.values()), judged
+    # the op-amp node's first command is the zoh derivative kick k_p + k_d/T, the block PID's k_p
+    bg = rep.runs["pid_speed_bond_graph"][0].table["voltage_command"]
+    block = rep.runs["pid_speed_ki_sweep"][0].table["voltage_command"]
+    assert bg[0] == pytest.approx(11.0, rel=1e-12) and block[0] == pytest.approx(1.0, rel=1e-12)
+    assert "Controllers as bond graphs" in (rep.out / "REPORT.md").read_text()

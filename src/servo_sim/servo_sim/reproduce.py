@@ -372,4 +372,7 @@ def reproduce(
     rep.figures = draw_figures(rep.runs, out, rep.study)
     rep.claims = evaluate_claims(rep.runs, rep.study)
     rep.report = write_report(rep)
+    from servo_sim import reproduce_bond_graph
+
+    reproduce_bond_graph.extend(rep, in_process, quick, progress)
     return rep
