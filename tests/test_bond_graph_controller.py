@@ -136,3 +136,29 @@ def test_ros_node_run_is_bit_identical_to_in_process(tmp_path: Path, ros_domain_
             ros_run.series[topic]["value"], local_run.series[topic]["value"]
         )
     assert np.ptp(ros_run.series["/bond_graph_controller/u"]["value"]) > 1.0
+
+
+def test_bond_graph_controller_is_swapped_in_by_command_source(tmp_path: Path) -> None:
+    """Block PID and op-amp PID run side by side; a swap event hands the plant to the bond graph,
+    and from that step on the plant applies the bond graph's commands."""
+    source = EXPERIMENTS / "pid_speed_bond_graph.yaml"
+    data = yaml.safe_load(source.read_text())
+    data["controllers"][0]["gains"]["model_file"] = str(
+        (source.parent / data["controllers"][0]["gains"]["model_file"]).resolve()
+    )
+    block = {"type": "pid", "gains": {"kp": 1.0, "ki": 100.0, "kd": 0.01}}
+    path = trimmed_experiment(
+        "pid_speed_bond_graph",
+        tmp_path,
+        0.1,
+        sweep=None,
+        controllers=[block, data["controllers"][0]],
+        events=[{"t": 0.05, "kind": "swap", "controller": "bond_graph_controller"}],
+    )
+    trace = simulate(load_experiments(path)[0])
+    k = trace.source.index("bond_graph_controller")
+    assert trace.stamp_ns[k] == 51_000_000  # the step after the swap at 0.05 s
+    assert set(trace.source[1:k]) == {"pid_controller"}
+    np.testing.assert_array_equal(
+        trace.plant["voltage"][k:], trace.commands["bond_graph_controller"][k - 1 : -1]
+    )
