@@ -99,6 +99,7 @@ MODEL = str(ROOT / "config" / "models" / "pid_opamp.yaml")
         ({"parameters": "k_x=1"}, "parameters", "has no parameter(s) 'k_x'"),
         ({"parameters": "k_i=-1"}, "parameters", "outside its range"),
         ({"model_file": "/nonexistent.yaml"}, "model_file", "cannot read model file"),
+        ({"inputs": 7.0}, "inputs", "must be a string"),
     ],
 )
 def test_bad_gains_name_the_gain(changes, gain, text) -> None:

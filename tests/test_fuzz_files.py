@@ -28,12 +28,13 @@ SERVO_SIM = ROOT / ".venv" / "bin" / "servo-sim"
 
 
 def _absolute_references(text: str) -> str:
-    """The experiment text with ``model:`` and ``parameters:`` made absolute paths."""
+    """The experiment text with ``model:``, ``parameters:`` and a bond-graph controller's
+    ``model_file:`` made absolute paths."""
 
     def absolute(match: re.Match) -> str:
         return f"{match[1]}{(EXPERIMENT_DIR / match[2]).resolve()}"
 
-    return re.sub(r"(?m)^((?:model|parameters): *)(\S+)", absolute, text)
+    return re.sub(r"(?m)^((?:model|parameters| +model_file): *)(\S+)", absolute, text)
 
 
 EXPERIMENTS = {

@@ -78,6 +78,9 @@ class BondGraphGains(Gains):
     def validate(self) -> None:
         """Raise :class:`GainError` naming the first bad parameter (the model is checked too)."""
         super().validate()
+        for name in ("model_file", "inputs", "command", "parameters", "state_limits"):
+            if not isinstance(getattr(self, name), str):
+                self._fail(name, getattr(self, name), "must be a string")
         self._choice("discretization", DISCRETIZATIONS)
         self._choice("feedback", FEEDBACKS)
         self._positive("tach_constant")

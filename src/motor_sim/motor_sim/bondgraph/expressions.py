@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tokenize
 from collections.abc import Mapping
 
 import sympy as sp
@@ -57,7 +58,14 @@ def parse_expression(text: str, symbols: Mapping[str, sp.Symbol]) -> sp.Expr:
     local = {**_FUNCTIONS, **symbols}
     try:
         expr = parse_expr(str(text), local_dict=local, global_dict=dict(_PARSER_NAMES))
-    except (SyntaxError, TypeError, ValueError, AttributeError, NameError) as err:
+    except (
+        SyntaxError,
+        TypeError,
+        ValueError,
+        AttributeError,
+        NameError,
+        tokenize.TokenError,  # unbalanced brackets
+    ) as err:
         raise ExpressionError(f"cannot parse expression {text!r}: {err}") from err
     if not isinstance(expr, sp.Expr):
         raise ExpressionError(f"{text!r} is not an arithmetic expression")
