@@ -31,7 +31,7 @@ def _reference(t: float) -> tuple[float, float, float]:
     return np.sin(t), np.cos(t), -np.sin(t)
 
 
-def _block_rhs(p: dict[str, float], c=5.0, k_s=50.0, k=15.01, phi=0.05, gamma=50.0):
+def _block_rhs(p: dict[str, float], c=5.0, k_s=50.0, k=15.01, phi=0.5, gamma=50.0):
     """Block-form loop: motor ODE (i, omega, theta) + continuous ARSMC with J_hat as a state."""
     motor = dc_motor_ode(p)
     j_min, j_max = p["inertia_min"], p["inertia_max"]
@@ -86,7 +86,7 @@ def test_continuous_bond_graph_arsmc_equals_the_block_form(loop) -> None:
     # times; measured 1.4e-10 (J_hat at its bound), far below the 1e-6 a gain change makes
     assert np.max(np.abs(theta - z[2])) <= 1e-8
     assert np.max(np.abs(j_hat - z[3])) <= 1e-9
-    assert np.max(j_hat) == pytest.approx(p["inertia_max"], rel=1e-9)  # the projection acted
+    assert np.max(j_hat) == pytest.approx(p["inertia_max"], rel=1e-8)  # the projection acted
 
 
 def test_continuous_check_fails_for_another_gain(loop) -> None:
@@ -115,7 +115,7 @@ def test_rk4_on_the_loop_against_the_tight_reference(loop) -> None:
     for k in range(steps):
         x = stepper.step(x, np.array([0.0, *_reference(k * period)]))
     theta = eqs.state_names.index("theta_m")
-    assert abs(x[theta] - ref[theta]) <= 1e-8  # measured 2.6e-9 after 0.2 s
+    assert abs(x[theta] - ref[theta]) <= 1e-6  # measured 1.0e-7 rad after 0.2 s (phi = 0.5)
 
 
 def test_sampled_bond_graph_arsmc_equals_arsmc_py() -> None:
@@ -125,21 +125,22 @@ def test_sampled_bond_graph_arsmc_equals_arsmc_py() -> None:
     block_exp = load_experiments(
         ROOT / "config" / "experiments" / "arsmc_motor.yaml", {"duration": DURATION}
     )[0]
-    gains = {**block_exp.controllers[0].gains, "boundary_layer": "sat", "boundary_width": 0.05}
+    gains = block_exp.controllers[0].gains  # sat(s/phi), phi = 0.5 rad/s, as the bond graph
     block = make_law("arsmc", gains)
     law = make_law("bond_graph", exp.controllers[0].gains)
     trace = simulate(exp)
     t = trace.stamp_ns * 1e-9
-    u_bg, u_block = [], []
+    u_bg, u_block, j_bg = [], [], []
     for k in range(len(t)):
         m = Measurement(trace.plant["theta"][k], trace.plant["omega"][k])
         r = Reference(*(trace.reference[q][k] for q in ("theta", "omega", "accel")))
         u_bg.append(law.update(t[k], m, r))
         u_block.append(block.update(t[k], m, r))
+        j_bg.append(law.signals["inertia_estimate"])
+        assert j_bg[-1] == pytest.approx(block.signals["J_hat"], rel=1e-12)
     assert np.max(np.abs(np.subtract(u_bg, u_block))) <= 1e-12 * 12.0
     np.testing.assert_array_equal(u_bg, trace.commands["bond_graph_controller"])  # = in the run
-    assert law.signals["inertia_estimate"] == pytest.approx(block.inertia_estimate, rel=1e-12)
-    assert block.inertia_estimate == gains["inertia_max"]  # the clip acted
+    assert max(j_bg) == pytest.approx(gains["inertia_max"], rel=1e-12)  # the clip acted
 
 
 MOTOR_PART = ["j_elec", "R_a", "L_a", "emf", "j_motor", "J_m", "B_m", "gear", "j_load", "J_L"]

@@ -1,6 +1,6 @@
 # Paper Figs 17/18 with the bond-graph ARSMC of Fig 16 (config/models/arsmc_controller.yaml) as
-# the controller node: the same plant, reference and gains as arsmc_motor.yaml, with the boundary
-# layer sat(s/phi), phi = 0.05 rad/s. The bond graph is sampled with the update order of
+# the controller node: the same plant (10 kHz), reference and gains as arsmc_motor.yaml, with its
+# boundary layer sat(s/phi), phi = 0.5 rad/s (the model's default). The bond graph is sampled with the update order of
 # controllers/arsmc.py ("euler": the command from the current estimate, then one explicit Euler
 # step of the adaptation integrator I_J, clipped to [J_min, J_max] / gamma in its momentum).
 name: arsmc_motor_bond_graph
@@ -8,7 +8,7 @@ description: Bond-graph ARSMC (Fig 16) of the geared DC motor tracking sin t wit
 parameters: ../motor_sim.yaml
 duration: 10.0
 plant:
-  period: 0.001
+  period: 0.0001               # s, 10 kHz as arsmc_motor.yaml
   saturation_enabled: true
   voltage_max: 12.0            # V
   initial_position: 0.2        # rad

@@ -16,7 +16,7 @@ parameters:
   c: {value: 5.0, unit: 1/s, description: "Sliding-surface slope c", min: 0.0, min_exclusive: true, max: 1.0e9}
   k_s: {value: 50.0, unit: V s/rad, description: "Proportional reaching gain k_s", min: 0.0, max: 1.0e9}
   k: {value: 15.01, unit: V, description: "Switching gain k", min: 0.0, max: 1.0e9}
-  phi: {value: 0.05, unit: rad/s, description: "Boundary-layer width phi of sat(s/phi)",
+  phi: {value: 0.5, unit: rad/s, description: "Boundary-layer width phi of sat(s/phi)",
         min: 0.0, min_exclusive: true, max: 1.0e9}
   gamma: {value: 50.0, unit: "rad^2/(V s^3)", description: "Adaptation gain gamma",
           min: 0.0, min_exclusive: true, max: 1.0e12}

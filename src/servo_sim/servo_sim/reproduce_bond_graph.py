@@ -123,8 +123,7 @@ def _arsmc_replay(run) -> float:
     from controllers.registry import make_law
 
     block_gains = load_experiments(paths.config_dir() / "experiments" / "arsmc_motor.yaml")[0]
-    g = {**block_gains.controllers[0].gains, "boundary_layer": "sat", "boundary_width": 0.05}
-    law = make_law("arsmc", g)
+    law = make_law("arsmc", block_gains.controllers[0].gains)
     tab = run.table
     worst = 0.0
     for k, t in enumerate(tab["t"]):
@@ -170,8 +169,8 @@ def _plots(out: Path, runs: dict[str, list], block: dict[str, list]) -> None:
     top, bottom = fig.subplots(2, 1, sharex=True)
     bg, bl = runs["arsmc_motor_bond_graph"][0], block["arsmc_motor"][0]
     top.plot(bg.table["t"], bg.table["theta_ref"], color="k", lw=1, label="theta_d")
-    top.plot(bg.table["t"], bg.table["theta"], color="C0", label="bond-graph ARSMC (sat)")
-    top.plot(bl.table["t"], bl.table["theta"], color="C1", ls="--", label="arsmc_controller (sign)")
+    top.plot(bg.table["t"], bg.table["theta"], color="C0", label="bond-graph ARSMC")
+    top.plot(bl.table["t"], bl.table["theta"], color="C1", ls="--", label="arsmc_controller")
     top.set_ylabel("theta (rad)")
     top.legend(fontsize=7)
     bottom.plot(bg.table["t"], bg.table["voltage"], color="C0", label="bond-graph ARSMC")
@@ -198,7 +197,13 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
         )
         for name, file in SCENARIOS.items()
     }
-    runs = _run_all(exps, rep.out, in_process, progress)
+    # The 10 kHz ARSMC runs in-process, as reproduce runs arsmc_motor (100 000 lockstep steps).
+    runs = _run_all(
+        {"pid_speed_bond_graph": exps["pid_speed_bond_graph"]}, rep.out, in_process, progress
+    )
+    runs |= _run_all(
+        {"arsmc_motor_bond_graph": exps["arsmc_motor_bond_graph"]}, rep.out, True, progress
+    )
     rep.runs.update(runs)
     _draw_models(rep.out)
     _plots(rep.out, runs, rep.runs)
@@ -211,6 +216,7 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
             "the op-amp circuit is the PID controller (with the 1 ms D filter)",
             difference == 0,
             f"sympy: H_BG(s) - (k_p + k_i/s + k_d s/(T s + 1)) = {difference}",
+            "the symbolic difference simplifies to 0",
         ),
     ]
     rows = [
@@ -240,6 +246,8 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
             worst_cont <= 1e-9 and worst_sampled <= 1e-11,
             f"continuous max abs(d omega) {worst_cont:.1e} rad/s; sampled (same zoh rule) "
             f"max abs(du) {worst_sampled:.1e} V",
+            "continuous loops within 1e-9 rad/s and the sampled controllers within 1e-11 V, "
+            "for every k_i of Fig 10",
         )
     )
     arsmc = _arsmc_replay(runs["arsmc_motor_bond_graph"][0])
@@ -248,14 +256,20 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
             "Fig 16-18",
             "the ARSMC drawn as a bond graph (MTF gain, R and I) is the ARSMC",
             arsmc <= 1e-11,
-            f"replayed into controllers/arsmc.py (sat, same "
-            f"update order): max abs(du) {arsmc:.1e} V",
+            f"replayed into controllers/arsmc.py (same gains, same update order): "
+            f"max abs(du) {arsmc:.1e} V",
+            "the block law fed the bond-graph run's measurements gives its commands within 1e-11 V",
         )
     )
     rep.claims.extend(claims)
-    lines += ["", "| figure | claim | holds | measured |", "| --- | --- | --- | --- |"]
     lines += [
-        f"| {c.figure} | {c.claim} | {'true' if c.holds else 'false'} | {c.measured} |"
+        "",
+        "| figure | claim | criterion | holds | measured |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    lines += [
+        f"| {c.figure} | {c.claim} | {c.criterion} | {'true' if c.holds else 'false'} | "
+        f"{c.measured} |"
         for c in claims
     ]
     lines += [
@@ -274,7 +288,8 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
 
     lines += [
         "",
-        "Figs 17/18 with the bond-graph ARSMC node (boundary layer sat(s/0.05)):",
+        "Figs 17/18 with the bond-graph ARSMC node (10 kHz, boundary layer sat(s/0.5), run "
+        "in-process like arsmc_motor):",
         "",
         "```",
         format_table(table),
