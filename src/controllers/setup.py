@@ -24,6 +24,7 @@ setup(
             "smc_controller = controllers.ros.controller_node:smc_main",
             "arsmc_controller = controllers.ros.controller_node:arsmc_main",
             "lti_controller = controllers.ros.controller_node:lti_main",
+            "bond_graph_controller = controllers.ros.controller_node:bond_graph_main",
             "reference_generator = controllers.ros.reference_node:main",
         ],
     },

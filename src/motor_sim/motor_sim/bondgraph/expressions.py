@@ -3,6 +3,7 @@ restricted globals: not a sandbox, so model files are trusted input)."""
 
 from __future__ import annotations
 
+import tokenize
 from collections.abc import Mapping
 
 import sympy as sp
@@ -10,8 +11,19 @@ from sympy.parsing.sympy_parser import parse_expr
 
 from motor_sim.errors import MotorSimError
 
+
+def _sat(x: sp.Expr) -> sp.Expr:
+    """Unit saturation ``sat(x) = max(-1, min(1, x))``, the boundary-layer switching function."""
+    return sp.Max(-1, sp.Min(1, x))
+
+
 # Names an expression may use besides its own symbols; nothing else of sympy is reachable.
 _FUNCTIONS: dict[str, object] = {
+    "Piecewise": sp.Piecewise,
+    "Heaviside": sp.Heaviside,
+    "And": sp.And,
+    "Or": sp.Or,
+    "sat": _sat,
     "sign": sp.sign,
     "Abs": sp.Abs,
     "abs": sp.Abs,
@@ -49,7 +61,14 @@ def parse_expression(text: str, symbols: Mapping[str, sp.Symbol]) -> sp.Expr:
     local = {**_FUNCTIONS, **symbols}
     try:
         expr = parse_expr(str(text), local_dict=local, global_dict=dict(_PARSER_NAMES))
-    except (SyntaxError, TypeError, ValueError, AttributeError, NameError) as err:
+    except (
+        SyntaxError,
+        TypeError,
+        ValueError,
+        AttributeError,
+        NameError,
+        tokenize.TokenError,  # unbalanced brackets
+    ) as err:
         raise ExpressionError(f"cannot parse expression {text!r}: {err}") from err
     if not isinstance(expr, sp.Expr):
         raise ExpressionError(f"{text!r} is not an arithmetic expression")
