@@ -11,9 +11,9 @@ from typing import Any
 import numpy as np
 
 from bench.common import EXPERIMENTS, Row, Section, fmt_time, timed
-from servo_sim.batch import simulate_batch, variant
 from servo_sim.experiment import Experiment, load_experiment, load_experiments
-from servo_sim.simulate import simulate
+from servo_sim.sim.batch import simulate_batch, variant
+from servo_sim.sim.loop import simulate
 
 
 def ki_sweep(n: int, duration: float | None = None) -> list[Experiment]:
@@ -82,7 +82,7 @@ def run(quick: bool) -> Section:
                 f"law signals {diff['law_signals']:.1e}")
         )  # fmt: skip
     sec.notes.append(
-        "Batch: servo_sim.batch.simulate_batch (Phi/Gamma stacked (N, n, n) from one stacked "
+        "Batch: servo_sim.sim.batch.simulate_batch (Phi/Gamma stacked (N, n, n) from one stacked "
         "expm, vectorised PID/ARSMC with the same operations in the same order). Differences "
         "are round-off: the batch composes the 10 substeps of a period into one map (the input "
         "is held over the period), which sums in another order than stepping them; relative "

@@ -27,8 +27,8 @@ from controllers.base import Measurement
 from controllers.registry import make_law
 from motor_sim import models
 from motor_sim.plant_settings import build_plant
-from servo_sim.bag_reader import read_bag
 from servo_sim.experiment import Experiment, load_experiments
+from servo_sim.recording.bag_reader import read_bag
 
 #: The experiment files of `servo-sim reproduce` (its open-loop ODE variant is the same file).
 FILES = ("open_loop_step", "pid_speed_ki_sweep", "smc_general", "arsmc_general", "arsmc_motor")

@@ -149,7 +149,7 @@ ANALYSIS: list[str] = [
     "0.85 ms); the suite pins OPENBLAS_NUM_THREADS=1 for its own process.",
     "**python-control** runs the same discrete loop through its nlsys machinery, 1.1-2.4x "
     "slower than the project's loop at the same (exact) accuracy.",
-    "**Batch (servo_sim.batch):** ~0.2 ms per step for N = 1000 (3 einsums over the stacked "
+    "**Batch (servo_sim.sim.batch):** ~0.2 ms per step for N = 1000 (3 einsums over the stacked "
     "maps, sets on the last axis, plus ~40 vector operations of the law), i.e. ~0.2 µs per "
     "set and step against ~16 µs in the single loop. What kept the ratio under 20x: set-up "
     "(comparing the sets' references by dumping each to YAML, 0.3 s for 1000 sets; a sympy "

@@ -7,9 +7,9 @@ import numpy as np
 from bench.common import EXPERIMENTS, Row, Section, fmt_time, interleaved
 from motor_sim.integrator import ExactStepper
 from motor_sim.plant_settings import build_plant
-from servo_sim.batch import variant
 from servo_sim.experiment import load_experiment
-from servo_sim.simulate import simulate
+from servo_sim.sim.batch import variant
+from servo_sim.sim.loop import simulate
 
 
 def _stepping(exp, commands: list[float], reference: bool = False):

@@ -1,6 +1,6 @@
 """Section 1: the offline closed loop against solve_ivp and python-control.
 
-"This project" is :func:`servo_sim.simulate.simulate` on the experiment (Plant with the exact
+"This project" is :func:`servo_sim.sim.loop.simulate` on the experiment (Plant with the exact
 ZOH stepper, the law classes). The alternatives run the *same* loop (same law objects, same
 saturation, same trace) with only the plant's integrator swapped: ``Plant.stepper`` is replaced
 by one calling :func:`scipy.integrate.solve_ivp` once per control period with the command held.
@@ -24,10 +24,10 @@ from bench.common import EXPERIMENTS, Row, Section, fmt_time, interleaved, timed
 from controllers.base import Measurement
 from controllers.registry import make_law
 from motor_sim.plant_settings import build_plant
-from servo_sim import simulate as simulate_module
-from servo_sim.batch import variant
 from servo_sim.experiment import Experiment, load_experiment, load_experiments
-from servo_sim.simulate import simulate
+from servo_sim.sim import loop as simulate_module
+from servo_sim.sim.batch import variant
+from servo_sim.sim.loop import simulate
 
 
 class IvpStepper:

@@ -19,8 +19,8 @@ from bench.common import EXPERIMENTS, Row, Section
 from bench.ros_common import executor_env, helper, result_line, ros_run
 from motor_sim.scheduling import fifo_permitted
 from servo_sim.experiment import load_experiment
-from servo_sim.isolation import DomainReservation, reserve_domain
-from servo_sim.run import RunError
+from servo_sim.orchestration.domains import DomainReservation, reserve_domain
+from servo_sim.orchestration.ros_run import RunError
 
 
 def _stats(states: list, commands: list, period: float) -> dict[str, float]:

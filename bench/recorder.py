@@ -16,8 +16,8 @@ from bench.common import ROOT, Row, Section, python, timed
 from bench.ros_common import executor_env, helper, result_line
 from motor_sim import topics
 from motor_sim.ros_params import write_node_parameters
-from servo_sim.bag_reader import read_bag
-from servo_sim.isolation import reserve_domain
+from servo_sim.orchestration.domains import reserve_domain
+from servo_sim.recording.bag_reader import read_bag
 
 TOPIC = topics.TACH_VOLTAGE
 MSGTYPE = "geometry_msgs/msg/Vector3Stamped"
@@ -58,7 +58,8 @@ def recorder_run(n: int, tmp: Path) -> dict[str, Any]:
     with executor_env("events"), reserve_domain() as domain:
         env = domain.environment()
         rec = subprocess.Popen(
-            [python(), "-m", "servo_sim.recorder_node", "--ros-args", "--params-file", str(params)],
+            [python(), "-m", "servo_sim.recording.recorder_node", "--ros-args", "--params-file",
+             str(params)],
             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         try:

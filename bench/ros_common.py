@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import Any
 
 from bench.common import ROOT, python
-from servo_sim.batch import variant
 from servo_sim.experiment import Experiment
-from servo_sim.isolation import reserve_domain
+from servo_sim.orchestration.domains import reserve_domain
+from servo_sim.sim.batch import variant
 
 #: Removed from the children's environment: the suite pins BLAS threads for its own process,
 #: the nodes run as they are deployed.
@@ -131,7 +131,7 @@ def ros_run(
 ) -> dict[str, Any]:
     """``run_experiment`` of ``exp`` trimmed to ``duration`` (and ``plant`` settings); the
     progress rate and run.json times. ``_domain_id``: run in that (free) domain."""
-    from servo_sim.run import run_experiment
+    from servo_sim.orchestration.ros_run import run_experiment
 
     e = variant(exp, plant={"duration": duration, **plant})
     with tempfile.TemporaryDirectory(prefix="servo_bench_") as tmp:

@@ -8,9 +8,9 @@ import numpy as np
 
 from bench.common import EXPERIMENTS, Row, Section, fmt_time, interleaved
 from bench.ros_common import ros_run
-from servo_sim.batch import variant
 from servo_sim.experiment import load_experiment
-from servo_sim.simulate import simulate
+from servo_sim.sim.batch import variant
+from servo_sim.sim.loop import simulate
 
 
 def fit(steps: list[int], times: list[float]) -> dict[str, float]:

@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS defaults for the processes of a servo-sim run (set as FASTRTPS_DEFAULT_PROFILES_FILE by
-  servo_sim.isolation unless you set your own). Only the reliable writers' heartbeat period
+  servo_sim.orchestration.domains unless you set your own). Only the reliable writers' heartbeat period
   changes: 3 s by default, which is how long a node that finished had to wait for the last
   acknowledgements (wait_for_all_acked) before it could exit. 50 ms ends a run seconds sooner and
   costs 20 small packets per second and writer.

@@ -77,7 +77,7 @@ source:
     wall = time.time() - started
     info = json.loads((args.out / "run.json").read_text())
     sys.path.insert(0, str(ROOT / "src" / "servo_sim"))
-    from servo_sim.bag_reader import read_bag
+    from servo_sim.recording.bag_reader import read_bag
 
     run = read_bag(args.out / "bag")
     states = len(run["/joint_states"])

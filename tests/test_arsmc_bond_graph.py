@@ -18,7 +18,7 @@ from motor_sim.bondgraph.general import derive_general
 from motor_sim.ode import dc_motor_ode
 from motor_sim.rk4 import RungeKutta4Stepper
 from servo_sim.experiment import load_experiments
-from servo_sim.simulate import simulate
+from servo_sim.sim.loop import simulate
 from tests.test_bondgraph_signals import _power_balance
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from motor_sim import topics
-from servo_sim import bag_writer as bw
-from servo_sim import cdr_bulk as cdr
 from servo_sim.experiment import load_experiment
-from servo_sim.inprocess import write_trace, write_trace_messages
-from servo_sim.run_files import plant_outputs
-from servo_sim.simulate import simulate
+from servo_sim.recording import bag_writer as bw
+from servo_sim.recording import cdr_bulk as cdr
+from servo_sim.results.rundir import plant_outputs
+from servo_sim.sim.in_process import write_trace, write_trace_messages
+from servo_sim.sim.loop import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 # Events of every kind (a swap changes the voltage's frame id), two controllers, a load torque.

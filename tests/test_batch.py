@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from servo_sim import paths
-from servo_sim.batch import BatchError, simulate_batch, variant
 from servo_sim.experiment import load_experiment, load_experiments
-from servo_sim.simulate import simulate
+from servo_sim.sim.batch import BatchError, simulate_batch, variant
+from servo_sim.sim.loop import simulate
 
 EXPERIMENTS = paths.config_dir() / "experiments"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from servo_sim import bench_cli
+from servo_sim.tools import bench as bench_cli
 
 SECTIONS = ("## 0.", "## 1.", "## 2.", "## 3.", "## 4.", "## 5.", "## 6.", "## 7.", "## 8.")
 

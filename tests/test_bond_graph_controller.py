@@ -13,10 +13,10 @@ from scipy.signal import cont2discrete
 
 from controllers.base import GainError
 from controllers.bond_graph import BondGraphGains
-from servo_sim.bag_reader import read_bag
+from servo_sim.analysis.export import build_table
 from servo_sim.experiment import load_experiments
-from servo_sim.export import build_table
-from servo_sim.simulate import simulate
+from servo_sim.recording.bag_reader import read_bag
+from servo_sim.sim.loop import simulate
 from tests.test_ros_runs import run_domain, servo_sim_run, trimmed_experiment
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -21,10 +21,10 @@ from controllers.registry import make_law
 from motor_sim.change_policy import VoltageSourceChanges, apply_event
 from motor_sim.plant_changes import PlantChanges
 from motor_sim.profiles import parse_profile_text
-from servo_sim.bag_reader import read_bag
+from servo_sim.analysis.export import build_table
 from servo_sim.experiment import load_experiment
-from servo_sim.export import build_table
-from servo_sim.inprocess import run_in_process
+from servo_sim.recording.bag_reader import read_bag
+from servo_sim.sim.in_process import run_in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "config/models/inertia.yaml"

@@ -1,6 +1,6 @@
-"""Every claim criterion of REPORT.md (servo_sim.claims) says false on a configuration where its
-claim is false, run in-process with the shipped classes; the true cases are the reproduction's
-own runs (tests/test_reproduce.py asserts they all hold)."""
+"""Every claim criterion of REPORT.md (servo_sim.analysis.claims) says false on a configuration
+where its claim is false, run in-process with the shipped classes; the true cases are the
+reproduction's own runs (tests/test_reproduce.py asserts they all hold)."""
 
 from __future__ import annotations
 
@@ -13,11 +13,11 @@ import pytest
 
 from controllers.motor_design import voltage_referred_model
 from controllers.sampling import max_stable_period, reaching_gain
-from servo_sim import claims
-from servo_sim.digital_study import run_info, run_study, trace_table
+from servo_sim.analysis import claims
 from servo_sim.experiment import load_experiments
 from servo_sim.paths import config_dir
-from servo_sim.simulate import simulate
+from servo_sim.sim.loop import simulate
+from servo_sim.tools.digital_study import run_info, run_study, trace_table
 
 EXPERIMENTS = config_dir() / "experiments"
 
@@ -48,7 +48,7 @@ def pid_sweep(ki: list[float]):
 
 
 def test_overshoot_claim_is_false_for_overdamped_gains() -> None:
-    from servo_sim.metrics import compute_metrics
+    from servo_sim.analysis.metrics import compute_metrics
 
     ki, tables = pid_sweep([10.0, 20.0, 40.0])  # no overshoot at all: nothing increases
     overshoot = [compute_metrics(t)["overshoot"] or 0.0 for t in tables]
@@ -149,7 +149,7 @@ def _with(gains, layer: str):
 def test_metrics_cli_reports_over_9s_at_the_limit_for_the_1khz_drive(tmp_path) -> None:
     """`servo-sim metrics DIR --json`: the law clamps u to +-12 V (so the drive never does),
     and time_at_limit counts it: > 9 s of the 10 s run; the 10 kHz default is never there."""
-    from servo_sim.inprocess import run_in_process
+    from servo_sim.sim.in_process import run_in_process
 
     exp = load_experiments(EXPERIMENTS / "arsmc_motor_1khz.yaml")[0]
     out = run_in_process(exp, tmp_path / "digital", progress=False).out

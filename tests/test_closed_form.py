@@ -21,7 +21,7 @@ from scipy.linalg import expm
 
 from servo_sim.experiment import load_experiments
 from servo_sim.paths import config_dir
-from servo_sim.simulate import simulate
+from servo_sim.sim.loop import simulate
 
 EXPERIMENTS = config_dir() / "experiments"
 PERIODS = (2e-3, 1e-3, 5e-4, 2.5e-4)

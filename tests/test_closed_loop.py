@@ -12,7 +12,7 @@ from control import step_info
 
 from servo_sim.experiment import load_experiment, load_experiments
 from servo_sim.paths import config_dir
-from servo_sim.simulate import Trace, simulate
+from servo_sim.sim.loop import Trace, simulate
 
 EXPERIMENTS = config_dir() / "experiments"
 

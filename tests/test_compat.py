@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from motor_sim.ros import rclpy_compat
-from servo_sim import rosbags_compat
+from servo_sim.recording import rosbags_compat
 
 REQUIREMENTS = Path(__file__).resolve().parents[1] / "requirements.txt"
 

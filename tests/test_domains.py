@@ -6,13 +6,13 @@ import os
 import subprocess
 import sys
 
-from servo_sim import isolation
+from servo_sim.orchestration import domains as isolation
 
 CHILD = """
 import sys
 from pathlib import Path
 from servo_sim.errors import DomainError
-from servo_sim.isolation import reserve_domain
+from servo_sim.orchestration.domains import reserve_domain
 try:
     with reserve_domain(domain_id=int(sys.argv[1]), lock_dir=Path(sys.argv[2])) as r:
         print("reserved", r.domain_id)

@@ -16,16 +16,16 @@ import motor_sim.events
 import motor_sim.plant
 import motor_sim.profiles
 import motor_sim.ros_params
-import servo_sim.bag_reader
-import servo_sim.batch
-import servo_sim.plots
-import servo_sim.run_files
-import servo_sim.split_hosts
-import servo_sim.yaml_source
+import servo_sim.analysis.plots
+import servo_sim.experiment.located_yaml
+import servo_sim.orchestration.split_hosts
+import servo_sim.recording.bag_reader
+import servo_sim.results.rundir
+import servo_sim.sim.batch
 from controllers.errors import ControllersError
 from motor_sim.errors import MotorSimError
-from servo_sim import isolation
 from servo_sim.errors import USER_ERRORS, DomainError, ServoSimError
+from servo_sim.orchestration import domains as isolation
 
 ROOTS = {
     "motor_sim": MotorSimError,
@@ -40,12 +40,12 @@ MODULES = (
     motor_sim.plant,
     motor_sim.profiles,
     motor_sim.ros_params,
-    servo_sim.bag_reader,
-    servo_sim.batch,
-    servo_sim.plots,
-    servo_sim.run_files,
-    servo_sim.split_hosts,
-    servo_sim.yaml_source,
+    servo_sim.recording.bag_reader,
+    servo_sim.sim.batch,
+    servo_sim.analysis.plots,
+    servo_sim.results.rundir,
+    servo_sim.orchestration.split_hosts,
+    servo_sim.experiment.located_yaml,
 )
 
 
@@ -85,10 +85,10 @@ def test_an_internal_error_is_a_traceback_and_exit_1(tmp_path):
     """A ValueError from a bug (here injected into the export) is not reported as bad input."""
     proc = _cli(
         "import sys\n"
-        "import servo_sim.export\n"
+        "import servo_sim.analysis.export\n"
         "def broken(*args, **kwargs):\n"
         "    raise ValueError('injected internal error')\n"
-        "servo_sim.export.export_csv = broken\n"
+        "servo_sim.analysis.export.export_csv = broken\n"
         "from servo_sim.cli import main\n"
         f"sys.exit(main(['export', {str(tmp_path)!r}, '--csv', {str(tmp_path / 'x.csv')!r}]))\n"
     )

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servo_sim.bag_reader import read_bag
+from servo_sim.analysis.export import build_table
 from servo_sim.experiment import load_experiment
-from servo_sim.export import build_table
-from servo_sim.inprocess import run_in_process
+from servo_sim.recording.bag_reader import read_bag
+from servo_sim.sim.in_process import run_in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 EVENTS_YAML = f"""

@@ -11,8 +11,8 @@ import pytest
 
 from servo_sim import cli
 from servo_sim.experiment import load_experiments
+from servo_sim.experiment.located_yaml import ConfigError
 from servo_sim.paths import config_dir
-from servo_sim.yaml_source import ConfigError
 
 CONFIG = config_dir()
 SERVO_SIM = str(Path(sys.executable).parent / "servo-sim")

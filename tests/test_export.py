@@ -12,8 +12,8 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from motor_sim.ros.reports import REPORT_TOPIC, REPORT_TYPE
-from servo_sim.bag_reader import BagError, read_bag
-from servo_sim.export import COLUMNS, export_csv
+from servo_sim.analysis.export import COLUMNS, export_csv
+from servo_sim.recording.bag_reader import BagError, read_bag
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T = TYPESTORE.types

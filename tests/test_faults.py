@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from servo_sim.bag_reader import read_bag
+from servo_sim.recording.bag_reader import read_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 DC_MOTOR = ROOT / "config" / "models" / "dc_motor.yaml"
@@ -237,7 +237,7 @@ def test_recorder_killed_leaves_a_readable_truncated_bag(tmp_path, wait_until) -
     out = tmp_path / "run"
     proc = _start_run(_experiment(tmp_path, 30.0), out)
     wait_until(lambda: _sim_time(out) > 2.0, 60, "the run to record a while")
-    _kill_node(proc, "servo_sim.recorder_node", signal.SIGKILL)
+    _kill_node(proc, "servo_sim.recording.recorder_node", signal.SIGKILL)
     assert proc.wait(timeout=90) == 1
     assert "recorder" in proc.stderr.read()
     run = read_bag(out / "bag")

@@ -15,16 +15,16 @@ from foxglove_client import FoxgloveClient
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from servo_sim import param_tool
 from servo_sim.experiment import load_experiments
-from servo_sim.foxglove_bridge import (
+from servo_sim.orchestration.ros_run import run_experiment
+from servo_sim.paths import config_dir
+from servo_sim.tools import param as param_tool
+from servo_sim.tools.foxglove_bridge import (
     BridgeError,
     FoxgloveBridge,
     bridge_observer,
     message_definition,
 )
-from servo_sim.paths import config_dir
-from servo_sim.run import run_experiment
 
 
 def _bag_samples(bag: Path, topic: str) -> list[tuple[int, tuple]]:

@@ -13,9 +13,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
 from servo_sim.experiment import load_experiments
-from servo_sim.foxglove_bridge import layout_files
-from servo_sim.inprocess import run_in_process
 from servo_sim.paths import config_dir
+from servo_sim.sim.in_process import run_in_process
+from servo_sim.tools.foxglove_bridge import layout_files
 
 TAB_SCENARIO = {
     "Fig 10 PID speed": "pid_speed_ki_sweep.yaml",

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from motor_sim.bondgraph import BondGraphError, derive, load_model
 from servo_sim.experiment import load_experiments
-from servo_sim.yaml_source import ConfigError
+from servo_sim.experiment.located_yaml import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"

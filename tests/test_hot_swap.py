@@ -22,10 +22,10 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from servo_sim.bag_reader import read_bag
-from servo_sim.export import build_table
-from servo_sim.isolation import reserve_domain
+from servo_sim.analysis.export import build_table
+from servo_sim.orchestration.domains import reserve_domain
 from servo_sim.paths import config_dir
+from servo_sim.recording.bag_reader import read_bag
 
 FIRST = "pid_controller"
 SECOND = "smc_controller"

@@ -8,11 +8,11 @@ import pytest
 
 from motor_sim.plant_settings import build_plant
 from servo_sim import paths
-from servo_sim.batch import variant
 from servo_sim.experiment import load_experiment, load_experiments
-from servo_sim.inprocess import run_in_process
 from servo_sim.interop import lti_gains, nonlinear_system, state_space, time_response
-from servo_sim.simulate import simulate
+from servo_sim.sim.batch import variant
+from servo_sim.sim.in_process import run_in_process
+from servo_sim.sim.loop import simulate
 
 EXPERIMENTS = paths.config_dir() / "experiments"
 STEP = EXPERIMENTS / "open_loop_step.yaml"

@@ -1,4 +1,4 @@
-"""Metrics of synthetic runs whose answers are known analytically (servo_sim.metrics)."""
+"""Metrics of synthetic runs whose answers are known analytically (servo_sim.analysis.metrics)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from servo_sim.metrics import METRIC_UNITS, compute_metrics, format_table
+from servo_sim.analysis.metrics import METRIC_UNITS, compute_metrics, format_table
 
 ZETA = 0.5
 WN = 2.0  # rad/s

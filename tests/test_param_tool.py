@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from servo_sim import param_tool
+from servo_sim.tools import param as param_tool
 
 NODE = "smc_controller"
 SMC_NODE = [sys.executable, "-m", "controllers.ros.controller_node", "smc"]

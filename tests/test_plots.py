@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from servo_sim import plots
+from servo_sim.analysis import plots
 
 N = 1500
 T = np.linspace(0.0, 3.0, N)

@@ -24,8 +24,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, make_report, parse_report
-from servo_sim.bag_reader import read_bag
-from servo_sim.recorder_node import has_leading_stamp, leading_stamp_ns, message_class
+from servo_sim.recording.bag_reader import read_bag
+from servo_sim.recording.recorder_node import has_leading_stamp, leading_stamp_ns, message_class
 
 RECORDER = str(Path(sys.executable).parent / "recorder")
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)

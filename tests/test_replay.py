@@ -15,12 +15,12 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from servo_sim import replay as replay_mod
-from servo_sim.bag_reader import BagError, read_bag
+from servo_sim.recording.bag_reader import BagError, read_bag
+from servo_sim.tools import replay as replay_mod
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T = TYPESTORE.types
-RECORDER = [sys.executable, "-m", "servo_sim.recorder_node"]
+RECORDER = [sys.executable, "-m", "servo_sim.recording.recorder_node"]
 TOPICS = ["/clock", "/joint_states", "/motor/voltage"]
 N = 25
 START_TIMEOUT = 20.0  # s: recorder process start and DDS matching

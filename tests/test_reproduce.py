@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from servo_sim.reproduce import FIGURES, reproduce
+from servo_sim.tools.reproduce import FIGURES, reproduce
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_bond_graph_and_ode_comparison_plots_their_difference(rep) -> None:
 def test_claims_are_judged_on_the_runs(rep) -> None:
     claims = {(c.figure, c.claim[:20]): c for c in rep.claims}
     overshoot = next(c for c in rep.claims if c.figure == "Fig 10")
-    from servo_sim.metrics import compute_metrics
+    from servo_sim.analysis.metrics import compute_metrics
 
     measured = [
         compute_metrics(r.table, r.info)["overshoot"] or 0.0 for r in rep.runs["pid_speed_ki_sweep"]
@@ -108,7 +108,7 @@ def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None
 
 
 def test_bond_graph_controllers_are_drawn_run_and_judged(rep) -> None:
-    from servo_sim.reproduce_bond_graph import FIGURES as BG_FIGURES
+    from servo_sim.tools.reproduce_bond_graph import FIGURES as BG_FIGURES
 
     for name in BG_FIGURES:
         image = imread(rep.out / name)

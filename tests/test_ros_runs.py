@@ -19,11 +19,11 @@ import yaml
 from rosbags.highlevel import AnyReader
 
 from servo_sim import cli
-from servo_sim.bag_reader import read_bag
-from servo_sim.export import build_table
-from servo_sim.isolation import DOMAIN_RANGE
+from servo_sim.analysis.export import build_table
+from servo_sim.analysis.loaded_run import SUMMARY_JSON
+from servo_sim.orchestration.domains import DOMAIN_RANGE
 from servo_sim.paths import config_dir
-from servo_sim.runs import SUMMARY_JSON
+from servo_sim.recording.bag_reader import read_bag
 
 EXPERIMENTS = config_dir() / "experiments"
 

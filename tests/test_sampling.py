@@ -23,7 +23,7 @@ from controllers.sampling import (
 )
 from servo_sim.experiment import load_experiment, load_experiments
 from servo_sim.paths import config_dir
-from servo_sim.simulate import simulate
+from servo_sim.sim.loop import simulate
 
 MOTOR = config_dir() / "experiments" / "arsmc_motor.yaml"
 

@@ -8,10 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from servo_sim import topology
-from servo_sim.bag_reader import read_bag
-from servo_sim.experiment import load_experiments
-from servo_sim.run import EXIT_GRACE, run_experiment
+from servo_sim.experiment import load_experiments, topology
+from servo_sim.orchestration.ros_run import EXIT_GRACE, run_experiment
+from servo_sim.recording.bag_reader import read_bag
 
 HELPERS = Path(__file__).parent / "helpers"
 ROOT = Path(__file__).resolve().parents[1]

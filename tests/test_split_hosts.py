@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servo_sim.bag_reader import read_bag
-from servo_sim.export import build_table
+from servo_sim.analysis.export import build_table
+from servo_sim.recording.bag_reader import read_bag
 
 ROOT = Path(__file__).resolve().parents[1]
 SERVO_SIM = Path(sys.executable).parent / "servo-sim"

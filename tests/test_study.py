@@ -17,8 +17,8 @@ import pytest
 from study_probe import modules_after_a_chunk
 
 from servo_sim import cli, paths
-from servo_sim.export import CONTROLLER_SIGNALS
-from servo_sim.runs import load_run, run_metrics
+from servo_sim.analysis.export import CONTROLLER_SIGNALS
+from servo_sim.analysis.loaded_run import load_run, run_metrics
 from servo_sim.study import executors, store
 from servo_sim.study.chunks import ChunkTask, base_experiment
 from servo_sim.study.loopback import loopback_cluster

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from servo_sim.bag_reader import read_bag
+from servo_sim.analysis.export import build_table
+from servo_sim.analysis.loaded_run import load_run
+from servo_sim.analysis.metrics import compute_metrics
 from servo_sim.experiment import load_experiment
-from servo_sim.export import build_table
-from servo_sim.inprocess import run_in_process
-from servo_sim.metrics import compute_metrics
-from servo_sim.runs import load_run
+from servo_sim.recording.bag_reader import read_bag
+from servo_sim.sim.in_process import run_in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "config" / "experiments"
@@ -48,7 +48,7 @@ def _experiment(name: str, tmp_path: Path):
         path = tmp_path / "events.yaml"
         path.write_text(EVENTS)
         return load_experiment(path)
-    from servo_sim.batch import variant
+    from servo_sim.sim.batch import variant
 
     exp = load_experiment(EXPERIMENTS / f"{name}.yaml")
     return variant(exp, plant={"duration": min(exp.duration, 0.5)})

@@ -34,7 +34,7 @@ def _inputs(seed: int, n_sets: int) -> dict[str, np.ndarray]:
 
 
 def _run_arrays(law, data, n_sets):
-    """Drive the array law as servo_sim.batch does: dt 0 until a set's first update."""
+    """Drive the array law as servo_sim.sim.batch does: dt 0 until a set's first update."""
     t_prev, started = np.zeros(n_sets), np.zeros(n_sets, dtype=bool)
     out = {name: np.empty((STEPS, n_sets)) for name in law.SIGNALS}
     for k in range(STEPS):

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import expm
 
-from servo_sim.bag_reader import read_bag
+from servo_sim.analysis.export import build_table
 from servo_sim.cli import main
-from servo_sim.export import build_table
+from servo_sim.recording.bag_reader import read_bag
 from tests.test_bondgraph_signals import _block_loop, _tf_of
 
 ROOT = Path(__file__).resolve().parents[1]

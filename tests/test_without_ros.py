@@ -11,8 +11,8 @@ from pathlib import Path
 
 import yaml
 
+from servo_sim.analysis.loaded_run import load_run, run_metrics
 from servo_sim.paths import config_dir
-from servo_sim.runs import load_run, run_metrics
 
 #: What a machine without ROS lacks: rclpy and the message packages (their submodules too).
 ROS_PACKAGES = (

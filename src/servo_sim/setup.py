@@ -22,7 +22,7 @@ setup(
     entry_points={
         "console_scripts": [
             "servo-sim = servo_sim.cli:main",
-            "recorder = servo_sim.recorder_node:main",
+            "recorder = servo_sim.recording.recorder_node:main",
         ],
     },
 )

@@ -28,8 +28,8 @@ def _run_all(
 ) -> list:
     """Run every variant of an experiment file; a sweep writes one run directory per value."""
     from servo_sim.experiment import load_experiments
-    from servo_sim.foxglove_bridge import bridge_observer
-    from servo_sim.inprocess import run_in_process
+    from servo_sim.sim.in_process import run_in_process
+    from servo_sim.tools.foxglove_bridge import bridge_observer
 
     exps = load_experiments(experiment)
     if len(exps) > 1:
@@ -40,7 +40,9 @@ def _run_all(
         if in_process:
             results.append(run_in_process(exp, target, overwrite, progress=progress))
         else:
-            from servo_sim.run import run_experiment  # rclpy: only for runs through ROS
+            from servo_sim.orchestration.ros_run import (
+                run_experiment,  # rclpy: only for runs through ROS
+            )
 
             results.append(
                 run_experiment(
@@ -59,8 +61,8 @@ def _run_all(
 
 def _summaries(results: list) -> str:
     """Write each run's summary.json and return the metrics table of all of them."""
-    from servo_sim.metrics import format_table
-    from servo_sim.runs import load_run, run_metrics, write_summary
+    from servo_sim.analysis.loaded_run import load_run, run_metrics, write_summary
+    from servo_sim.analysis.metrics import format_table
 
     table = {}
     for result in results:
@@ -72,7 +74,7 @@ def _summaries(results: list) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from servo_sim.run_result import describe_result
+    from servo_sim.results.run_result import describe_result
 
     if args.foxglove is not None and args.in_process:
         raise ValueError("--foxglove serves a ROS run: drop --in-process")
@@ -94,7 +96,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from servo_sim.export import export_csv
+    from servo_sim.analysis.export import export_csv
 
     result = export_csv(Path(args.bag), Path(args.csv))
     note = " (bag truncated: the recording was cut short)" if result.truncated else ""
@@ -118,8 +120,8 @@ def _cmd_graph(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from servo_sim.plots import legend_labels, plot_all
-    from servo_sim.runs import load_run
+    from servo_sim.analysis.loaded_run import load_run
+    from servo_sim.analysis.plots import legend_labels, plot_all
 
     runs = [load_run(p) for p in args.bags]
     labels = legend_labels([r.info for r in runs]) if len(runs) > 1 else [runs[0].name]
@@ -134,8 +136,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_metrics(args: argparse.Namespace) -> int:
-    from servo_sim.metrics import format_table
-    from servo_sim.runs import load_run, run_metrics
+    from servo_sim.analysis.loaded_run import load_run, run_metrics
+    from servo_sim.analysis.metrics import format_table
 
     metrics = {}
     for path in args.bags:
@@ -146,7 +148,7 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from servo_sim.reproduce import reproduce
+    from servo_sim.tools.reproduce import reproduce
 
     rep = reproduce(
         Path(args.out), args.overwrite, args.in_process, args.quick, progress=not args.no_progress
@@ -162,7 +164,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The paper reproduced through ROS, plus the open-loop step exported to CSV."""
-    from servo_sim.export import export_csv
+    from servo_sim.analysis.export import export_csv
 
     code = _cmd_reproduce(args)
     run = Path(args.out) / "runs" / "open_loop_bond_graph" / "run"
@@ -173,7 +175,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``servo-sim``."""
-    from servo_sim import foxglove_bridge
+    from servo_sim.tools import foxglove_bridge
 
     parser = argparse.ArgumentParser(prog="servo-sim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -243,9 +245,12 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
         cmd.set_defaults(func=func)
 
-    from servo_sim import bench_cli, param_tool, replay, tf_cli
     from servo_sim.lab import server as lab_server
     from servo_sim.study import cli as study_cli
+    from servo_sim.tools import bench as bench_cli
+    from servo_sim.tools import param as param_tool
+    from servo_sim.tools import replay
+    from servo_sim.tools import tf as tf_cli
 
     tf_cli.add_subparser(sub)
     param_tool.add_subparser(sub)
@@ -260,10 +265,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``servo-sim``.
 
     A user error (:data:`servo_sim.errors.USER_ERRORS`) prints one line and returns 2; a failed
-    run returns its :class:`~servo_sim.run_result.RunError` code; anything else is a bug and
+    run returns its :class:`~servo_sim.results.run_result.RunError` code; anything else is a bug and
     propagates with its traceback (exit 1).
     """
-    from servo_sim.run_result import RunError
+    from servo_sim.results.run_result import RunError
 
     args = build_parser().parse_args(argv)
     try:

@@ -3,7 +3,7 @@
 A :class:`ServoSimError` (or a ``MotorSimError`` / ``ControllersError``) is a user error: the
 command prints one line naming the file, key or value that is wrong and exits
 :data:`USER_ERROR`. A run that fails exits 1 with a message naming the node
-(:class:`servo_sim.run.RunError`). Anything else is a bug: a traceback and exit 1.
+(:class:`servo_sim.orchestration.ros_run.RunError`). Anything else is a bug: a traceback and exit 1.
 """
 
 from __future__ import annotations

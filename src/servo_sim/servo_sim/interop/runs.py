@@ -9,7 +9,7 @@ from pathlib import Path
 import control
 import numpy as np
 
-from servo_sim.runs import LoadedRun, load_run
+from servo_sim.analysis.loaded_run import LoadedRun, load_run
 
 
 def time_response(

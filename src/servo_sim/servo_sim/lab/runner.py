@@ -90,7 +90,7 @@ def columns_of(exp: Experiment) -> list[str]:
 
 
 def _law_signals(exp: Experiment) -> dict[str, str]:
-    from servo_sim.topology import published_signals
+    from servo_sim.experiment.topology import published_signals
 
     return published_signals(exp.controllers[0])
 
@@ -129,7 +129,7 @@ class Runner:
 
     # -- running -----------------------------------------------------------------------------------
     def _guard(self, target, run: LabRun) -> None:
-        from servo_sim.run import RunError
+        from servo_sim.orchestration.ros_run import RunError
 
         try:
             target(run)
@@ -140,7 +140,7 @@ class Runner:
             run.status, run.message = "failed", f"{type(err).__name__}: {err}"
 
     def _in_process(self, run: LabRun) -> None:
-        from servo_sim.inprocess import run_in_process
+        from servo_sim.sim.in_process import run_in_process
 
         node = run.node
         names = _law_signals(run.exp) if node else {}
@@ -166,7 +166,7 @@ class Runner:
 
     def _ros(self, run: LabRun) -> None:
         from servo_sim.lab.monitor import Monitor
-        from servo_sim.run import run_experiment
+        from servo_sim.orchestration.ros_run import run_experiment
 
         monitor = Monitor(run)
 
@@ -184,8 +184,8 @@ class Runner:
 
     def _finish(self, run: LabRun) -> None:
         """Replace the live rows by the bag's, compute the metrics, write the CSV and zip."""
-        from servo_sim.export import export_csv
-        from servo_sim.runs import load_run, run_metrics, write_summary
+        from servo_sim.analysis.export import export_csv
+        from servo_sim.analysis.loaded_run import load_run, run_metrics, write_summary
 
         loaded = load_run(run.out)
         metrics = run_metrics(loaded)
@@ -210,7 +210,7 @@ class Runner:
         if run is None or run.mode != "ros" or run.status != "running" or run.domain_id is None:
             reason = check_gain(kind, gains, name, value)
             return {"ok": reason is None, "message": reason or f"{name} = {value}"}
-        from servo_sim import param_tool
+        from servo_sim.tools import param as param_tool
 
         args = _param_args(run.node, name, param_tool.format_value(value), run.domain_id)
         out, err = io.StringIO(), io.StringIO()

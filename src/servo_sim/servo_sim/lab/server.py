@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from servo_sim.foxglove_bridge import LOOPBACK, warn_if_exposed
+from servo_sim.tools.foxglove_bridge import LOOPBACK, warn_if_exposed
 
 STATIC = Path(__file__).parent / "static"
 DEFAULT_PORT = 8080
@@ -23,7 +23,7 @@ def _user_errors() -> tuple[type[Exception], ...]:
     from controllers.base import GainError
     from motor_sim.bondgraph import BondGraphError
     from motor_sim.plant import PlantError
-    from servo_sim.yaml_source import ConfigError
+    from servo_sim.experiment.located_yaml import ConfigError
 
     return (ConfigError, PlantError, GainError, BondGraphError, *USER_ERRORS)
 

@@ -18,9 +18,9 @@ import pyarrow as pa
 
 from controllers.base import GainError
 from motor_sim.plant import PlantError
-from servo_sim.batch import BatchError, simulate_batch, variant
+from servo_sim.analysis.metrics import METRIC_UNITS
 from servo_sim.experiment import Experiment, load_experiments
-from servo_sim.metrics import METRIC_UNITS
+from servo_sim.sim.batch import BatchError, simulate_batch, variant
 from servo_sim.study.criteria import LABEL_METRICS, Criterion, judge
 from servo_sim.study.sets import set_experiment, set_metrics
 from servo_sim.study.spec import Parameter

@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from servo_sim.metrics import METRIC_UNITS
+from servo_sim.analysis.metrics import METRIC_UNITS
 from servo_sim.study.spec import StudyError
 
 BOUNDS = ("max", "min", "max_abs")

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from servo_sim.metrics import METRIC_UNITS
+from servo_sim.analysis.metrics import METRIC_UNITS
 from servo_sim.study import store
 from servo_sim.study.criteria import LABEL_METRICS
 from servo_sim.study.spec import StudyError

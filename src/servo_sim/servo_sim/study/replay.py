@@ -31,8 +31,8 @@ def set_values(study: Path, set_id: int) -> tuple[dict, dict[str, float]]:
 
 def replay_set(study: Path, set_id: int, out: Path | None, overwrite: bool = False) -> str:
     """Run set ``set_id`` into ``out`` (default ``STUDY/replays/set-ID``); a one-line summary."""
-    from servo_sim.inprocess import run_in_process
-    from servo_sim.runs import load_run, run_metrics, write_summary
+    from servo_sim.analysis.loaded_run import load_run, run_metrics, write_summary
+    from servo_sim.sim.in_process import run_in_process
 
     record, values = set_values(study, set_id)
     base = base_experiment(record["experiment"], tuple(sorted(record["overrides"].items())))

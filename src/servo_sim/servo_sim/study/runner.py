@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from servo_sim.run_files import versions
+from servo_sim.results.rundir import versions
 from servo_sim.study import criteria as crit
 from servo_sim.study import store
 from servo_sim.study.chunks import (

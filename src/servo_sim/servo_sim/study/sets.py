@@ -1,7 +1,7 @@
 """One set of a study: its experiment, and its metrics from a batch trace as a recorded run's.
 
 :func:`set_experiment` is what the batch runs and what ``--replay-set`` runs alone, so a replayed
-set is the same experiment. :func:`set_table` is the table ``servo_sim.export.build_table``
+set is the same experiment. :func:`set_table` is the table ``servo_sim.analysis.export.build_table``
 makes from that set's bag, so :func:`set_metrics` equals ``servo-sim metrics`` of the replay.
 """
 
@@ -15,14 +15,14 @@ import numpy as np
 
 from controllers.motor_design import MotorParameterError, voltage_referred_model
 from controllers.registry import default_signals
-from servo_sim.batch import BatchTrace, variant
+from servo_sim.analysis.metrics import compute_metrics
 from servo_sim.experiment import Experiment
-from servo_sim.metrics import compute_metrics
+from servo_sim.sim.batch import BatchTrace, variant
 from servo_sim.study.spec import Parameter
 
-#: The names of ``servo_sim.export.CONTROLLER_SIGNALS`` (export reads bags, whose message types
-#: import rclpy; the worker path must not, so the names are repeated here and a test keeps them
-#: equal).
+#: The names of ``servo_sim.analysis.export.CONTROLLER_SIGNALS`` (export reads bags, whose
+#: message types import rclpy; the worker path must not, so the names are repeated here and a
+#: test keeps them equal).
 EXPORTED_SIGNALS = (
     "error",
     "error_rate",
@@ -98,5 +98,5 @@ def set_table(batch: BatchTrace, i: int, kind: str) -> dict[str, np.ndarray]:
 
 
 def set_metrics(batch: BatchTrace, i: int, exp: Experiment) -> dict[str, Any]:
-    """The metrics of set ``i`` (``servo_sim.metrics.compute_metrics`` of its table)."""
+    """The metrics of set ``i`` (``servo_sim.analysis.metrics.compute_metrics`` of its table)."""
     return compute_metrics(set_table(batch, i, exp.controllers[0].kind), run_info(exp))

@@ -17,7 +17,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from servo_sim.run_files import write_json_atomic
+from servo_sim.results.rundir import write_json_atomic
 from servo_sim.study.spec import StudyError
 
 STUDY_JSON = "study.json"

@@ -1,11 +1,12 @@
 """Figures of recorded runs (matplotlib, Agg canvas; no pyplot global state, no ROS).
 
 Every plot function takes ``runs``, a list of ``(label, table, run_info)``: the legend label, the
-exported table (``servo_sim.export.build_table``: column -> array, SI units) and the ``run.json``
-dict (may be empty). It writes one PNG and returns a :class:`PlotResult` whose ``axes_data``
-holds exactly the arrays given to matplotlib, per axis and line, so tests can check what was
-drawn and not only that a file exists. Runs lacking a column are left out of that line; a
-function whose columns no run has raises :class:`PlotError`, and :func:`plot_all` skips it.
+exported table (``servo_sim.analysis.export.build_table``: column -> array, SI units) and the
+``run.json`` dict (may be empty). It writes one PNG and returns a :class:`PlotResult` whose
+``axes_data`` holds exactly the arrays given to matplotlib, per axis and line, so tests can
+check what was drawn and not only that a file exists. Runs lacking a column are left out of
+that line; a function whose columns no run has raises :class:`PlotError`, and
+:func:`plot_all` skips it.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from motor_sim import nodes
-from servo_sim import metrics
+from servo_sim.analysis import metrics
 from servo_sim.errors import ServoSimError
 
 Run = tuple[str, Mapping[str, np.ndarray], Mapping[str, Any]]

@@ -1,6 +1,6 @@
 """Why digital sliding mode chatters: the Figs 17/18 controller at several rates, sign vs sat.
 
-The runs are in-process (``servo_sim.simulate``, the classes the nodes host) and keep no bag:
+The runs are in-process (``servo_sim.sim.loop``, the classes the nodes host) and keep no bag:
 the figure and the claim need only their tables. The sampled-data bound of each switching
 function (``controllers.sampling``) is marked on the figure.
 """
@@ -17,11 +17,11 @@ import numpy as np
 from controllers.motor_design import voltage_referred_model
 from controllers.registry import SIGNAL_NAMES, gains_from_parameters
 from controllers.sampling import SamplingReport, sampling_report
-from servo_sim import plots
-from servo_sim.claims import SETTLE_FROM, RateRun, rms_after, speed_error
+from servo_sim.analysis import plots
+from servo_sim.analysis.claims import SETTLE_FROM, RateRun, rms_after, speed_error
+from servo_sim.analysis.metrics import compute_metrics
 from servo_sim.experiment import Experiment, load_experiments
-from servo_sim.metrics import compute_metrics
-from servo_sim.simulate import Trace, simulate
+from servo_sim.sim.loop import Trace, simulate
 
 RATES_HZ = (1000.0, 2500.0, 5000.0, 10000.0)
 LAYERS = ("sign", "sat")
@@ -69,7 +69,7 @@ class Study:
 
 
 def trace_table(trace: Trace, node: str) -> dict[str, np.ndarray]:
-    """The table ``servo_sim.export.build_table`` makes of the bag of this trace: plant
+    """The table ``servo_sim.analysis.export.build_table`` makes of the bag of this trace: plant
     columns, the reference, ``node``'s command and its signals under their published names (a
     row's ``voltage`` is the one applied from its sample on, as there)."""
     p, r = trace.plant, trace.reference

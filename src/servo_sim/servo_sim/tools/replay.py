@@ -5,10 +5,10 @@ is their log-time difference divided by ``--rate`` (``--rate 0``: as fast as pos
 carries the log time so nodes with ``use_sim_time`` follow the replay: the bag's own ``/clock``
 messages when it has them, otherwise a ``rosgraph_msgs/Clock`` synthesised at each new log time.
 
-The bag is validated with :func:`servo_sim.bag_reader.read_bag` before anything is published, then
-read with rosbags' ``AnyReader`` and the raw CDR bytes are published unchanged (rclpy's
-``Publisher.publish`` takes ``bytes`` as a serialized message). QoS: reliable, keep-all, volatile;
-the publication report topic keeps its transient_local ``REPORT_QOS``.
+The bag is validated with :func:`servo_sim.recording.bag_reader.read_bag` before anything is
+published, then read with rosbags' ``AnyReader`` and the raw CDR bytes are published unchanged
+(rclpy's ``Publisher.publish`` takes ``bytes`` as a serialized message). QoS: reliable,
+keep-all, volatile; the publication report topic keeps its transient_local ``REPORT_QOS``.
 
 Exit codes: 0 done (also Ctrl-C ending ``--loop``); 1 subscribers stopped acknowledging (the
 keep-all history stayed full for 30 s); 2 a user error (not a bag, truncated bag, no
@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from servo_sim.errors import ServoSimError
-from servo_sim.foxglove_bridge import BridgeError
+from servo_sim.tools.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
 INTERRUPTED = 130
@@ -135,7 +135,7 @@ def add_subparser(subparsers: Any) -> None:
         default=None,
         help="ROS domain id (default: ROS_DOMAIN_ID of the environment, else 0)",
     )
-    from servo_sim import foxglove_bridge
+    from servo_sim.tools import foxglove_bridge
 
     foxglove_bridge.add_argument(p)
     p.set_defaults(func=run)
@@ -172,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _bridge(args: argparse.Namespace, plan: ReplayPlan) -> Any:
     """The Foxglove bridge of ``--foxglove`` over the replayed topics, else nothing."""
-    from servo_sim.foxglove_bridge import FoxgloveBridge, announce
+    from servo_sim.tools.foxglove_bridge import FoxgloveBridge, announce
 
     if getattr(args, "foxglove", None) is None:
         return contextlib.nullcontext()
@@ -227,7 +227,7 @@ def plan_replay(
         message on the selected topics.
     """
     bag = Path(bag)
-    from servo_sim.bag_reader import read_bag  # numpy and rosbags: not for --help
+    from servo_sim.recording.bag_reader import read_bag  # numpy and rosbags: not for --help
 
     run = read_bag(bag)  # one-line BagError naming the file for every unreadable bag
     source = _source(bag)
@@ -275,7 +275,7 @@ def _source(bag: Path) -> Path:
 def _rosbags_can_open(source: Path) -> bool:
     from rosbags.highlevel import AnyReader
 
-    from servo_sim.bag_reader import jazzy_typestore
+    from servo_sim.recording.bag_reader import jazzy_typestore
 
     try:
         with AnyReader([source], default_typestore=jazzy_typestore()):
@@ -287,7 +287,7 @@ def _rosbags_can_open(source: Path) -> bool:
 def _message_counts(source: Path, topics: dict[str, str]) -> dict[str, int]:
     from rosbags.highlevel import AnyReader
 
-    from servo_sim.bag_reader import jazzy_typestore
+    from servo_sim.recording.bag_reader import jazzy_typestore
 
     with AnyReader([source], default_typestore=jazzy_typestore()) as reader:
         counts = dict.fromkeys(topics, 0)
@@ -322,7 +322,7 @@ def _messages(source: Path, topics: dict[str, str]) -> Iterator[tuple[str, int, 
     """(topic, log time ns, CDR bytes) of the selected topics in log-time order."""
     from rosbags.highlevel import AnyReader
 
-    from servo_sim.bag_reader import jazzy_typestore
+    from servo_sim.recording.bag_reader import jazzy_typestore
 
     with AnyReader([source], default_typestore=jazzy_typestore()) as reader:
         wanted = [c for c in reader.connections if c.topic in topics]

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from motor_sim import model_cache, topics
-from servo_sim import cdr_bulk as cdr
+from servo_sim.recording import cdr_bulk as cdr
 
 REPORT_TYPE = "diagnostic_msgs/msg/DiagnosticStatus"
 
@@ -186,7 +186,8 @@ class SimBagWriter:
         return {topic: conn.id for topic, conn in self._conns.items()}
 
     def write_stream(self, stream: Any) -> None:
-        """Write a :class:`servo_sim.bag_bulk.RecordStream` in one pass and count its messages."""
+        """Write a :class:`servo_sim.recording.bag_bulk.RecordStream` in one pass and count its
+        messages."""
         before = dict(self._writer.counts)
         stream.write_to(self._writer)
         for topic, conn in self._conns.items():

@@ -43,7 +43,7 @@ def layout_files() -> list[Path]:
 
 def message_definition(msgtype: str) -> str:
     """The ``ros2msg`` definition of ``pkg/msg/Type`` with its dependencies (as in MCAP)."""
-    from servo_sim.bag_writer import TYPESTORE
+    from servo_sim.recording.bag_writer import TYPESTORE
 
     text, _ = TYPESTORE.generate_msgdef(msgtype, ros_version=2)
     return text
@@ -219,7 +219,7 @@ class FoxgloveBridge:
 
     def _subscribe(self, topic: str, msgtype: str, channel: Any) -> None:
         """A raw subscription of ``topic`` logging the CDR bytes into ``channel``."""
-        from servo_sim.replay import message_class, qos_for
+        from servo_sim.tools.replay import message_class, qos_for
 
         is_clock = topic == "/clock"
 
@@ -323,7 +323,7 @@ class FoxgloveBridge:
         from rcl_interfaces.msg import ParameterType
         from rclpy.parameter import Parameter
 
-        from servo_sim.param_tool import format_value
+        from servo_sim.tools.param import format_value
 
         client = self._client(node)
         current = self._call(client.get_parameters([name]))
@@ -409,8 +409,8 @@ def announce(bridge: FoxgloveBridge) -> None:
 
 def bridge_observer(exp: Any, port: int, host: str = LOOPBACK) -> Any:
     """``run_experiment``'s observer: a bridge on the run's domain with its topics and nodes."""
-    from servo_sim import run_files
-    from servo_sim.topology import recorded_topics
+    from servo_sim.experiment.topology import recorded_topics
+    from servo_sim.results import rundir as run_files
 
     def observer(domain_id: int) -> FoxgloveBridge:
         bridge = _AnnouncedBridge(

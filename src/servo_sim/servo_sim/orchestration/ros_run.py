@@ -21,14 +21,19 @@ from typing import Any
 from motor_sim import nodes, run_events
 from motor_sim.reports import ACK_TIMEOUT
 from motor_sim.ros_params import write_node_parameters
-from servo_sim import run_files
 from servo_sim.experiment import Experiment
-from servo_sim.isolation import reserve_domain
-from servo_sim.processes import NodeProcess
+from servo_sim.experiment.topology import (
+    MODULES,
+    RECORDER_FINISH_TIMEOUT,
+    RECORDER_NODE,
+    node_parameters,
+)
+from servo_sim.orchestration.domains import reserve_domain
+from servo_sim.orchestration.processes import NodeProcess
+from servo_sim.orchestration.split_hosts import SplitHosts
 from servo_sim.progress import Progress
-from servo_sim.run_result import RunError, RunResult
-from servo_sim.split_hosts import SplitHosts
-from servo_sim.topology import MODULES, RECORDER_FINISH_TIMEOUT, RECORDER_NODE, node_parameters
+from servo_sim.results import rundir as run_files
+from servo_sim.results.run_result import RunError, RunResult
 
 #: s a node may take to exit on its own once the plant finished and the bag is closed (drivers
 #: may still wait up to ACK_TIMEOUT for their report's acknowledgements).

@@ -1,9 +1,10 @@
 """Performance metrics of a recorded run, computed from its exported table (pure Python, no ROS).
 
-A run is a ``dict[str, np.ndarray]`` of equal-length columns, one row per plant step, as made by
-:func:`servo_sim.export.build_table` (``t``, ``theta``, ``omega``, ``voltage``, ... in SI units),
-plus optionally its ``run.json`` dict. :func:`compute_metrics` returns plain Python values
-(``float``, ``str`` or ``None``; NaN becomes ``None``) so the result can be dumped to JSON as is.
+A run is a ``dict[str, np.ndarray]`` of equal-length columns, one row per plant step, as made
+by :func:`servo_sim.analysis.export.build_table` (``t``, ``theta``, ``omega``, ``voltage``, ...
+in SI units), plus optionally its ``run.json`` dict. :func:`compute_metrics` returns plain
+Python values (``float``, ``str`` or ``None``; NaN becomes ``None``) so the result can be
+dumped to JSON as is.
 
 Step metrics come from python-control's :func:`control.step_info` applied to the recorded response,
 shifted so that the step starts at ``t = 0`` from ``y = 0``; see ``docs/analysis.md`` for the
@@ -270,8 +271,9 @@ def compute_metrics(
     Parameters
     ----------
     table
-        Column name -> array, one row per plant step (``servo_sim.export.build_table``); needs
-        ``t`` and the analysed quantity; everything else is optional.
+        Column name -> array, one row per plant step
+        (``servo_sim.analysis.export.build_table``); needs ``t`` and the analysed quantity;
+        everything else is optional.
     run_info
         The run's ``run.json`` dict (``parameters.motor_sim.voltage_max`` /
         ``saturation_enabled``, ``controller.type/gains/true_inertia``, ``model_values``).

@@ -1,6 +1,6 @@
 """``servo-sim run --in-process``: the same experiment with the same classes, without ROS.
 
-:func:`servo_sim.simulate.simulate` steps the loop as the nodes do; this module writes its trace
+:func:`servo_sim.sim.loop.simulate` steps the loop as the nodes do; this module writes its trace
 to the bag the recorder would have written, message for message, so the two kinds of run can be
 compared sample by sample.
 """
@@ -14,16 +14,16 @@ from pathlib import Path
 import numpy as np
 
 from motor_sim import nodes, topics
-from servo_sim import bag_writer as bw
-from servo_sim import cdr_bulk as cdr
-from servo_sim import run_files
-from servo_sim.bag_bulk import RecordStream
 from servo_sim.experiment import Experiment
+from servo_sim.experiment.topology import published_signals, recorded_topics
 from servo_sim.progress import Progress
-from servo_sim.run_result import RunResult
-from servo_sim.simulate import Trace, simulate
-from servo_sim.topology import published_signals, recorded_topics
-from servo_sim.trace_data import trace_run_data
+from servo_sim.recording import bag_writer as bw
+from servo_sim.recording import cdr_bulk as cdr
+from servo_sim.recording.bag_bulk import RecordStream
+from servo_sim.results import rundir as run_files
+from servo_sim.results.run_result import RunResult
+from servo_sim.sim.loop import Trace, simulate
+from servo_sim.sim.trace_data import trace_run_data
 
 
 def write_trace(
@@ -31,8 +31,9 @@ def write_trace(
 ) -> dict[str, dict[str, int]]:
     """Write ``trace`` as the run's bag; returns what each node would report as published.
 
-    The per-step messages are serialized for all steps at once (:mod:`servo_sim.cdr_bulk`) and
-    written in one pass (:mod:`servo_sim.bag_bulk`); the bag is byte-equal to the one
+    The per-step messages are serialized for all steps at once
+    (:mod:`servo_sim.recording.cdr_bulk`) and written in one pass
+    (:mod:`servo_sim.recording.bag_bulk`); the bag is byte-equal to the one
     :func:`write_trace_messages` writes message by message with rosbags.
     """
     types = recorded_topics(exp, plant_outputs, ros=False)
@@ -219,7 +220,7 @@ def run_in_process(
     observe: Callable[[int, Trace], None] | None = None,
 ) -> RunResult:
     """Run ``exp`` in this process into ``out`` (bag and run.json, as a ROS run);
-    ``observe`` as in :func:`servo_sim.simulate.simulate`."""
+    ``observe`` as in :func:`servo_sim.sim.loop.simulate`."""
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
     bar = Progress(exp.duration, enabled=progress and on_progress is None, label=exp.name)

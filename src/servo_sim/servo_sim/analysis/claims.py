@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from servo_sim.metrics import compute_metrics
+from servo_sim.analysis.metrics import compute_metrics
 
 Table = Mapping[str, np.ndarray]
 

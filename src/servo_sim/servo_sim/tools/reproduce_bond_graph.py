@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from servo_sim import paths
+from servo_sim.analysis.metrics import compute_metrics
 from servo_sim.experiment import load_experiments
-from servo_sim.metrics import compute_metrics
 
 #: Scenario -> experiment file; the block-form runs they are compared with come from reproduce.
 SCENARIOS = {
@@ -187,7 +187,7 @@ def _plots(out: Path, runs: dict[str, list], block: dict[str, list]) -> None:
 
 def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
     """Run the bond-graph controller scenarios into ``rep.out`` and append their section."""
-    from servo_sim.reproduce import Claim, _run_all
+    from servo_sim.tools.reproduce import Claim, _run_all
 
     config = paths.config_dir() / "experiments"
     exps = {
@@ -284,7 +284,7 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
         *rows,
     ]
     table = {r.name: compute_metrics(r.table, r.info) for r in runs["arsmc_motor_bond_graph"]}
-    from servo_sim.metrics import format_table
+    from servo_sim.analysis.metrics import format_table
 
     lines += [
         "",

@@ -1,6 +1,6 @@
 """Vectorised in-process runs: N parameter sets of one experiment stepped in lockstep at once.
 
-:func:`simulate_batch` is :func:`servo_sim.simulate.simulate` for many variants of one closed-loop
+:func:`simulate_batch` is :func:`servo_sim.sim.loop.simulate` for many variants of one closed-loop
 experiment (a gain sweep, a Monte-Carlo over the plant's parameters) with every per-step
 operation done on arrays of length N: the plant's exact zero-order-hold step as a stack of
 ``(N, n, n)`` transition matrices, the voltage saturation, and the PID or ARSMC law with the
@@ -37,7 +37,7 @@ from motor_sim.plant_settings import MODEL_PREFIX, PlantSettings, plant_setup, r
 from motor_sim.profiles import parse_profile_text
 from servo_sim.errors import ServoSimError
 from servo_sim.experiment import Experiment
-from servo_sim.simulate import PLANT_FIELDS, Trace
+from servo_sim.sim.loop import PLANT_FIELDS, Trace
 
 SUPPORTED_LAWS = ("pid", "arsmc")
 
@@ -71,7 +71,7 @@ class BatchTrace:
         return len(self.stamp_ns) - 1
 
     def run(self, i: int) -> Trace:
-        """Set ``i`` as the :class:`~servo_sim.simulate.Trace` its single run returns."""
+        """Set ``i`` as the :class:`~servo_sim.sim.loop.Trace` its single run returns."""
         return Trace(
             stamp_ns=self.stamp_ns.copy(),
             plant={f: a[i].copy() for f, a in self.plant.items()},
@@ -151,7 +151,7 @@ def _check_linear(eqs, i: int) -> None:
         if r.coulomb_level > 0.0:
             raise BatchError(
                 f"set {i}: Coulomb friction '{r.name}' = {r.coulomb_level} is not supported in "
-                "batch (stick/slip events); run these sets with servo_sim.simulate.simulate"
+                "batch (stick/slip events); run these sets with servo_sim.sim.loop.simulate"
             )
 
 

@@ -27,7 +27,7 @@ from motor_sim.topics import (
     VOLTAGE,
     VOLTAGE_COMMAND,
 )
-from servo_sim.bag_reader import BagError, RunData, read_bag
+from servo_sim.recording.bag_reader import BagError, RunData, read_bag
 
 
 class Join(Enum):
@@ -210,7 +210,7 @@ def export_csv(
     Raises
     ------
     BagError
-        The bag cannot be read (see :func:`servo_sim.bag_reader.read_bag`) or lacks
+        The bag cannot be read (see :func:`servo_sim.recording.bag_reader.read_bag`) or lacks
         ``/joint_states``. Nothing is written then.
     """
     run = read_bag(bag_path)

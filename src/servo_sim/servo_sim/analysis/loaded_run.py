@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from servo_sim.bag_reader import BagError, RunData, read_bag
-from servo_sim.export import build_table
-from servo_sim.metrics import compute_metrics
-from servo_sim.run_files import RUN_JSON, write_json_atomic
+from servo_sim.analysis.export import build_table
+from servo_sim.analysis.metrics import compute_metrics
+from servo_sim.recording.bag_reader import BagError, RunData, read_bag
+from servo_sim.results.rundir import RUN_JSON, write_json_atomic
 
 SUMMARY_JSON = "summary.json"
 
@@ -43,7 +43,7 @@ def load_run(path: str | Path, data: RunData | None = None) -> LoadedRun:
     """Load a run directory or a bag; raises :class:`BagError` naming the file.
 
     ``data``: the bag's contents when the caller has them in memory (an in-process run just
-    written, see :mod:`servo_sim.trace_data`), so the bag is not read back.
+    written, see :mod:`servo_sim.sim.trace_data`), so the bag is not read back.
     """
     path = Path(path)
     bag = path / "bag" if (path / "bag").is_dir() else path
@@ -62,7 +62,7 @@ def load_run(path: str | Path, data: RunData | None = None) -> LoadedRun:
 
 
 def run_metrics(run: LoadedRun) -> dict[str, Any]:
-    """The run's metrics (see :mod:`servo_sim.metrics`)."""
+    """The run's metrics (see :mod:`servo_sim.analysis.metrics`)."""
     return compute_metrics(run.table, run.info)
 
 

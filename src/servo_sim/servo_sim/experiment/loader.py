@@ -27,7 +27,7 @@ from motor_sim.plant import PlantError
 from motor_sim.plant_settings import PlantSettings, resolve_settings
 from motor_sim.profiles import ProfileError, parse_profile
 from motor_sim.ros_params import ParameterFileError, flatten, load_node_parameters
-from servo_sim.yaml_source import ConfigError, LocatedYaml
+from servo_sim.experiment.located_yaml import ConfigError, LocatedYaml
 
 TOP_LEVEL_KEYS = (
     "name",

@@ -1,8 +1,8 @@
 """The :class:`RunData` an in-process run's bag would read back as, built from its trace.
 
 An in-process run computes its summary and metrics from this instead of reading the bag it
-just wrote; ``tests/test_trace_data.py`` checks it equals :func:`servo_sim.bag_reader.read_bag`
-of that bag, series by series.
+just wrote; ``tests/test_trace_data.py`` checks it equals
+:func:`servo_sim.recording.bag_reader.read_bag` of that bag, series by series.
 """
 
 from __future__ import annotations
@@ -12,7 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from motor_sim import topics
-from servo_sim.bag_reader import (
+from servo_sim.experiment import Experiment
+from servo_sim.experiment.topology import REPORT_TYPE, published_signals
+from servo_sim.recording.bag_reader import (
     CLOCK_TYPE,
     JOINT_STATE,
     JOINT_TRAJECTORY,
@@ -23,9 +25,7 @@ from servo_sim.bag_reader import (
     RunData,
     Series,
 )
-from servo_sim.experiment import Experiment
-from servo_sim.simulate import Trace
-from servo_sim.topology import REPORT_TYPE, published_signals
+from servo_sim.sim.loop import Trace
 
 
 def trace_run_data(
@@ -35,7 +35,8 @@ def trace_run_data(
     reported: dict[str, dict[str, int]],
     bag: Path,
 ) -> RunData:
-    """What ``read_bag(bag)`` returns for the bag :func:`servo_sim.inprocess.write_trace` wrote."""
+    """What ``read_bag(bag)`` returns for the bag that
+    :func:`servo_sim.sim.in_process.write_trace` wrote."""
     p = trace.plant
     ns = trace.stamp_ns
     n = len(ns)

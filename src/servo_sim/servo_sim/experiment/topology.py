@@ -31,7 +31,7 @@ MODULES = {
     "arsmc_controller": ["controllers.ros.controller_node", "arsmc"],
     "lti_controller": ["controllers.ros.controller_node", "lti"],
     "bond_graph_controller": ["controllers.ros.controller_node", "bond_graph"],
-    RECORDER_NODE: ["servo_sim.recorder_node"],
+    RECORDER_NODE: ["servo_sim.recording.recorder_node"],
 }
 
 

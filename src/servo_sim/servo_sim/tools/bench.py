@@ -1,7 +1,7 @@
 """``servo-sim bench [--quick] [--out DIR]``: the benchmark suite in the checkout's ``bench/``.
 
 The suite lives in the repository (``bench/`` next to ``src/``), not in the installed package:
-the checkout root is found from this file (``src/servo_sim/servo_sim/bench_cli.py`` ->
+the checkout root is found from this file (``src/servo_sim/servo_sim/tools/bench.py`` ->
 three levels up), exactly as :mod:`servo_sim.paths` finds ``config/``. The suite runs as
 ``python -m bench.runner`` in a child process with the root as working directory and on
 ``PYTHONPATH``, and with ``OPENBLAS_NUM_THREADS=1`` (set before numpy loads, which this process
@@ -17,7 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
+REPO_ROOT = Path(__file__).resolve().parents[4]
 BENCH_DIR = REPO_ROOT / "bench"
 
 
@@ -60,7 +60,7 @@ def add_subparser(subparsers) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry point: ``python -m servo_sim.bench_cli [--quick] [--out DIR]``."""
+    """Stand-alone entry point: ``python -m servo_sim.tools.bench [--quick] [--out DIR]``."""
     parser = argparse.ArgumentParser(prog="servo-sim")
     add_subparser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])

@@ -21,7 +21,7 @@ Loss on SIGKILL: rosbags' MCAP writer keeps the open chunk in memory until it ex
 fixed threshold, no option), which at lockstep rates is several seconds of data; its SQLite
 writer commits only on close. A timer therefore closes the pending chunk (mcap) or commits
 (sqlite3) and flushes the file every ``FLUSH_PERIOD`` seconds, so a SIGKILL loses at most that
-much; :func:`servo_sim.bag_reader.read_bag` recovers the complete chunks of such a bag.
+much; :func:`servo_sim.recording.bag_reader.read_bag` recovers the complete chunks of such a bag.
 """
 
 from __future__ import annotations
@@ -62,8 +62,8 @@ from motor_sim.ros.reports import (
     summed_counts,
 )
 from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
-from servo_sim import rosbags_compat
 from servo_sim.errors import USER_ERRORS, ServoSimError
+from servo_sim.recording import rosbags_compat
 
 TYPESTORE: Typestore = get_typestore(Stores.ROS2_JAZZY)
 

@@ -1,4 +1,5 @@
-"""What a run returns and how it fails, without the ROS imports of :mod:`servo_sim.run`."""
+"""What a run returns and how it fails, without the ROS imports of
+:mod:`servo_sim.orchestration.ros_run`."""
 
 from __future__ import annotations
 

@@ -12,14 +12,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from servo_sim import claims, paths, plots
-from servo_sim.claims import Claim
-from servo_sim.digital_study import Study, plot_study, run_study, table_rows
+from servo_sim import paths
+from servo_sim.analysis import claims, plots
+from servo_sim.analysis.claims import Claim
+from servo_sim.analysis.loaded_run import LoadedRun, load_run, write_summary
+from servo_sim.analysis.metrics import compute_metrics, format_table
 from servo_sim.experiment import Experiment, load_experiments
-from servo_sim.metrics import compute_metrics, format_table
 from servo_sim.progress import Progress
-from servo_sim.run_files import prepare_output
-from servo_sim.runs import LoadedRun, load_run, write_summary
+from servo_sim.results.rundir import prepare_output
+from servo_sim.tools.digital_study import Study, plot_study, run_study, table_rows
 
 FIGURES = (
     "fig10_pid_ki_sweep.png",
@@ -94,8 +95,8 @@ def _experiments(quick: bool, in_process: bool = False) -> dict[str, list[Experi
 def _run_all(
     exps: dict[str, list[Experiment]], out: Path, in_process: bool, progress: bool
 ) -> dict[str, list[LoadedRun]]:
-    from servo_sim.inprocess import run_in_process
-    from servo_sim.run import run_experiment
+    from servo_sim.orchestration.ros_run import run_experiment
+    from servo_sim.sim.in_process import run_in_process
 
     total = sum(e.duration for group in exps.values() for e in group)
     bar = Progress(total, enabled=progress, label="reproduce (simulated time)")
@@ -372,7 +373,7 @@ def reproduce(
     rep.figures = draw_figures(rep.runs, out, rep.study)
     rep.claims = evaluate_claims(rep.runs, rep.study)
     rep.report = write_report(rep)
-    from servo_sim import reproduce_bond_graph
+    from servo_sim.tools import reproduce_bond_graph
 
     reproduce_bond_graph.extend(rep, in_process, quick, progress)
     return rep

@@ -1,0 +1,1 @@
+"""What reads a run: the per-step table and CSV export, metrics, plots. No ROS."""

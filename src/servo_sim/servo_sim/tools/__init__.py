@@ -1,0 +1,1 @@
+"""Commands built on the layers above: reproduce, param, replay, bench, the Foxglove bridge."""
