@@ -17,7 +17,7 @@ from servo_sim.analysis.export import build_table
 from servo_sim.experiment import load_experiments
 from servo_sim.recording.bag_reader import read_bag
 from servo_sim.sim.loop import simulate
-from tests.test_ros_runs import run_domain, servo_sim_run, trimmed_experiment
+from tests.test_ros_runs import servo_sim_run, trimmed_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = ROOT / "config" / "experiments"
@@ -110,7 +110,7 @@ def test_bad_gains_name_the_gain(changes, gain, text) -> None:
     assert text in str(err.value)
 
 
-def test_ros_node_run_is_bit_identical_to_in_process(tmp_path: Path, ros_domain_id: int) -> None:
+def test_ros_node_run_is_bit_identical_to_in_process(tmp_path: Path) -> None:
     source = EXPERIMENTS / "pid_speed_bond_graph.yaml"
     data = yaml.safe_load(source.read_text())
     gains = data["controllers"][0]["gains"]
@@ -118,9 +118,8 @@ def test_ros_node_run_is_bit_identical_to_in_process(tmp_path: Path, ros_domain_
     experiment = trimmed_experiment(
         "pid_speed_bond_graph", tmp_path, 0.15, sweep=None, controllers=data["controllers"]
     )
-    domain = run_domain(ros_domain_id)
     ros, local = tmp_path / "ros", tmp_path / "local"
-    assert servo_sim_run(experiment, ros, "--domain-id", str(domain), "--timeout", "60") == 0
+    assert servo_sim_run(experiment, ros, "--timeout", "60") == 0  # reserves its own domain
     assert servo_sim_run(experiment, local, "--in-process") == 0
     ros_run, local_run = read_bag(ros / "bag"), read_bag(local / "bag")
     a, b = build_table(ros_run), build_table(local_run)
