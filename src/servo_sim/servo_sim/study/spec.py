@@ -19,10 +19,11 @@ from typing import Any
 import numpy as np
 
 from motor_sim.plant_settings import SETTINGS_BY_NAME
+from servo_sim.errors import ServoSimError
 from servo_sim.experiment import Experiment
 
 
-class StudyError(ValueError):
+class StudyError(ServoSimError, ValueError):
     """A study spec, directory or scheduler is unusable; the message names what and why."""
 
 
