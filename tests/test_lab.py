@@ -21,6 +21,8 @@ import pytest
 from servo_sim.lab.catalog import check_gain
 
 REPO = Path(__file__).resolve().parents[1]
+#: The README's picture of the lab; the test retakes it only when asked
+#: (``SERVO_SIM_UPDATE_SCREENSHOT=1``), so a test run leaves the checkout as it was.
 SCREENSHOT = REPO / "docs" / "img" / "lab.png"
 START_TIMEOUT = 60.0
 RUN_TIMEOUT = 60_000  # ms, Playwright's unit
@@ -109,7 +111,7 @@ def _plot(page, plot: str, series: int) -> list[float]:
     return page.evaluate(f"state.plots['{plot}'].u.data[{series}].filter(v => v !== null)")
 
 
-def test_turning_ki_changes_the_plotted_response(page) -> None:
+def test_turning_ki_changes_the_plotted_response(page, tmp_path) -> None:
     """Fig 10 by hand: PID speed step, k_i 100 then 800 with the slider; the plotted speed
     overshoots more with the larger k_i, and both runs stay in the history overlay."""
     page.select_option("#scenario", "pid_speed_ki_sweep.yaml")
@@ -128,9 +130,11 @@ def test_turning_ki_changes_the_plotted_response(page) -> None:
     assert page.locator("#metrics-table").is_visible()
     assert page.get_attribute("#download-csv", "href").endswith("/run.csv")
     page.wait_for_function("document.getElementById('graph').naturalWidth > 0")
-    SCREENSHOT.parent.mkdir(parents=True, exist_ok=True)
     page.evaluate("window.scrollTo(0, 0)")
-    page.screenshot(path=str(SCREENSHOT))
+    update = os.environ.get("SERVO_SIM_UPDATE_SCREENSHOT") == "1"
+    shot = SCREENSHOT if update else tmp_path / "lab.png"
+    page.screenshot(path=str(shot))
+    assert shot.stat().st_size > 10_000  # a rendered page, not an empty one
 
 
 @pytest.mark.parametrize(
