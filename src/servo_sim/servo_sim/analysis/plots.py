@@ -439,7 +439,9 @@ def plot_control(runs: Sequence[Run], path: str | Path) -> PlotResult:
                         t,
                         y,
                         _suffix(label, many, names[part]),
-                        color=_color(index),
+                        # one run: a colour per part (none the limits' red); several: a colour
+                        # per run, a style per part
+                        color=_color(index if many else (1, 2, 4)[list(parts).index(part)]),
                         linestyle=styles[part],
                         linewidth=1.0,
                     )
