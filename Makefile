@@ -25,7 +25,7 @@ test: $(STAMP) browser
 	$(BIN)/ruff check src tests scripts bench
 	$(BIN)/python -m pytest -q -m "not bench" tests
 
-# A quick check while developing (< 60 s on two cores): no ROS processes, nothing slow.
+# A quick check while developing: no ROS processes, nothing slow (2.5 min on two cores; target 60 s).
 test-fast: $(STAMP)
 	$(BIN)/ruff check src tests scripts bench
 	$(BIN)/python -m pytest -q -m "not ros and not slow and not bench" tests
