@@ -162,8 +162,11 @@ class FoxgloveBridge:
         if self._server is not None:
             self._server.stop()
             self._server = None
+        from motor_sim.ros.executors import release
+
         node = getattr(self, "node", None)
         if node is not None:
+            release(self.executor, node)  # no executor may hold a node that is destroyed
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
