@@ -25,6 +25,16 @@ from servo_sim.results.run_result import RunResult
 from servo_sim.sim.loop import Trace, simulate
 from servo_sim.sim.trace_data import trace_run_data
 
+#: What the plant node publishes, in the order its report lists them.
+PLANT_TOPICS = (
+    topics.CLOCK,
+    topics.JOINT_STATES,
+    topics.VOLTAGE,
+    topics.TACH_VOLTAGE,
+    topics.CURRENT,
+    topics.APPLIED_LOAD_TORQUE,
+)
+
 
 def write_trace(
     exp: Experiment, trace: Trace, bag: Path, plant_outputs: tuple[str, ...]
@@ -114,16 +124,8 @@ def _reported(exp: Experiment, trace: Trace, writer: bw.SimBagWriter) -> dict[st
     """What each node would report as published, from what was written."""
     counts = dict(writer.counts)
     n = len(trace.stamp_ns)
-    plant_topics = [
-        topics.CLOCK,
-        topics.JOINT_STATES,
-        topics.VOLTAGE,
-        topics.TACH_VOLTAGE,
-        topics.CURRENT,
-        topics.APPLIED_LOAD_TORQUE,
-    ]
     reported: dict[str, dict[str, int]] = {
-        "motor_sim": {t: counts[t] for t in plant_topics if t in counts}
+        nodes.PLANT: {t: counts[t] for t in PLANT_TOPICS if t in counts}
     }
     if trace.reference:
         reported["reference_generator"] = {topics.REFERENCE: n}
@@ -185,15 +187,7 @@ def write_trace_messages(
                 )
         counts = dict(writer.counts)
         n = len(trace.stamp_ns)
-        plant_topics = [
-            topics.CLOCK,
-            topics.JOINT_STATES,
-            topics.VOLTAGE,
-            topics.TACH_VOLTAGE,
-            topics.CURRENT,
-            topics.APPLIED_LOAD_TORQUE,
-        ]
-        reported[nodes.PLANT] = {t: counts[t] for t in plant_topics if t in counts}
+        reported[nodes.PLANT] = {t: counts[t] for t in PLANT_TOPICS if t in counts}
         if trace.reference:
             reported[nodes.REFERENCE] = {topics.REFERENCE: n}
         for node in trace.commands:
