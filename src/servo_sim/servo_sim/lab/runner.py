@@ -223,6 +223,11 @@ class Runner:
         return {"ok": ok, "message": line}
 
 
+#: s a slider change waits for the node: each change is a new DDS participant, and on a loaded
+#: machine its discovery alone took over 5 s (`servo-sim param`'s default).
+PARAM_TIMEOUT = 20.0
+
+
 def _latest_t(run: LabRun) -> float | None:
     with run.lock:
         return run.rows[-1][0] if run.rows else None
@@ -236,7 +241,7 @@ def _param_args(node: str | None, name: str, value: str, domain_id: int) -> Any:
         node=node,
         name=name,
         value=value,
-        timeout=5.0,
+        timeout=PARAM_TIMEOUT,
         domain_id=domain_id,
         describe=False,
     )
