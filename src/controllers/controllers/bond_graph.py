@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
 from controllers.base import ControlLaw, Gains, Measurement, Reference, clamp
 from motor_sim.rk4 import rk4_steps
@@ -164,6 +163,8 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
     except BondGraphError as err:
         raise _ProgramError("parameters", str(err)) from None
     input_names = [str(u) for u in sym.inputs]
+    import sympy as sp  # only a bond-graph controller needs it: others start without sympy
+
     channels = {c: sp.Symbol(c, real=True) for c in CHANNELS}
     defaults = model.input_defaults()
     exprs = {name: sp.Float(defaults[name]) for name in input_names}
