@@ -5,6 +5,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/motor_sim src/controllers src/servo_sim
 DEMO_OUT ?= runs/demo
+# pytest-xdist workers: tests wait on ROS start-up and timeouts, so 2 cores keep 2 workers busy.
+TEST_WORKERS ?= 2
+PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadscope
 
 .PHONY: setup demo test test-fast test-all lint bench clean browser
 
@@ -23,17 +26,17 @@ demo: $(STAMP)
 # Everything CI needs: lint, then every test but the benchmark smoke test (markers: pytest.ini).
 test: $(STAMP) browser
 	$(BIN)/ruff check src tests scripts bench
-	$(BIN)/python -m pytest -q -m "not bench" tests
+	$(PYTEST) -m "not bench" tests
 
 # A quick check while developing: no ROS processes, nothing slow (2.5 min on two cores; target 60 s).
 test-fast: $(STAMP)
 	$(BIN)/ruff check src tests scripts bench
-	$(BIN)/python -m pytest -q -m "not ros and not slow and not bench" tests
+	$(PYTEST) -m "not ros and not slow and not bench" tests
 
 # Every test, the benchmark suite's smoke test included.
 test-all: $(STAMP) browser
 	$(BIN)/ruff check src tests scripts bench
-	$(BIN)/python -m pytest -q tests
+	$(PYTEST) tests
 
 # The lab's browser tests drive Debian's chromium through Playwright (which cannot download
 # its own browsers here); installed when missing and root, else the tests say what is missing.

@@ -72,6 +72,13 @@ SLOW_MODULES = frozenset(
     }
 )
 BENCH_MODULES = frozenset({"test_bench"})
+#: Single tests that take long in otherwise quick modules (process pools, a Dask cluster).
+SLOW_TESTS = frozenset(
+    {
+        "test_interrupted_then_resumed_equals_uninterrupted",
+        "test_loopback_dask_cluster_gives_the_same_bytes",
+    }
+)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -80,7 +87,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         module = item.module.__name__.rsplit(".", 1)[-1] if item.module else ""
         if module in ROS_MODULES or ROS_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.ros)
-        if module in SLOW_MODULES:
+        if module in SLOW_MODULES or item.originalname in SLOW_TESTS:
             item.add_marker(pytest.mark.slow)
         if module in BENCH_MODULES:
             item.add_marker(pytest.mark.bench)
@@ -140,7 +147,7 @@ _BEFORE = pytest.StashKey[set]()
 _LONG_LIVED: set[int] = set()
 _PRIVATE_TMP = pytest.StashKey[Path]()
 VENV_BIN = Path(sys.executable).parent
-LOCK_DIR = Path(tempfile.gettempdir()) / "servo_sim_ros_domains"
+LOCK_DIR = temp_guard.SYSTEM_TMP / "servo_sim_ros_domains"
 
 
 def _claim_domain_id() -> tuple[int, Any]:

@@ -15,12 +15,15 @@ import shutil
 import tempfile
 from pathlib import Path
 
-SYSTEM_TMP = Path(tempfile.gettempdir())
+#: The machine's temp directory, also in pytest-xdist workers (started with TMPDIR set to the
+#: controller's private directory): ``isolate`` exports it for them.
+SYSTEM_TMP = Path(os.environ.get("SERVO_SIM_SYSTEM_TMP") or tempfile.gettempdir())
 
 
 def isolate() -> Path:
     """Make a private temp directory the session's (and its children's) temp directory."""
     private = Path(tempfile.mkdtemp(prefix="servo_sim_tests_", dir=SYSTEM_TMP))
+    os.environ.setdefault("SERVO_SIM_SYSTEM_TMP", str(SYSTEM_TMP))
     os.environ.setdefault("SERVO_SIM_LOCK_DIR", str(SYSTEM_TMP / "servo_sim_domains"))
     os.environ.setdefault("PYTEST_DEBUG_TEMPROOT", str(SYSTEM_TMP))
     os.environ["TMPDIR"] = str(private)
