@@ -48,7 +48,7 @@ def _param_line(action: str, domain_id: int, *rest: str) -> tuple[int, str]:
     args = argparse.Namespace(
         param_action=action,
         node="pid_controller",
-        timeout=5.0,
+        timeout=20.0,  # a new DDS participant: discovery under load
         domain_id=domain_id,
         describe=False,
         **dict(zip(names, rest, strict=True)),

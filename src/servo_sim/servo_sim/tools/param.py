@@ -32,6 +32,11 @@ class ParamToolError(ServoSimError):
     """A user error: the message is printed as one line and the exit code is 2."""
 
 
+#: s to wait for a node: the tool is a new DDS participant, and on a loaded two-core machine
+#: discovery alone was seen to take over 5 s.
+DEFAULT_TIMEOUT = 10.0
+
+
 def add_subparser(subparsers: Any) -> None:
     """Add ``param`` (with ``list``, ``get``, ``set``) to an argparse subparsers object."""
     param = subparsers.add_parser(
@@ -46,8 +51,8 @@ def add_subparser(subparsers: Any) -> None:
         p.add_argument(
             "--timeout",
             type=float,
-            default=5.0,
-            help="seconds to wait for the node to answer (default 5)",
+            default=DEFAULT_TIMEOUT,
+            help=f"seconds to wait for the node to answer (default {DEFAULT_TIMEOUT:g})",
         )
         p.add_argument(
             "--domain-id",
