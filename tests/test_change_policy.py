@@ -16,8 +16,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from controllers.change_policy import GainChanges, ReferenceChanges, reference_from_text
-from controllers.registry import make_law
+from controllers.change_policy import (
+    GainChanges,
+    ReferenceChanges,
+    gain_reason,
+    range_reason,
+    reference_from_text,
+)
+from controllers.registry import default_gains, make_law
 from motor_sim.change_policy import VoltageSourceChanges, apply_event
 from motor_sim.plant_changes import PlantChanges
 from motor_sim.profiles import parse_profile_text
@@ -176,6 +182,20 @@ def test_gain_and_reference_changes_are_validated_as_a_whole() -> None:
     assert apply_event(
         reference, _event("parameter", "reference_generator", "profile", "{type: x}")
     ).startswith("rejected: profile")
+
+
+def test_a_gain_outside_its_declared_range_is_refused_in_process_as_by_the_node() -> None:
+    """The node's rclpy refuses a value outside the declared range before the law sees it;
+    the in-process loop and the lab (``gain_reason``) refuse it with those words too, and a
+    value inside the range goes on to the law's own validation."""
+    gains = default_gains("smc")
+    changes = GainChanges("smc", make_law("smc", gains), gains)
+    outcome = apply_event(changes, _event("parameter", "smc_controller", "c", -1.0))
+    assert outcome == "rejected: Parameter c out of range Min: 0.0, Max: 1000000000.0, value: -1.0"
+    assert gain_reason("smc", gains, {"c": -1.0}) == range_reason("c", -1.0) == outcome[10:]
+    assert gain_reason("smc", gains, {"c": 0.0}) == "SmcGains.c = 0.0: must be > 0"
+    assert range_reason("c", 1e9) == "" and gain_reason("smc", gains, {"c": 2}) == ""
+    assert changes.law.gains.c == gains["c"]
 
 
 def test_an_empty_voltage_profile_is_refused_and_the_old_one_kept() -> None:

@@ -20,6 +20,8 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from controllers.change_policy import gain_reason
+from controllers.registry import default_gains
 from servo_sim.paths import config_dir
 
 PYTHON = sys.executable
@@ -206,19 +208,25 @@ def test_controller_gains_at_runtime(start_process, parameter_client) -> None:
     client = parameter_client("smc_controller")
     assert proc.poll() is None
 
+    # The node's refusals are the controllers' one check, word for word (the lab's and the
+    # in-process loop's, controllers.change_policy.gain_reason).
+    gains = {**default_gains("smc"), "c": 0.5, "u_min": -5.0, "u_max": 5.0}
     ok, reason = client.set("c", -1.0)  # outside the declared range: rclpy's descriptor check
     assert not ok
     assert "Parameter c out of range" in reason and "-1.0" in reason, reason
+    assert reason == gain_reason("smc", gains, {"c": -1.0})
     assert client.get("c") == 0.5
 
     ok, reason = client.set("c", 0.0)  # inside the range, but the law wants c > 0
     assert not ok
     assert reason == "SmcGains.c = 0.0: must be > 0", reason
+    assert reason == gain_reason("smc", gains, {"c": 0.0})
     assert client.get("c") == 0.5
 
     ok, reason = client.set("u_min", 6.0)  # u_min >= u_max: the law's relational check
     assert not ok
     assert "u_min = 6.0" in reason and "u_max = 5.0" in reason, reason
+    assert reason == gain_reason("smc", gains, {"u_min": 6.0})
     assert client.get("u_min") == -5.0
 
     ok, reason = client.set("k", math.nan)

@@ -6,13 +6,14 @@ the in-process loop both call these, so a change has the same outcome in both ki
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
 from controllers.base import ControlLaw
 from controllers.errors import ControllersError
 from controllers.reference import ReferenceGenerator
-from controllers.registry import default_gains, gains_from_parameters
+from controllers.registry import GAIN_RANGES, default_gains, gains_from_parameters
 from motor_sim import nodes
 from motor_sim.change_policy import STEPPING_NODE_FIXED, fixed
 from motor_sim.errors import MotorSimError
@@ -22,6 +23,50 @@ from motor_sim.profiles import load_spec_text
 CONTROLLER_FIXED = ("signals", "signal_topics", *STEPPING_NODE_FIXED)
 #: Parameters of the reference generator fixed for a run, besides the stepping node's own.
 REFERENCE_FIXED = ("quantity", "duration", *STEPPING_NODE_FIXED)
+#: rclpy's relative tolerance at the ends of a declared range (``Node.PARAM_REL_TOL``).
+RANGE_REL_TOL = 1e-6
+
+
+def range_reason(name: str, value: Any) -> str:
+    """Why a gain is outside its declared range (``GAIN_RANGES``, a ROS FloatingPointRange with
+    step 0), in rclpy's words, or "": the node refuses it before its callback runs, and the
+    in-process loop and the lab refuse it here with the same line."""
+    if name not in GAIN_RANGES or isinstance(value, bool) or not isinstance(value, int | float):
+        return ""
+    value = float(value)
+    low, high = GAIN_RANGES[name]
+    if math.isclose(value, low, rel_tol=RANGE_REL_TOL) or math.isclose(
+        value, high, rel_tol=RANGE_REL_TOL
+    ):
+        return ""
+    if not low < value < high:
+        return f"Parameter {name} out of range Min: {low}, Max: {high}, value: {value}"
+    return ""
+
+
+def gain_reason(kind: str, gains: Mapping[str, Any], changes: Mapping[str, Any]) -> str:
+    """Why a ``kind`` node would refuse ``changes`` on top of ``gains`` ("" if it accepts them):
+    a changed gain's declared range, then the law's validation of the whole set. What a
+    controller checks at start and on every change; :class:`GainChanges` adds the rules of a
+    running node (fixed parameters, the feedback signal)."""
+    reason = _declared_ranges(kind, changes)
+    if reason:
+        return reason
+    try:
+        gains_from_parameters(kind, {**gains, **changes})
+    except (ControllersError, TypeError, ValueError) as err:
+        return str(err)
+    return ""
+
+
+def _declared_ranges(kind: str, changes: Mapping[str, Any]) -> str:
+    """The first changed double gain of ``kind`` outside its declared range, rclpy's words."""
+    defaults = default_gains(kind)
+    for name, value in changes.items():
+        reason = range_reason(name, value) if isinstance(defaults.get(name), float) else ""
+        if reason:
+            return reason
+    return ""
 
 
 def reference_from_text(profile: str, quantity: str) -> ReferenceGenerator:
@@ -49,6 +94,9 @@ class GainChanges:
                 return fixed(name)
             if name in proposed:
                 proposed[name] = value
+        reason = _declared_ranges(self.kind, changes)
+        if reason:
+            return reason
         try:
             gains = gains_from_parameters(self.kind, proposed)
             if getattr(gains, "feedback", None) != getattr(self.law.gains, "feedback", None):

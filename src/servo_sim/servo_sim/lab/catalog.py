@@ -1,9 +1,9 @@
 """What the lab page offers: scenarios, each law's gains and the plant's parameters, with the
 ranges and descriptions the nodes declare, and the nodes' own validation of a change.
 
-A gain is checked as a controller node checks it: first the declared range, with rclpy's
-message, then the law's validation of the whole gain set (``GainError``), so the page
-refuses exactly what ``servo-sim param set`` would, with the same words.
+A gain is checked by the controllers' own rule (``controllers.change_policy.gain_reason``:
+the declared range in rclpy's words, then the law's validation of the whole gain set), so
+the page refuses exactly what ``servo-sim param set`` would, with the same words.
 """
 
 from __future__ import annotations
@@ -12,14 +12,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-from controllers.base import GainError
-from controllers.registry import (
-    GAIN_RANGES,
-    LAWS,
-    default_gains,
-    gain_descriptions,
-    gains_from_parameters,
-)
+from controllers.change_policy import gain_reason
+from controllers.registry import GAIN_RANGES, LAWS, default_gains, gain_descriptions
+from motor_sim import nodes
+from motor_sim.change_policy import no_parameter
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.paths import config_dir
 
@@ -30,7 +26,12 @@ SCENARIOS = {
     "smc_general.yaml": "Fig 13: SMC, general model",
     "arsmc_general.yaml": "Figs 14/15: ARSMC, general model",
     "arsmc_motor.yaml": "Figs 17/18: ARSMC on the DC motor",
+    "pid_speed_bond_graph.yaml": "Figs 8/10: op-amp PID bond graph, speed step",
+    "arsmc_motor_bond_graph.yaml": "Figs 16-18: bond-graph ARSMC on the DC motor",
 }
+#: The scenario whose controller settings a bond-graph controller starts from when picked on
+#: another scenario (the op-amp PID of Fig 8: its defaults name no model file).
+BOND_GRAPH_PRESET = "pid_speed_bond_graph.yaml"
 
 
 def scenario_files() -> dict[str, Path]:
@@ -46,11 +47,21 @@ def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> 
     return runs[0]
 
 
+def start_gains(kind: str) -> dict[str, Any]:
+    """The gains a newly picked ``kind`` starts from: its defaults, and for the bond-graph
+    controller the settings of :data:`BOND_GRAPH_PRESET` (a model file to run)."""
+    gains = default_gains(kind)
+    preset = config_dir() / "experiments" / BOND_GRAPH_PRESET
+    if kind == "bond_graph" and preset.is_file():
+        gains |= load_scenario(preset).controllers[0].gains
+    return gains
+
+
 def gain_fields(kind: str) -> list[dict[str, Any]]:
     """The gains of ``kind`` as page fields: name, default, declared range, description."""
     texts = gain_descriptions(kind)
     fields = []
-    for name, default in default_gains(kind).items():
+    for name, default in start_gains(kind).items():
         low, high = GAIN_RANGES.get(name, (None, None))
         field: dict[str, Any] = {
             "name": name,
@@ -95,6 +106,7 @@ def describe_scenario(name: str, path: Path) -> dict[str, Any]:
         "description": exp.description,
         "duration": exp.duration,
         "closed_loop": exp.closed_loop,
+        "model_file": str(Path(exp.plant_settings.model_file).resolve()),
         "controllers": [
             {"kind": c.kind, "node": c.node, "gains": _json(c.gains)} for c in exp.controllers
         ],
@@ -108,32 +120,12 @@ def controllers() -> dict[str, list[dict[str, Any]]]:
 
 
 def check_gain(kind: str, gains: dict[str, Any], name: str, value: Any) -> str | None:
-    """None if ``name = value`` is accepted with the other ``gains``, else the node's reason."""
-    defaults = default_gains(kind)
-    if name not in defaults:
-        return f"{kind}_controller has no parameter {name!r}"
-    if isinstance(defaults[name], float) and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if isinstance(defaults[name], float) and isinstance(value, float) and name in GAIN_RANGES:
-        reason = _range_reason(name, value, *GAIN_RANGES[name])
-        if reason is not None:
-            return reason
-    proposed = {**defaults, **gains, name: value}
-    try:
-        gains_from_parameters(kind, proposed)
-    except (GainError, TypeError, ValueError) as err:
-        return str(err)
-    return None
-
-
-def _range_reason(name: str, value: float, low: float, high: float) -> str | None:
-    """rclpy's check of a FloatingPointRange (step 0), with its message."""
-    tol = 1e-6  # rclpy's Node.PARAM_REL_TOL
-    if math.isclose(value, low, rel_tol=tol) or math.isclose(value, high, rel_tol=tol):
-        return None
-    if not low < value < high:
-        return f"Parameter {name} out of range Min: {low}, Max: {high}, value: {value}"
-    return None
+    """None if ``name = value`` is accepted with the other ``gains``, else the node's reason:
+    the controllers' own check (:func:`controllers.change_policy.gain_reason`, which the
+    in-process loop's and the node's changes go through), not a copy of it."""
+    if name not in default_gains(kind):
+        return no_parameter(nodes.controller(kind), name)
+    return gain_reason(kind, gains, {name: value}) or None
 
 
 def _json(value: Any) -> Any:
