@@ -1,0 +1,132 @@
+"""The Foxglove bridge as the CLI starts it: ``servo-sim replay --foxglove`` seen by a protocol
+client (what it decodes equals the bag), and both ``run --foxglove`` and ``replay --foxglove``
+stopped by Ctrl-C: a clean exit, no process left of the tree, the port free again.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from foxglove_client import FoxgloveClient
+from process_guard import descendants
+from test_foxglove_bridge import _bag_samples, _joint
+
+from servo_sim.experiment import load_experiments
+from servo_sim.paths import config_dir
+from servo_sim.sim.in_process import run_in_process
+
+CLI = [sys.executable, "-m", "servo_sim.cli"]
+START_TIMEOUT = 90.0
+STOP_TIMEOUT = 60.0
+SPEED_STEP = config_dir() / "experiments" / "pid_speed_ki_sweep.yaml"
+
+
+def _bridge_url(proc: subprocess.Popen[str]) -> str:
+    """The URL the CLI announces on stderr ("Foxglove bridge on ws://... (layouts: ...)")."""
+    deadline = time.monotonic() + START_TIMEOUT
+    seen = []
+    while True:
+        assert proc.poll() is None, f"exited {proc.returncode}: {''.join(seen)}{proc.stderr.read()}"
+        assert time.monotonic() < deadline, f"no bridge announced in time: {''.join(seen)}"
+        line = proc.stderr.readline()
+        seen.append(line)
+        if line.startswith("Foxglove bridge on "):
+            return line.split()[3]
+
+
+def _port(url: str) -> int:
+    return int(url.rsplit(":", 1)[1])
+
+
+def _listening(port: int) -> bool:
+    """Whether anything accepts connections on 127.0.0.1:``port``."""
+    with socket.socket() as s:
+        s.settimeout(2.0)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def _stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
+    """Ctrl-C, as a terminal sends it; the exit code and the rest of stderr."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=STOP_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"still running {STOP_TIMEOUT:g} s after Ctrl-C")
+    return proc.returncode, err
+
+
+def _long_run(tmp: Path) -> Path:
+    """The PID speed step as one 600 s run (no sweep): still going when Ctrl-C comes."""
+    text = SPEED_STEP.read_text().replace("../motor_sim.yaml", str(config_dir() / "motor_sim.yaml"))
+    text = text.replace("duration: 0.3", "duration: 600.0").split("\nsweep:")[0] + "\n"
+    path = tmp / "long_speed_step.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def speed_bag(tmp_path_factory) -> Path:
+    """A 1 s PID speed-step bag (1001 /joint_states samples), recorded in-process."""
+    (exp,) = load_experiments(SPEED_STEP, {"duration": 1.0, "sweep": None})
+    out = tmp_path_factory.mktemp("replay-bag") / "run"
+    run_in_process(exp, out, progress=False)
+    return out / "bag"
+
+
+def test_a_replay_through_the_bridge_decodes_equal_to_the_bag(speed_bag, start_process) -> None:
+    """A viewer subscribing to a looping ``replay --foxglove`` at any moment receives, from
+    then on, the bag's /joint_states one after the other, wrapping round at the end (over
+    more than a whole loop); Ctrl-C then ends it with 0 and frees the port."""
+    bag = [sample for _, sample in _bag_samples(speed_bag, "/joint_states")]
+    proc = start_process(
+        [*CLI, "replay", str(speed_bag), "--topics", "joint_states", "--loop", "--foxglove", "0"]
+    )
+    url = _bridge_url(proc)
+    with FoxgloveClient(url, timeout=60.0) as client:
+        assert client.ws.subprotocol == "foxglove.sdk.v1"
+        client.subscribe("/joint_states")
+        client.wait(
+            lambda: len(client.messages.get("/joint_states", [])) > 1.5 * len(bag),
+            "one and a half loops of /joint_states",
+            timeout=120.0,
+        )
+        received = [_joint(m) for _, m in client.decoded("/joint_states")]
+    code, err = _stop(proc)
+    assert code == 0, err
+    assert not _listening(_port(url)), "the bridge's port still accepts connections"
+    first = bag.index(received[0])
+    expected = [bag[(first + n) % len(bag)] for n in range(len(received))]
+    assert received == expected
+
+
+@pytest.mark.parametrize("command", ["run", "replay"])
+def test_ctrl_c_stops_the_bridge_with_no_orphan(
+    command, speed_bag, start_process, tmp_path
+) -> None:
+    """With a viewer connected and the run (its node processes) or replay going, Ctrl-C:
+    the CLI exits as it documents (run 130, a replay without --loop 130), every process of
+    its tree is gone and the bridge's port accepts no connection any more."""
+    if command == "run":
+        args = ["run", str(_long_run(tmp_path)), "--out", str(tmp_path / "run"), "--no-progress"]
+    else:
+        args = ["replay", str(speed_bag), "--rate", "0.01"]
+    proc = start_process([*CLI, *args, "--foxglove", "0"])
+    url = _bridge_url(proc)
+    with FoxgloveClient(url, timeout=60.0) as client:
+        client.subscribe("/joint_states")
+        client.wait(lambda: client.messages.get("/joint_states"), "a /joint_states sample", 120.0)
+        tree = descendants(proc.pid)
+        if command == "run":
+            assert len(tree) >= 3, f"the run's node processes: {tree}"
+        code, err = _stop(proc)
+    assert code == 130, err
+    alive = {p for p in tree if Path(f"/proc/{p}").exists()}
+    assert not alive, f"orphan processes after Ctrl-C: {alive}"
+    assert not _listening(_port(url)), "the bridge's port still accepts connections"
