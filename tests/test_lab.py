@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -19,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from servo_sim.lab.catalog import check_gain
+from servo_sim.paths import config_dir
 
 REPO = Path(__file__).resolve().parents[1]
 #: The README's picture of the lab; the test retakes it only when asked
@@ -26,6 +28,8 @@ REPO = Path(__file__).resolve().parents[1]
 SCREENSHOT = REPO / "docs" / "img" / "lab.png"
 START_TIMEOUT = 60.0
 RUN_TIMEOUT = 60_000  # ms, Playwright's unit
+#: s the lab may take to stop after Ctrl-C (its ROS run's nodes stop first, each within grace).
+STOP_TIMEOUT = 120.0
 
 
 def chromium_path() -> str:
@@ -161,9 +165,59 @@ def test_the_bond_graph_picture_and_equations_are_shown(page) -> None:
     page.wait_for_function("document.getElementById('equations').textContent.includes('=')")
 
 
+def _image_bytes(page, selector: str) -> bytes:
+    """The PNG the page shows in ``selector`` (fetched from the lab by its own URL)."""
+    page.wait_for_function(f"document.querySelector('{selector}').naturalWidth > 200")
+    return page.request.get(page.eval_on_selector(selector, "e => e.src")).body()
+
+
+def _rendered(model_file: str, tmp: Path) -> bytes:
+    """``servo-sim graph --block-diagram`` of ``model_file``, drawn here independently."""
+    from motor_sim.bondgraph import load_model
+    from motor_sim.bondgraph.block_diagram import render_block_diagram
+
+    png = tmp / f"{Path(model_file).stem}-expected.png"
+    render_block_diagram(load_model(model_file), png)
+    return png.read_bytes()
+
+
+def test_the_block_diagram_of_the_current_model_is_shown(page, tmp_path) -> None:
+    """The page shows the block diagram derived from the causal strokes of the scenario's
+    plant (the DC motor, then the general inertia model): byte for byte what
+    ``servo-sim graph --block-diagram`` draws, and a different picture for the other model."""
+    models = config_dir() / "models"
+    page.select_option("#scenario", "pid_speed_ki_sweep.yaml")
+    motor = _image_bytes(page, "#block-diagram")
+    assert motor == _rendered(str(models / "dc_motor.yaml"), tmp_path)
+    page.select_option("#scenario", "smc_general.yaml")
+    page.wait_for_function("document.getElementById('block-diagram').src.includes('inertia')")
+    inertia = _image_bytes(page, "#block-diagram")
+    assert inertia == _rendered(str(models / "inertia.yaml"), tmp_path)
+    assert inertia != motor
+    assert page.locator("#controller-model").is_hidden()
+
+
+@pytest.mark.parametrize("mode", ["in-process", "ros"])
+def test_a_bond_graph_controller_run_plots(page, mode) -> None:
+    """The op-amp PID bond graph (Fig 8) as the controller, in-process and through ROS: its
+    model's pictures are shown, the run plots the speed step answering the 1 rad/s
+    reference, and its signals are the model's outputs."""
+    page.select_option("#scenario", "pid_speed_bond_graph.yaml")
+    assert page.input_value("#kind") == "bond_graph"
+    assert page.input_value(".gain[data-name='model_file'] input").endswith("pid_opamp.yaml")
+    assert page.locator("#controller-model").is_visible()
+    _image_bytes(page, "#controller-block-diagram")
+    page.check(f"input[name=mode][value={mode}]")
+    _run(page)
+    omega = _plot(page, "omega", 1)
+    reference = _plot(page, "omega", 2)
+    assert len(omega) > 250 and set(reference) == {1.0}
+    assert omega[0] == 0.0 and 0.5 < max(omega) < 1.5, (omega[0], max(omega))
+
+
 def test_ctrl_c_stops_the_lab_and_its_ros_run_with_no_orphan(browser, tmp_path) -> None:
-    """A ROS run started from the page, then Ctrl-C on the lab: it exits 0 and every node
-    process it had started is gone."""
+    """A ROS run started from the page, then Ctrl-C on the lab: it exits 0, every node
+    process it had started is gone and its port accepts no connection any more."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "servo_sim.cli", "lab", "--port", "0", "--out", str(tmp_path)],
         stdout=subprocess.PIPE,
@@ -191,33 +245,70 @@ def test_ctrl_c_stops_the_lab_and_its_ros_run_with_no_orphan(browser, tmp_path) 
     finally:
         context.close()
         proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=60) == 0, proc.stderr.read()
+    assert proc.wait(timeout=STOP_TIMEOUT) == 0, proc.stderr.read()
     alive = [p for p in nodes if Path(f"/proc/{p}").exists()]
     assert not alive, f"orphan processes after Ctrl-C: {alive}"
+    with socket.socket() as s:
+        port = int(line.split()[3].rstrip("/").rsplit(":", 1)[1])
+        assert s.connect_ex(("127.0.0.1", port)) != 0, f"port {port} still accepts connections"
 
 
-def test_a_slider_during_a_ros_run_sets_the_nodes_parameter(page) -> None:
+def _surface_slopes(bag_zip: bytes, tmp: Path) -> list[tuple[float, float]]:
+    """(t, c) of every step of the downloaded bag, c recomputed from the recorded signals:
+    ``s = c e + e'`` on /smc_controller/signals gives ``c = (s - e') / e``."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    archive = tmp / "bag.zip"
+    archive.write_bytes(bag_zip)
+    shutil.unpack_archive(archive, tmp / "unpacked")
+    (mcap_file,) = (tmp / "unpacked").rglob("*.mcap")
+    out = []
+    with mcap_file.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, _, msg in reader.iter_decoded_messages(topics=["/smc_controller/signals"]):
+            v = dict(zip(msg.name, msg.position, strict=True))
+            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if abs(v["error"]) > 1e-3:
+                out.append((t, (v["sliding_surface"] - v["error_rate"]) / v["error"]))
+    return out
+
+
+def test_a_slider_during_a_ros_run_sets_the_nodes_parameter_and_the_bag_shows_it(
+    page, tmp_path
+) -> None:
     """Through ROS, a gain change is ``servo-sim param set`` on the running node: accepted
-    with its line, an out-of-range one refused with the node's reason, the run completes."""
-    page.select_option("#scenario", "pid_speed_ki_sweep.yaml")
+    with its line, an out-of-range one refused with the node's reason, the run completes; in
+    the downloaded bag the sliding surface's slope recomputed from the recorded e, e', s is
+    the old c up to a step of the run and the new one from that step to the end (the refused
+    value left no trace)."""
+    page.select_option("#scenario", "smc_general.yaml")
     page.fill("#duration", "3")
     page.check("input[name=mode][value=ros]")
     page.click("#run")
     page.wait_for_function("state.current && state.current.rows.length > 50", timeout=RUN_TIMEOUT)
-    field = page.locator(".gain[data-name='ki'] input[type=text]")
-    message = page.locator(".gain[data-name='ki'] .message")
-    field.fill("250")
+    field = page.locator(".gain[data-name='c'] input[type=text]")
+    message = page.locator(".gain[data-name='c'] .message")
+    field.fill("2")
     field.dispatch_event("change")
     page.wait_for_function(
-        "document.querySelector(\".gain[data-name='ki'] .message\").textContent.startsWith('set')"
+        "document.querySelector(\".gain[data-name='c'] .message\").textContent.startsWith('set')"
     )
-    assert message.inner_text() == "set pid_controller ki = 250.0"
+    assert message.inner_text() == "set smc_controller c = 2.0"
     field.fill("-1")
     field.dispatch_event("change")
-    page.locator(".gain[data-name='ki'] .message.error").wait_for()
-    reason = check_gain("pid", {}, "ki", -1.0)
-    assert message.inner_text() == f"pid_controller rejected ki = -1.0: {reason}"
+    page.locator(".gain[data-name='c'] .message.error").wait_for()
+    reason = check_gain("smc", {}, "c", -1.0)
+    assert message.inner_text() == f"smc_controller rejected c = -1.0: {reason}"
     page.wait_for_function(
         "['done', 'failed'].includes(document.body.dataset.runStatus)", timeout=RUN_TIMEOUT
     )
     assert page.get_attribute("body", "data-run-status") == "done", page.inner_text("#status")
+    bag_zip = page.request.get(page.eval_on_selector("#download-bag", "e => e.href")).body()
+    slopes = _surface_slopes(bag_zip, tmp_path)
+    changed = [k for k, (_, c) in enumerate(slopes) if abs(c - 2.0) < 1e-6]
+    assert changed, "no step of the bag ran with c = 2"
+    switch = changed[0]
+    assert switch > 0 and slopes[switch][0] > 0.05, slopes[switch]
+    assert all(abs(c - 0.5) < 1e-6 for _, c in slopes[:switch]), "c before the change"
+    assert changed == list(range(switch, len(slopes))), "c from the change to the end"

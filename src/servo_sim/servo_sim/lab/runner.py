@@ -13,6 +13,7 @@ import io
 import itertools
 import math
 import shutil
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -120,12 +121,18 @@ class Runner:
         thread.start()
         return run
 
-    def stop_all(self, timeout: float = 30.0) -> None:
-        """Stop running ROS runs (their nodes stop as on Ctrl-C) and wait for the threads."""
+    def stop_all(self) -> None:
+        """Stop running ROS runs (their nodes stop as on Ctrl-C) and wait for their threads to
+        end: a run's own stop is bounded (SIGINT, SIGTERM, SIGKILL after a grace each), and
+        leaving before it ends would let the interpreter tear rclpy down under a live thread
+        (seen under load with a 30 s limit: ``terminate called``, SIGABRT, nodes orphaned)."""
         for run in self.runs.values():
             run.stop.set()
-        for thread in self._threads:
-            thread.join(timeout)
+        alive = [t for t in self._threads if t.is_alive()]
+        if alive:
+            print(f"servo-sim lab: stopping {len(alive)} run(s)", file=sys.stderr, flush=True)
+        for thread in alive:
+            thread.join()
 
     # -- running -----------------------------------------------------------------------------------
     def _guard(self, target, run: LabRun) -> None:

@@ -60,6 +60,7 @@ def build_overrides(body: dict[str, Any], scenario: dict[str, Any]) -> dict[str,
 def create_app(out_dir: Path) -> Any:
     """The lab's ASGI application; its runs go to ``out_dir``."""
     from starlette.applications import Starlette
+    from starlette.concurrency import run_in_threadpool
     from starlette.requests import Request
     from starlette.responses import FileResponse, JSONResponse, PlainTextResponse, Response
     from starlette.routing import Mount, Route
@@ -67,8 +68,10 @@ def create_app(out_dir: Path) -> Any:
 
     from servo_sim.lab import catalog
     from servo_sim.lab.runner import Runner
+    from servo_sim.lab.views import ModelViews
 
     runner = Runner(out_dir)
+    views = ModelViews(out_dir / "graphs")
     files = catalog.scenario_files()
     scenarios = {name: catalog.describe_scenario(name, path) for name, path in files.items()}
 
@@ -131,22 +134,34 @@ def create_app(out_dir: Path) -> Any:
         run = _run(request)
         return FileResponse(run.out / "run.csv", filename=f"{run.out.name}.csv")
 
-    async def api_graph(request: Request) -> Response:
-        from motor_sim.bondgraph import load_model, render_png
-
+    def _scenario_model(request: Request) -> str:
         name = request.path_params["scenario"]
-        exp = catalog.load_scenario(files[name])
-        png = out_dir / "graphs" / f"{Path(exp.plant_settings.model_file).stem}.png"
-        if not png.is_file():
-            png.parent.mkdir(parents=True, exist_ok=True)
-            render_png(load_model(exp.plant_settings.model_file), png)
+        if name not in scenarios:
+            raise KeyError(f"no scenario {name!r}")
+        return scenarios[name]["model_file"]
+
+    async def api_graph(request: Request) -> Response:
+        png = await run_in_threadpool(views.picture, _scenario_model(request), "bond_graph")
         return FileResponse(png)
 
     async def api_equations(request: Request) -> Response:
-        from motor_sim.bondgraph import describe, load_model
+        return PlainTextResponse(views.equations(_scenario_model(request)))
 
-        exp = catalog.load_scenario(files[request.path_params["scenario"]])
-        return PlainTextResponse(describe(load_model(exp.plant_settings.model_file)))
+    async def api_diagram(request: Request) -> Response:
+        """``?model=FILE&view=bond_graph|block_diagram``: a model's picture (plant or a
+        bond-graph controller's model file)."""
+        model = request.query_params.get("model", "")
+        view = request.query_params.get("view", "bond_graph")
+        try:
+            return FileResponse(await run_in_threadpool(views.picture, model, view))
+        except _user_errors() as err:
+            return PlainTextResponse(str(err), 400)
+
+    async def api_model_equations(request: Request) -> Response:
+        try:
+            return PlainTextResponse(views.equations(request.query_params.get("model", "")))
+        except _user_errors() as err:
+            return PlainTextResponse(str(err), 400)
 
     routes = [
         Route("/", index),
@@ -158,6 +173,8 @@ def create_app(out_dir: Path) -> Any:
         Route("/api/runs/{run_id:int}/run.csv", api_csv),
         Route("/api/graph/{scenario}.png", api_graph),
         Route("/api/equations/{scenario}", api_equations),
+        Route("/api/diagram.png", api_diagram),
+        Route("/api/equations", api_model_equations),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     app = Starlette(routes=routes, lifespan=lifespan)

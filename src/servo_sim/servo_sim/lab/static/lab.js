@@ -97,6 +97,7 @@ async function changeGain(f, text, div) {
     value, run_id: running });
   if (answer.ok) {
     state.gains[f.name] = value;
+    if (f.name === "model_file") showController();
     delete state.invalid[f.name];
     div.classList.remove("invalid");
     msg.className = "message ok";
@@ -148,8 +149,22 @@ function selectScenario(name) {
   $("duration").value = state.scenario.duration;
   renderGains();
   renderPlant();
-  $("graph").src = `/api/graph/${name}.png`;
-  fetch(`/api/equations/${name}`).then((r) => r.text()).then((t) => { $("equations").textContent = t; });
+  showModel("", state.scenario.model_file);
+  showController();
+}
+
+function showModel(prefix, file) {
+  const q = `model=${encodeURIComponent(file)}`;
+  $(`${prefix}graph`).src = `/api/diagram.png?${q}&view=bond_graph`;
+  $(`${prefix}block-diagram`).src = `/api/diagram.png?${q}&view=block_diagram`;
+  fetch(`/api/equations?${q}`).then((r) => r.text()).then((t) => { $(`${prefix}equations`).textContent = t; });
+}
+
+function showController() {
+  // A bond-graph controller is a model too: its pictures beside the plant's.
+  const file = state.kind === "bond_graph" ? state.gains.model_file : "";
+  $("controller-model").hidden = !file;
+  if (file) showModel("controller-", file);
 }
 
 function columnData(run, name) {
@@ -275,7 +290,9 @@ async function main() {
   const select = $("scenario");
   for (const s of state.catalog.scenarios) select.add(new Option(s.title, s.name));
   select.addEventListener("change", () => selectScenario(select.value));
-  $("kind").addEventListener("change", () => { state.kind = $("kind").value; state.gains = scenarioGains(); renderGains(); });
+  $("kind").addEventListener("change", () => {
+    state.kind = $("kind").value; state.gains = scenarioGains(); renderGains(); showController();
+  });
   $("run").addEventListener("click", startRun);
   selectScenario(select.value);
   document.body.dataset.ready = "1";
