@@ -125,7 +125,7 @@ class Runner:
         """Stop running ROS runs (their nodes stop as on Ctrl-C) and wait for their threads to
         end: a run's own stop is bounded (SIGINT, SIGTERM, SIGKILL after a grace each), and
         leaving before it ends would let the interpreter tear rclpy down under a live thread
-        (seen under load with a 30 s limit: ``terminate called``, SIGABRT, nodes orphaned)."""
+        (seen under load with a 30 s limit: ``terminate called``, SIGABRT instead of exit 0)."""
         for run in self.runs.values():
             run.stop.set()
         alive = [t for t in self._threads if t.is_alive()]
