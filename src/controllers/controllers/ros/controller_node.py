@@ -29,7 +29,7 @@ from controllers.registry import (
     signal_names,
 )
 from motor_sim import nodes, topics
-from motor_sim.ros import messages
+from motor_sim.ros import messages, wire
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
 
@@ -44,10 +44,16 @@ def _gain_descriptor(name: str, default: Any, text: str) -> ParameterDescriptor:
     return d
 
 
-def reference_from_msg(msg: Any) -> Reference:
-    """theta_d, theta_d', theta_d'' from the single point of a JointTrajectory."""
-    p = msg.points[0]
-    return Reference(theta=p.positions[0], omega=p.velocities[0], accel=p.accelerations[0])
+def _state(data: bytes) -> tuple[int, tuple[float, float]]:
+    """Stamp and (theta, omega) of a /joint_states message's CDR bytes."""
+    ns, theta, omega = wire.joint_state_values(data)
+    return ns, (theta, omega)
+
+
+def _reference(data: bytes) -> tuple[int, Reference]:
+    """Stamp and reference of a /reference message's CDR bytes (its first point)."""
+    ns, theta, omega, accel = wire.joint_trajectory_point(data)
+    return ns, Reference(theta=theta, omega=omega, accel=accel)
 
 
 class ControllerNode(LockstepNode):
@@ -93,12 +99,10 @@ class ControllerNode(LockstepNode):
             unknown_name = sorted(unknown)[0]
             raise ControllerConfigError(f"signals: unknown signal {unknown_name!r} for {kind}")
         self._signals = [(s, name) for s, name in names.items() if name in wanted]
-        self._command = messages.Vector3Stamped()
-        self._command.header.frame_id = self.get_name()
+        self._command = wire.vector3_stamped(self.get_name())
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
         self._bundle_topic = topics.controller_signals(self.get_name())
-        self._bundle = messages.JointState()
-        self._bundle.name = [name for _, name in self._signals]
+        self._bundle = wire.named_values([name for _, name in self._signals])
         if self._signals:
             self.add_output(messages.JointState, self._bundle_topic)
         self._signal_msg = messages.Vector3Stamped()
@@ -108,28 +112,12 @@ class ControllerNode(LockstepNode):
                 topic = f"/{self.get_name()}/{name}"
                 self._signal_topics[signal] = topic
                 self.add_output(messages.Vector3Stamped, topic)
-        self.add_input(
-            "state",
-            messages.JointState,
-            topics.JOINT_STATES,
-            extract=lambda m: (m.position[0], m.velocity[0]),
-            stamp=lambda m: m.header.stamp,
-        )
+        # The inputs arrive as CDR bytes and the command leaves as bytes (motor_sim.ros.wire):
+        # the state -> command hop is the loop's critical path, and no rclpy message is built.
+        self.add_raw_input("state", messages.JointState, topics.JOINT_STATES, _state)
         if getattr(self.law.gains, "feedback", None) == "tach_voltage":
-            self.add_input(
-                "tach",
-                messages.Vector3Stamped,
-                topics.TACH_VOLTAGE,
-                extract=lambda m: m.vector.x,
-                stamp=lambda m: m.header.stamp,
-            )
-        self.add_input(
-            "reference",
-            messages.JointTrajectory,
-            REFERENCE_TOPIC,
-            extract=reference_from_msg,
-            stamp=lambda m: m.header.stamp,
-        )
+            self.add_raw_input("tach", messages.Vector3Stamped, topics.TACH_VOLTAGE, wire.vector3_x)
+        self.add_raw_input("reference", messages.JointTrajectory, REFERENCE_TOPIC, _reference)
 
     def _gain_values(self) -> dict[str, Any]:
         return {p.name: p.value for p in self.get_parameters(self._gain_names)}
@@ -148,15 +136,11 @@ class ControllerNode(LockstepNode):
             theta=theta, omega=omega, tach_voltage=inputs.get("tach", math.nan)
         )
         u = self.law.update(stamp_ns * 1e-9, measurement, inputs["reference"])
-        messages.set_stamp(self._command.header.stamp, stamp_ns)
-        self._command.vector.x = u
-        self.publish(topics.VOLTAGE_COMMAND, self._command)
+        self.publish(topics.VOLTAGE_COMMAND, self._command.pack(stamp_ns, u))
         if not self._signals:
             return
         values = self.law.signals
-        bundle = self._bundle
-        messages.set_stamp(bundle.header.stamp, stamp_ns)
-        bundle.position = [values[signal] for signal, _ in self._signals]
+        bundle = self._bundle.pack(stamp_ns, *[values[signal] for signal, _ in self._signals])
         self.publish(self._bundle_topic, bundle)
         msg = self._signal_msg
         messages.set_stamp(msg.header.stamp, stamp_ns)

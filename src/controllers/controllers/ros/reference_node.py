@@ -18,17 +18,21 @@ import sys
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from trajectory_msgs.msg import JointTrajectoryPoint
 
 from controllers.change_policy import ReferenceChanges, reference_from_text
 from controllers.errors import USER_ERRORS
 from controllers.reference import QUANTITIES
 from motor_sim import nodes, topics
-from motor_sim.ros import messages
+from motor_sim.ros import messages, wire
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
 
 REFERENCE_TOPIC = topics.REFERENCE
+
+
+def _tick(data: bytes) -> tuple[int, None]:
+    """The stamp of a /clock message's CDR bytes (the tick carries nothing else)."""
+    return wire.stamp_ns(data), None
 
 
 class ReferenceNode(LockstepNode):
@@ -70,13 +74,9 @@ class ReferenceNode(LockstepNode):
         self.changes = ReferenceChanges(
             reference_from_text(self.get_parameter("profile").value, quantity), quantity
         )
-        self._msg = messages.JointTrajectory()
-        self._msg.joint_names = [topics.OUTPUT_JOINT]
-        self._point = JointTrajectoryPoint()
+        self._msg = wire.joint_trajectory(topics.OUTPUT_JOINT)
         self.add_output(messages.JointTrajectory, REFERENCE_TOPIC, primary=True)
-        self.add_input(
-            "clock", messages.Clock, topics.CLOCK, extract=lambda m: None, stamp=lambda m: m.clock
-        )
+        self.add_raw_input("clock", messages.Clock, topics.CLOCK, _tick)
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
         """A new profile must parse (:mod:`controllers.change_policy`); it applies from the next
@@ -102,12 +102,7 @@ class ReferenceNode(LockstepNode):
 
     def _publish_reference(self, stamp_ns: int) -> None:
         ref = self.changes.generator(stamp_ns * 1e-9)
-        messages.set_stamp(self._msg.header.stamp, stamp_ns)
-        self._point.positions = [ref.theta]
-        self._point.velocities = [ref.omega]
-        self._point.accelerations = [ref.accel]
-        self._msg.points = [self._point]
-        self.publish(REFERENCE_TOPIC, self._msg)
+        self.publish(REFERENCE_TOPIC, self._msg.pack(stamp_ns, ref.theta, ref.omega, ref.accel))
 
 
 def main(args: list[str] | None = None) -> int:

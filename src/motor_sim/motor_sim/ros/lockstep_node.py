@@ -120,6 +120,22 @@ class LockstepNode(Node):
         sub = self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
         self._inputs.append((sub, on_msg))
 
+    def add_raw_input(
+        self, key: str, msg_type: type, topic: str, decode: Callable[[bytes], tuple[int, Any]]
+    ) -> None:
+        """Require a value from ``topic`` for every step, taken as CDR bytes: ``decode(data)``
+        gives ``(stamp_ns, value)`` (:mod:`motor_sim.ros.wire`; no rclpy message is built)."""
+        self.steps.require(key)
+        self._input_topics.append(topic)
+        offer = self.steps.offer
+
+        def on_data(data: bytes) -> None:
+            if offer(key, *decode(data)) and not self._skip_stale and self.ready():
+                self.flush()
+
+        sub = self.create_subscription(msg_type, topic, on_data, qos.LOCKSTEP, raw=True)
+        self._inputs.append((sub, on_data))
+
     def add_output(self, msg_type: type, topic: str, primary: bool = False) -> Any:
         """A reliable publisher on ``topic``, counted for the report.
 

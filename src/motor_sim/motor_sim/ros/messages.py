@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped, WrenchStamped
@@ -11,16 +9,12 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-if TYPE_CHECKING:  # the plant imports scipy, which the controllers do not need
-    from motor_sim.plant import PlantSample
-
 __all__ = [
     "Clock",
     "DiagnosticArray",
     "DiagnosticStatus",
     "JointState",
     "JointTrajectory",
-    "PlantMessages",
     "Vector3Stamped",
     "WrenchStamped",
     "set_stamp",
@@ -36,36 +30,6 @@ def stamp_ns(stamp: Time) -> int:
 def set_stamp(stamp: Time, ns: int) -> None:
     """Write integer nanoseconds into a builtin_interfaces/Time in place."""
     stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
-
-
-class PlantMessages:
-    """Reusable messages for one plant step (filled in place to avoid per-step allocation)."""
-
-    def __init__(self, joint_name: str) -> None:
-        self.clock = Clock()
-        self.joint = JointState()
-        self.joint.name = [joint_name]
-        self.tach = Vector3Stamped()
-        self.current = Vector3Stamped()
-        self.voltage = Vector3Stamped()
-        self.load = WrenchStamped()
-
-    def fill(self, s: PlantSample) -> None:
-        """Stamp every message with the step's sim time and copy the sample's values."""
-        for stamp in (
-            self.clock.clock,
-            self.joint.header.stamp,
-            self.tach.header.stamp,
-            self.current.header.stamp,
-            self.voltage.header.stamp,
-        ):
-            set_stamp(stamp, s.stamp_ns)
-        self.joint.position = [s.theta]
-        self.joint.velocity = [s.omega]
-        self.joint.effort = [s.torque]
-        self.tach.vector.x = s.tach_voltage
-        self.current.vector.x = s.current
-        self.voltage.vector.x = s.voltage
 
 
 def event_record(stamp_ns: int, node: str, event, result: str) -> DiagnosticArray:

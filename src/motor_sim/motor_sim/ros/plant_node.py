@@ -30,7 +30,7 @@ from motor_sim.plant_settings import (
     resolve_settings,
 )
 from motor_sim.profiles import parse_profile_text
-from motor_sim.ros import backpressure, messages, qos
+from motor_sim.ros import backpressure, messages, qos, wire
 from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.node_main import run_node
@@ -84,12 +84,22 @@ class MotorSimNode(Node):
         if self._load_profile is not None:
             self._pub_load = self._publisher(messages.WrenchStamped, topics.APPLIED_LOAD_TORQUE)
         self._sub_command = self.create_subscription(
-            messages.Vector3Stamped, topics.VOLTAGE_COMMAND, self._on_command, qos.LOCKSTEP
+            messages.Vector3Stamped,
+            topics.VOLTAGE_COMMAND,
+            self._on_command,
+            qos.LOCKSTEP,
+            raw=True,
         )
         self._sub_load = self.create_subscription(
             messages.WrenchStamped, topics.LOAD_TORQUE, self._on_load_torque, qos.LOCKSTEP
         )
-        self._msgs = messages.PlantMessages(topics.OUTPUT_JOINT)
+        self._load_msg = messages.WrenchStamped()
+        # The step's messages as CDR bytes (motor_sim.ros.wire): no rclpy message per step.
+        self._wire_joint = wire.joint_state(topics.OUTPUT_JOINT)
+        self._wire_clock = wire.clock()
+        self._wire_vector = wire.vector3_stamped("")
+        self._wire_voltage: dict[str, wire.Packer] = {"": self._wire_vector}
+        self._voltage_source = ""
         self._schedule = Schedule(from_parameter(self.settings.events))
         self._pub_events = None
         if len(self._schedule):
@@ -151,14 +161,10 @@ class MotorSimNode(Node):
         self._counts[topic] = 0
         return self.create_publisher(msg_type, topic, qos.LOCKSTEP)
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
         """Keep every source's commands by stamp; ``command_source`` picks one at each step."""
-        self.mailbox.put(
-            msg.header.frame_id,
-            messages.stamp_ns(msg.header.stamp),
-            msg.vector.x,
-            self.plant.stamp_ns,
-        )
+        source, stamp_ns, value = wire.vector3_frame_x(data)
+        self.mailbox.put(source, stamp_ns, value, self.plant.stamp_ns)
 
     def _on_load_torque(self, msg) -> None:
         """An external load torque, held until the next one arrives (added to the profile)."""
@@ -169,7 +175,7 @@ class MotorSimNode(Node):
         if self._load_profile is None:
             return self._external_load
         load = self._load_profile(self.plant.stamp_ns * 1e-9).value + self._external_load
-        msg = self._msgs.load
+        msg = self._load_msg
         messages.set_stamp(msg.header.stamp, self.plant.stamp_ns)
         msg.wrench.torque.z = load
         backpressure.publish(self._pub_load, msg)
@@ -180,22 +186,32 @@ class MotorSimNode(Node):
         """Publish /clock, then the state topics of one step, all stamped with its sim time."""
         if sample.step % self._progress_every == 0:
             run_events.emit(run_events.PROGRESS, t=sample.t, step=sample.step)
-        m = self._msgs
-        m.fill(sample)
+        ns = sample.stamp_ns
         # What the controllers wait on goes first (the reference generator answers /clock one
         # step ahead, so the clock is off the critical path).
-        backpressure.publish(self._pub_joint, m.joint)
+        backpressure.publish(
+            self._pub_joint, self._wire_joint.pack(ns, sample.theta, sample.omega, sample.torque)
+        )
         counted = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE]
         if self._pub_tach is not None:
-            backpressure.publish(self._pub_tach, m.tach)
+            backpressure.publish(self._pub_tach, self._wire_vector.pack(ns, sample.tach_voltage))
             counted.append(topics.TACH_VOLTAGE)
-        backpressure.publish(self._pub_clock, m.clock)
-        backpressure.publish(self._pub_voltage, m.voltage)
+        backpressure.publish(self._pub_clock, self._wire_clock.pack(ns))
+        backpressure.publish(self._pub_voltage, self._voltage_packer().pack(ns, sample.voltage))
         if self._pub_current is not None:
-            backpressure.publish(self._pub_current, m.current)
+            backpressure.publish(self._pub_current, self._wire_vector.pack(ns, sample.current))
             counted.append(topics.CURRENT)
         for topic in counted:
             self._counts[topic] += 1
+
+    def _voltage_packer(self) -> wire.Packer:
+        """/motor/voltage names the source of the applied command in its frame id."""
+        packer = self._wire_voltage.get(self._voltage_source)
+        if packer is None:
+            packer = self._wire_voltage[self._voltage_source] = wire.vector3_stamped(
+                self._voltage_source
+            )
+        return packer
 
     # -- loops ------------------------------------------------------------------------------------
     def _peer_gate(self) -> PeerGate:
@@ -286,7 +302,7 @@ class MotorSimNode(Node):
             elif self.watchdog.command_arrived():
                 self._report_resumed()
             self.mailbox.drop_through(stamp)
-            self._msgs.voltage.header.frame_id = answer[0]
+            self._voltage_source = answer[0]
             self._step(answer[1])
             self.publish_sample(self.plant.sample())
         self.finish()
