@@ -17,10 +17,11 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
 
 from controllers.change_policy import ReferenceChanges, reference_from_text
 from controllers.errors import USER_ERRORS
+from controllers.lookahead import stamps_ahead
 from controllers.reference import QUANTITIES
 from motor_sim import nodes, topics
 from motor_sim.ros import messages, wire
@@ -28,6 +29,12 @@ from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
 
 REFERENCE_TOPIC = topics.REFERENCE
+#: Default ``lookahead_steps``: far enough ahead that the controller never waits for a reference
+#: while this node sleeps ``BATCH_PAUSE`` between bursts (20 steps at 10 kHz), near enough that a
+#: profile set at runtime applies within 50 ms at 1 kHz.
+LOOKAHEAD_STEPS = 50
+#: s between bursts of /clock ticks (one wake-up per burst instead of one per step).
+BATCH_PAUSE = 0.002
 
 
 def _tick(data: bytes) -> tuple[int, None]:
@@ -67,9 +74,24 @@ class ReferenceNode(LockstepNode):
                 read_only=True,
             ),
         )
+        self.declare_parameter(
+            "lookahead_steps",
+            LOOKAHEAD_STEPS,
+            ParameterDescriptor(
+                description="Steps answered ahead of the newest /clock tick in a lockstep run "
+                "of known duration (1 otherwise); the /clock ticks are then taken in bursts.",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=1, to_value=100_000, step=1)],
+            ),
+        )
         self._duration_ns = round(self.get_parameter("duration").value * 1e9)
+        self._lookahead = 1
+        if self._duration_ns and not self._skip_stale:
+            self._lookahead = self.get_parameter("lookahead_steps").value
+            self.batch_pause = BATCH_PAUSE
         self._previous: int | None = None
         self._ahead: int | None = None
+        self._published: set[int] = set()
         quantity = self.get_parameter("quantity").value
         self.changes = ReferenceChanges(
             reference_from_text(self.get_parameter("profile").value, quantity), quantity
@@ -87,18 +109,19 @@ class ReferenceNode(LockstepNode):
         return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
-        """Publish step ``stamp_ns``'s reference unless it went out ahead, then the next one."""
-        if stamp_ns != self._ahead:
+        """Publish step ``stamp_ns``'s reference unless it went out ahead, then those of the
+        next ``lookahead_steps`` steps not published yet (never past ``duration``)."""
+        if stamp_ns not in self._published:
             self._publish_reference(stamp_ns)
+        self._published = {ns for ns in self._published if ns > stamp_ns}
         previous, self._previous = self._previous, stamp_ns
-        if previous is None or stamp_ns <= previous:
-            return
-        following = 2 * stamp_ns - previous
-        if self._duration_ns and following - (stamp_ns - previous) // 2 > self._duration_ns:
-            return
-        self._apply_events(following)
-        self._publish_reference(following)
-        self._ahead = following
+        for following in stamps_ahead(
+            stamp_ns, previous, self._ahead, self._lookahead, self._duration_ns
+        ):
+            self._apply_events(following)
+            self._publish_reference(following)
+            self._published.add(following)
+            self._ahead = following
 
     def _publish_reference(self, stamp_ns: int) -> None:
         ref = self.changes.generator(stamp_ns * 1e-9)

@@ -79,6 +79,10 @@ class LockstepNode(Node):
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
         self._skip_stale = self.get_parameter("skip_stale_steps").value
+        #: s to sleep after taking every queued input (0: answer each input as it arrives). A
+        #: node off the critical path (the reference generator, answering ahead) sets it, so a
+        #: burst of inputs costs one wake-up instead of one each.
+        self.batch_pause = 0.0
         self.steps = StepCollector(self._skip_stale)
         self._stop_at: float | None = None
         self.counts: dict[str, int] = {}
@@ -210,11 +214,12 @@ class LockstepNode(Node):
         # Draining the inputs by hand is safe only with the wait-set executor: the EventsExecutor
         # keeps an event per message it was told about, and with thousands queued (a realtime
         # backlog) it stops delivering.
-        with spinning(self, "single" if self._skip_stale else None) as executor:
+        draining = self._skip_stale or self.batch_pause > 0.0
+        with spinning(self, "single" if draining else None) as executor:
             next_check = time.monotonic()
             while rclpy.ok(context=self.context) and not self.finished:
                 executor.spin_once(timeout_sec=0.01)
-                if self._skip_stale:  # everything queued first, so only the newest is answered
+                if draining:  # everything queued first (skip_stale: only the newest answered)
                     for sub, on_msg in self._inputs:
                         for msg in queued(sub):
                             on_msg(msg)
@@ -227,6 +232,8 @@ class LockstepNode(Node):
                 elif time.monotonic() >= next_check:
                     next_check = time.monotonic() + 0.5
                     self._check_plant()
+                if self.batch_pause > 0.0 and not self.finished:
+                    time.sleep(self.batch_pause)
 
     def _check_plant(self) -> None:
         """Stop when the plant disappeared (killed): its final report will never come."""
