@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import statistics
 
 from bench.common import EXPERIMENTS, Row, Section
+from bench.lockstep_profile import profiled_run
 from bench.ros_common import pingpong, ros_run
 from servo_sim.experiment import load_experiment
 
@@ -13,6 +15,30 @@ EXECUTORS = ("events", "single")
 
 def _median_of(runs: list[dict], key: str) -> float:
     return statistics.median(r[key] for r in runs)
+
+
+def _median_cpu(runs: list[dict]) -> dict[str, float]:
+    """Per node process, the median over the runs of its CPU µs per steady step."""
+    names = set.intersection(*(set(r.get("cpu_us_per_step") or {}) for r in runs))
+    return {n: statistics.median(r["cpu_us_per_step"][n] for r in runs) for n in sorted(names)}
+
+
+def _breakdown(sec: Section, exp, duration: float) -> None:
+    """Rows of one profiled run (EventsExecutor): per node, what a step costs where."""
+    prof = profiled_run(exp, "events", duration)
+    sec.raw["profile"] = prof
+    cpu = sec.raw["events"].get("cpu_us_per_step", {})
+    modules = {"motor_sim": "plant_node", "reference_generator": "reference_node"}
+    for node, part in prof["profile"].items():
+        process = modules.get(node, "controller_node")
+        sec.rows.append(
+            Row(f"  profiled step ({prof['steps_per_s']:.0f} steps/s under cProfile): {node}",
+                f"publish {part['publishes_per_step']:.1f} msg x {part['us_per_publish']:.0f} µs"
+                f" = {part['publish_us_per_step']:.0f} µs; Python {part['python_us_per_step']:.0f}"
+                f" µs; blocked in wait/take {part['wait_us_per_step']:.0f} µs",
+                f"process CPU {cpu.get(process, float('nan')):.0f} µs per step (unprofiled)",
+                "—", "publish and wait: wall time of the C calls; Python: upper bound")
+        )  # fmt: skip
 
 
 def run(quick: bool) -> Section:
@@ -48,6 +74,18 @@ def run(quick: bool) -> Section:
                 f"({', '.join(f'{s:.0%}' for s in shares)})",
                 f"{timeouts} command timeouts")
         )  # fmt: skip
+        cpu = _median_cpu(fulls)
+        sec.raw[kind]["cpu_us_per_step"] = cpu
+        sec.raw[kind]["load_average"] = os.getloadavg()
+        if cpu:
+            sec.rows.append(
+                Row(f"  {kind} executor: CPU per step by process",
+                    ", ".join(f"{name} {us:.0f} µs" for name, us in sorted(cpu.items())),
+                    "ping-pong: 2 processes, 1 message each way per round trip",
+                    f"total {sum(cpu.values()):.0f} µs per step on 2 cores",
+                    f"load average {os.getloadavg()[0]:.1f}")
+            )  # fmt: skip
+    _breakdown(sec, exp, duration)
     ev, st = sec.raw["events"], sec.raw["single"]
     sec.rows.append(
         Row("EventsExecutor / SingleThreadedExecutor",
@@ -61,8 +99,10 @@ def run(quick: bool) -> Section:
         "excluded). Each run and each ping-pong in its own domain (reserve_domain, localhost "
         "discovery, the shipped Fast DDS profile). Per step the full graph publishes 8 "
         "messages: the plant 5 (/joint_states, /motor/tach_voltage, /clock, /motor/voltage, "
-        "/motor/current), the reference generator 1 (one step ahead, off the critical path), "
-        "the controller 2 (command, /arsmc_controller/signals); the recorder takes all 8. The "
-        "ping-pong publishes one message each way."
+        "/motor/current), the reference generator 1 (up to 50 steps ahead, off the critical "
+        "path), the controller 2 (command, /arsmc_controller/signals); the recorder takes all "
+        "8. The ping-pong publishes one message each way. CPU per step: utime + stime of each "
+        "node process from /proc, sampled with the progress lines, from 20 % of the run to its "
+        "last sample before any node exited, over the steps in between (median of the runs)."
     )
     return sec

@@ -80,12 +80,41 @@ def pingpong(kind: str, n: int) -> dict[str, Any]:
         return res
 
 
+_TICK = os.sysconf("SC_CLK_TCK")
+_NODE_PACKAGES = ("motor_sim.", "controllers.", "servo_sim.")
+
+
+def children_cpu() -> dict[int, tuple[str, float]]:
+    """pid -> (node module's last part, CPU s used so far) of this process's child nodes."""
+    me, out = os.getpid(), {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                stat = f.read()
+            fields = stat[stat.rindex(")") + 2 :].split()
+            if int(fields[1]) != me:
+                continue
+            with open(f"/proc/{entry}/cmdline") as f:
+                argv = f.read().split("\0")
+        except (OSError, ValueError):
+            continue  # exited meanwhile
+        module = next((a for a in argv if a.startswith(_NODE_PACKAGES)), "")
+        if module:
+            cpu = (int(fields[11]) + int(fields[12])) / _TICK  # utime + stime
+            out[int(entry)] = (module.rsplit(".", 1)[-1], cpu)
+    return out
+
+
 class ProgressWatcher:
-    """Polls DIR/logs/motor_sim.stdout and timestamps each progress line as it appears."""
+    """Polls DIR/logs/motor_sim.stdout and timestamps each progress line as it appears; with
+    each new line it also samples the CPU time of the run's node processes."""
 
     def __init__(self, out: Path) -> None:
         self.path = out / "logs" / "motor_sim.stdout"
         self.points: list[tuple[float, int]] = []
+        self.cpu: list[tuple[int, dict[int, tuple[str, float]]]] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._poll, daemon=True)
 
@@ -100,6 +129,7 @@ class ProgressWatcher:
     def _poll(self) -> None:
         handle = None
         buf = ""
+        self._sampled = 0.0
         while not self._stop.is_set():
             if handle is None:
                 with contextlib.suppress(OSError):
@@ -114,9 +144,27 @@ class ProgressWatcher:
                         if '"progress"' in line:
                             with contextlib.suppress(ValueError, KeyError):
                                 self.points.append((now, int(json.loads(line)["step"])))
+                    if lines and self.points and now - self._sampled > 0.2:
+                        self.cpu.append((self.points[-1][1], children_cpu()))
+                        self._sampled = now
             time.sleep(0.005)
         if handle is not None:
             handle.close()
+
+    def cpu_per_step(self) -> dict[str, float]:
+        """µs of CPU per step of each node process, from the 20 % to the last sample at which
+        every node still ran (start-up and shutdown excluded)."""
+        if not self.cpu:
+            return {}
+        width = max(len(sample) for _, sample in self.cpu)
+        full = [(step, sample) for step, sample in self.cpu if len(sample) == width]
+        if len(full) < 3:
+            return {}
+        (s0, a), (s1, b) = full[len(full) // 5], full[-1]
+        if s1 <= s0:
+            return {}
+        return {name: 1e6 * (cpu - a[pid][1]) / (s1 - s0)
+                for pid, (name, cpu) in b.items() if pid in a}  # fmt: skip
 
     def rate(self) -> dict[str, float]:
         """Steps per second between the first and the last progress line seen."""
@@ -154,6 +202,7 @@ def ros_run(
             "late_steps": summary.get("late_steps"),
             "wake_jitter_us": summary.get("wake_jitter_us"),
             **watcher.rate(),
+            "cpu_us_per_step": watcher.cpu_per_step(),
         }
         res["real_time_factor"] = res["steps_per_s"] * e.plant_settings.period
         return res

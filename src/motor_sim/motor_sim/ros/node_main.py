@@ -13,6 +13,7 @@ only once no executor holds it.
 from __future__ import annotations
 
 import faulthandler
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -27,6 +28,8 @@ from motor_sim import run_events
 from motor_sim.errors import MotorSimError
 
 USER_ERROR = 2
+#: Directory to write each node's cProfile of its spin to (unset: no profile).
+PROFILE_VARIABLE = "SERVO_SIM_PROFILE"
 #: s of teardown after which the node's stacks go to its log.
 TEARDOWN_REPORT = 3.0
 
@@ -47,7 +50,7 @@ def run_node(
     try:
         node = build()
         signal.signal(signal.SIGTERM, lambda signum, frame: setattr(node, "stop_requested", True))
-        spin(node)
+        _spin_profiled(spin, node, name)
         run_events.emit(run_events.NODE_FINISHED, node=name)
     except (InvalidParameterValueException, InvalidParameterTypeException, *user_errors) as err:
         print(f"{name}: {err}", file=sys.stderr)
@@ -64,3 +67,19 @@ def run_node(
             rclpy.shutdown()
         faulthandler.cancel_dump_traceback_later()
     return code
+
+
+def _spin_profiled(spin: Callable[[Any], None], node: Any, name: str) -> None:
+    """``spin(node)``; with ``SERVO_SIM_PROFILE=DIR`` under cProfile, written to DIR/<name>.prof
+    (the benchmarks' breakdown of a lockstep step, BENCHMARKS.md section 3)."""
+    out = os.environ.get(PROFILE_VARIABLE)
+    if not out:
+        spin(node)
+        return
+    import cProfile
+
+    profile = cProfile.Profile()
+    try:
+        profile.runcall(spin, node)
+    finally:
+        profile.dump_stats(os.path.join(out, f"{name}.prof"))
