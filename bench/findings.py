@@ -47,6 +47,33 @@ def _end_to_end(sections: list[Section]) -> list[str]:
     return out
 
 
+def _lockstep_breakdown(lock: dict[str, Any]) -> list[str]:
+    """Where a lockstep step goes, per node process and per message, from section 3's runs."""
+    cpu = lock["events"].get("cpu_us_per_step") or {}
+    prof = (lock.get("profile") or {}).get("profile") or {}
+    if not cpu:
+        return []
+    parts = [f"{name} {us:.0f} µs" for name, us in sorted(cpu.items())]
+    text = (
+        f"**Where a lockstep step goes** (EventsExecutor, load average "
+        f"{lock['events'].get('load_average', [float('nan')])[0]:.1f}): CPU per step "
+        f"{sum(cpu.values()):.0f} µs on 2 cores ({', '.join(parts)}), against "
+        f"{1e6 / lock['events']['full_graph']['steps_per_s']:.0f} µs of wall time per step."
+    )
+    if prof:
+        each = [
+            f"{node} {p['publishes_per_step']:.1f} publishes x {p['us_per_publish']:.0f} µs + "
+            f"Python {p['python_us_per_step']:.0f} µs"
+            for node, p in sorted(prof.items())
+        ]
+        text += (
+            " Profiled (cProfile, Python an upper bound): " + "; ".join(each) + ". The rest of "
+            "each process's CPU is rclpy's C take and wait and Fast DDS's own threads; the "
+            "recorder takes all 8 messages of a step raw."
+        )
+    return [text]
+
+
 def findings(sections: list[Section]) -> list[str]:
     out: list[str] = _end_to_end(sections)
     off = _get(sections, "offline")
@@ -90,6 +117,7 @@ def findings(sections: list[Section]) -> list[str]:
                 f"{f['real_time_factor']:.2f} (target >= 2: "
                 f"{'met' if f['real_time_factor'] >= 2 else 'missed'})."
             )
+        out.extend(_lockstep_breakdown(lock))
     rt = _get(sections, "realtime")
     for key, how in (("1000Hz", "normal scheduler"), ("1000Hz_fifo80", "SCHED_FIFO 80")):
         if "rate_hz" in rt.get(key, {}):
@@ -165,13 +193,33 @@ ANALYSIS: list[str] = [
     "0.37 ms, reference 0.23 ms, recorder 0.21 ms, against 2 messages per round trip in the "
     "ping-pong. Done in the project: the controller's 7 signal topics became one "
     "`/<node>/signals` message (per-signal topics on request), the reference generator "
-    "answers one step ahead (off the critical path), the plant publishes what the "
-    "controllers wait for first, the recorder drains bursts instead of one executor round per "
-    "message (its CPU per step 0.55 -> 0.16 ms), 17% -> 33-38% of the bare round trip and "
-    "0.35x -> 1.1x real time. What limits the rest: the five plant topics are the documented "
-    "contract (a combined state message would break it), and each message's cost is rclpy's "
-    "Python layer plus Fast DDS on two cores shared by four processes; 60% would need C++ "
-    "nodes or composition in one process (rclpy has no intra-process transport).",
+    "answers ahead (off the critical path), the plant publishes what the controllers wait "
+    "for first, the recorder drains bursts instead of one executor round per message (its CPU "
+    "per step 0.55 -> 0.16 ms), 17% -> 33-38% of the bare round trip and 0.35x -> 1.1x real "
+    "time. Issue 14 (measured 2026-12-15 at load averages 11-25, interleaved with the previous "
+    "code): the nodes build no rclpy message per step any more (motor_sim.ros.wire packs and "
+    "reads the CDR bytes; rclpy's own conversion and deserialization cost 14-70 µs per "
+    "message), and the reference generator answers up to 50 steps ahead and takes its /clock "
+    "ticks in bursts: in 7 interleaved pairs of 3 s runs CPU per step changed by median -16 % "
+    "(-48 to +27 %) and steps/s by median 1.5x (0.6-1.9x) against the previous code (at that "
+    "load too noisy for one figure). Measured and not adopted: "
+    "Fast DDS asynchronous publishing (RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS: 20-60 % more "
+    "CPU per step), UDP instead of shared memory (FASTDDS_BUILTIN_TRANSPORTS=UDPv4: the same "
+    "CPU), pinning every thread of each process (plant and controller on one core beat them "
+    "on separate cores in both rounds, 1.1-2x, but the machine is shared with other work, so "
+    "nothing is pinned). What "
+    "limits the rest: after these changes the Python code of a step is a small part of each "
+    "process's CPU (section 3's profiled rows); each publish is Fast DDS's synchronous write "
+    "to every reader plus the reader's wake-up, ~120-250 µs of wall time per message on this "
+    "loaded VM, and a step needs 8 messages and 12 deliveries (the documented topics) against "
+    "2 in the ping-pong. 60 % would need fewer messages per step on the critical cores (a "
+    "versioned state topic, or the recorder fed in batches) or C++ nodes. End to end, the 10 s "
+    "`servo-sim run config/experiments/arsmc_motor_1khz.yaml` through ROS (start-up, bag and "
+    "summary included), interleaved at load averages 18-21: previous code 59.4 and 59.9 s "
+    "(RTF 0.17), this code 56.1 and 48.0 s (RTF 0.18 and 0.21), of which the run itself "
+    "45.5/46.1 s against 38.9/31.4 s (target RTF 1.5: missed). The rest is start-up and the "
+    "summary reading the bag back: 4.2 s of CPU for the 80k messages of that run, 60 % of it in "
+    "rosbags' per-message deserialize_cdr, the next lever for runs through ROS.",
     "**Start-up and shutdown of a run** (the scaling intercept a, 8 s before): a finished "
     "node waited up to Fast DDS's 3 s heartbeat period for its last acknowledgements "
     "(config/fastdds.xml sets 50 ms), and the controllers imported matplotlib, sympy and "

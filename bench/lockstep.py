@@ -103,6 +103,12 @@ def run(quick: bool) -> Section:
         "path), the controller 2 (command, /arsmc_controller/signals); the recorder takes all "
         "8. The ping-pong publishes one message each way. CPU per step: utime + stime of each "
         "node process from /proc, sampled with the progress lines, from 20 % of the run to its "
-        "last sample before any node exited, over the steps in between (median of the runs)."
+        "last sample before any node exited, over the steps in between (median of the runs). "
+        "Profiled rows: one more EventsExecutor run with every node's spin under cProfile "
+        "(SERVO_SIM_PROFILE, bench/lockstep_profile.py), per step: publishes x wall µs per "
+        "rclpy publish call, the node's Python code (an upper bound: cProfile slows it), the "
+        "time blocked in the executor's wait and take. Machine load average in the CPU rows; "
+        "re-run this section alone with `OPENBLAS_NUM_THREADS=1 .venv/bin/python -m "
+        "bench.runner --only lockstep`."
     )
     return sec
