@@ -85,7 +85,8 @@ def run(quick: bool) -> Section:
                     f"total {sum(cpu.values()):.0f} µs per step on 2 cores",
                     f"load average {os.getloadavg()[0]:.1f}")
             )  # fmt: skip
-    _breakdown(sec, exp, duration)
+    if not quick:  # one more ROS run: the quick suite stays as long as it was
+        _breakdown(sec, exp, duration)
     ev, st = sec.raw["events"], sec.raw["single"]
     sec.rows.append(
         Row("EventsExecutor / SingleThreadedExecutor",
