@@ -181,12 +181,41 @@ def _output_block(shape: tuple[int, ...]) -> np.ndarray:
 # -- the loop --
 
 
+@dataclass
+class BatchPlan:
+    """What the loop needs, stacked over the N sets: made from experiments by
+    :func:`plan_batch`, or straight from arrays of parameter values by a study
+    (``servo_sim.study.fast_sets``) without one Experiment per set."""
+
+    template: Experiment  # period, steps, reference, load profile and law of every set
+    kind: str
+    eqs: Any  # the first set's StateEquations: names, input defaults, nonlinear elements
+    A: np.ndarray  # (N, states, states)
+    B: np.ndarray  # (N, states, inputs)
+    G: np.ndarray  # (N, states, nonlinear elements): their effort gains
+    C: np.ndarray  # (N, outputs, states)
+    D: np.ndarray  # (N, outputs, inputs)
+    x0: np.ndarray  # (N, states)
+    vmax: np.ndarray  # (N,) voltage limits, inf without saturation
+    gains: Sequence[Any]  # one validated Gains object per set
+
+    @property
+    def size(self) -> int:
+        """Number of sets N."""
+        return len(self.vmax)
+
+
 def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     """Run every experiment of ``exps`` at once; set ``i`` equals ``simulate(exps[i])``.
 
     Raises :class:`BatchError` when the experiments differ in more than numeric gains, model
     values, initial state and voltage limit, or when a model has Coulomb friction.
     """
+    return run_plan(plan_batch(exps))
+
+
+def plan_batch(exps: Sequence[Experiment]) -> BatchPlan:
+    """The :class:`BatchPlan` of ``exps`` (checked as :func:`simulate_batch` documents)."""
     kind = _check(exps)
     built: dict[str, tuple[Any, np.ndarray, float]] = {}
     sets = []
@@ -202,8 +231,31 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     _same(all_eqs, "output names", lambda q: q.output_names)
     _same(all_eqs, "states", lambda q: q.state_names)
     _same(all_eqs, "nonlinear elements", lambda q: len(q.nonlinear))
-    eqs0 = all_eqs[0]
-    n_sets, steps = len(exps), exps[0].steps
+    n_st, n_nl = all_eqs[0].n_states, len(all_eqs[0].nonlinear)
+    G = np.zeros((len(exps), n_st, n_nl))
+    for k, q in enumerate(all_eqs):
+        for j, r in enumerate(q.nonlinear):
+            G[k, :, j] = r.effort_gain
+    return BatchPlan(
+        template=exps[0],
+        kind=kind,
+        eqs=all_eqs[0],
+        A=np.stack([q.A for q in all_eqs]),
+        B=np.stack([q.B for q in all_eqs]),
+        G=G,
+        C=np.stack([q.C for q in all_eqs]),
+        D=np.stack([q.D for q in all_eqs]),
+        x0=np.stack([s[1] for s in sets]),
+        vmax=np.array([s[2] for s in sets]),
+        gains=[gains_from_parameters(e.controllers[0].kind, e.controllers[0].gains) for e in exps],
+    )
+
+
+def run_plan(plan: BatchPlan) -> BatchTrace:
+    """Step every set of ``plan`` in lockstep (the loop of :func:`simulate_batch`)."""
+    exps = [plan.template]
+    kind, eqs0 = plan.kind, plan.eqs
+    n_sets, steps = plan.size, exps[0].steps
     n = steps + 1
     period_ns = period_to_ns(exps[0].plant_settings.period)
     period = period_ns * 1e-9
@@ -214,11 +266,9 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     h_sub = period / substeps
     n_st, n_in = eqs0.n_states, len(eqs0.input_names)
     M = np.zeros((n_sets, n_st + n_in + n_nl, n_st + n_in + n_nl))
-    for k, q in enumerate(all_eqs):
-        M[k, :n_st, :n_st] = q.A
-        M[k, :n_st, n_st : n_st + n_in] = q.B
-        for j, r in enumerate(q.nonlinear):
-            M[k, :n_st, n_st + n_in + j] = r.effort_gain
+    M[:, :n_st, :n_st] = plan.A
+    M[:, :n_st, n_st : n_st + n_in] = plan.B
+    M[:, :n_st, n_st + n_in :] = plan.G
     E = expm(M * h_sub)  # one call for the whole stack
     phi_sub, gamma_sub = E[:, :n_st, :n_st], E[:, :n_st, n_st:]
     # The substeps of one period composed into one map (the input is held over the period):
@@ -230,17 +280,17 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     # One product per step: [x, v] -> Phi x + Gamma v. Sets are the last axis throughout the
     # loop (einsum over contiguous rows is ~3x faster than with the sets first).
     step_map = np.ascontiguousarray(np.concatenate([phi, gamma], axis=2).transpose(1, 2, 0))
-    C = np.ascontiguousarray(np.stack([q.C for q in all_eqs]).transpose(1, 2, 0))
-    D = np.ascontiguousarray(np.stack([q.D for q in all_eqs]).transpose(1, 2, 0))
-    x = np.ascontiguousarray(np.stack([s[1] for s in sets]).T)
+    C = np.ascontiguousarray(plan.C.transpose(1, 2, 0))
+    D = np.ascontiguousarray(plan.D.transpose(1, 2, 0))
+    x = np.ascontiguousarray(plan.x0.T)
     v = np.zeros((n_in + n_nl, n_sets))
     v[:n_in] = np.array([eqs0.input_defaults.get(name, 0.0) for name in eqs0.input_names])[:, None]
     i_volt, i_load = eqs0.input_index("voltage"), eqs0.input_index("load_torque")
-    vmax = np.array([s[2] for s in sets])
+    vmax = plan.vmax
     rows = {q: eqs0.output_index(q) for q in PLANT_FIELDS if q in eqs0.output_names}
 
     spec = exps[0].controllers[0]
-    gains = [gains_from_parameters(e.controllers[0].kind, e.controllers[0].gains) for e in exps]
+    gains = plan.gains
     law = PidArrays(gains) if kind == "pid" else ArsmcArrays(gains)
     tach_fed = kind == "pid" and law.g["feedback"] == "tach_voltage"
     reference = exps[0].reference.generator()
@@ -322,4 +372,13 @@ def simulate_batch(exps: Sequence[Experiment]) -> BatchTrace:
     )
 
 
-__all__ = ["SUPPORTED_LAWS", "BatchError", "BatchTrace", "simulate_batch", "variant"]
+__all__ = [
+    "SUPPORTED_LAWS",
+    "BatchError",
+    "BatchPlan",
+    "BatchTrace",
+    "plan_batch",
+    "run_plan",
+    "simulate_batch",
+    "variant",
+]

@@ -7,6 +7,7 @@ the fixed :func:`schema`, so chunks of any size concatenate to the same bytes.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from collections.abc import Sequence
@@ -20,7 +21,9 @@ from controllers.base import GainError
 from motor_sim.plant import PlantError
 from servo_sim.analysis.metrics import METRIC_UNITS
 from servo_sim.experiment import Experiment, load_experiments
-from servo_sim.sim.batch import BatchError, simulate_batch, variant
+from servo_sim.sim.batch import BatchError, BatchPlan, run_plan, simulate_batch, variant
+from servo_sim.study import fast_sets
+from servo_sim.study.batch_metrics import batch_metrics
 from servo_sim.study.criteria import LABEL_METRICS, Criterion, judge
 from servo_sim.study.sets import set_experiment, set_metrics
 from servo_sim.study.spec import Parameter
@@ -77,8 +80,78 @@ def base_experiment(path: str, overrides: tuple[tuple[str, Any], ...] = ()) -> E
 
 
 def run_chunk(task: ChunkTask) -> pa.Table:
-    """Run the chunk's valid sets as one batch and return one row per set, in set order."""
+    """Run the chunk's valid sets as one batch and return one row per set, in set order.
+
+    The sets are set up and measured as arrays (:mod:`servo_sim.study.fast_sets`,
+    :mod:`servo_sim.study.batch_metrics`); what those do not cover runs per set, with the same
+    numbers either way.
+    """
     base = base_experiment(task.experiment, task.overrides)
+    prepared = fast_sets.prepare(base, task.params, task.values)
+    if prepared is None:
+        return _run_chunk_per_set(task, base)
+    errors, valid, plan = prepared.errors, prepared.valid, prepared.plan
+    batch = run_plan(_twice_if_alone(plan)) if plan is not None else None
+    infos = prepared.run_infos * (batch.size // len(valid) if batch is not None else 1)
+
+    def per_set(b: int) -> dict[str, Any]:
+        j = valid[b % len(valid)]  # a lone set runs twice
+        values = {k: float(v[j]) for k, v in task.values.items()}
+        return set_metrics(batch, b, set_experiment(base, task.params, values))
+
+    metrics = (
+        batch_metrics(batch, plan.kind, infos, per_set)[: len(valid)]
+        if batch is not None
+        else []
+    )
+    by_set = dict(zip(valid, range(len(valid)), strict=True))
+    return _table(task, errors, by_set, metrics, batch)
+
+
+def _twice_if_alone(plan: BatchPlan) -> BatchPlan:
+    """A batch of one set sums its products in another order than a batch of several (numpy's
+    einsum path for one column); running a lone set twice keeps results independent of the
+    chunking."""
+    if plan.size != 1:
+        return plan
+    two = {k: np.concatenate([getattr(plan, k)] * 2) for k in ("A", "B", "G", "C", "D", "x0")}
+    return dataclasses.replace(
+        plan, **two, vmax=np.concatenate([plan.vmax] * 2), gains=list(plan.gains) * 2
+    )
+
+
+def _table(task, errors, by_set, metrics, batch) -> pa.Table:
+    """One row per set: its values, metrics, counts and verdict (or its error)."""
+    n = task.size
+    rows: dict[str, list[Any]] = {f.name: [] for f in schema(list(task.values))}
+    metric_names = [k for k, _ in metric_columns()]
+    rows["set_id"] = list(range(task.start, task.start + n))
+    for k, v in task.values.items():
+        rows[k] = np.asarray(v, dtype=float).tolist()
+    rejected = batch.rejected_commands.tolist() if batch is not None else []
+    clamped = batch.clamped_commands.tolist() if batch is not None else []
+    for j in range(n):
+        b = by_set.get(j)
+        if b is None:
+            for k in (*metric_names, *COUNT_COLUMNS, "failed"):
+                rows[k].append(None)
+            rows["passed"].append(False)
+            rows["error"].append(errors[j])
+            continue
+        values = metrics[b]
+        for k in metric_names:
+            rows[k].append(values.get(k))
+        rows["rejected_commands"].append(int(rejected[b]))
+        rows["clamped_commands"].append(int(clamped[b]))
+        passed, failed = judge(task.criteria, values)
+        rows["passed"].append(passed)
+        rows["failed"].append(failed)
+        rows["error"].append(None)
+    return pa.table(rows, schema=schema(list(task.values)))
+
+
+def _run_chunk_per_set(task: ChunkTask, base: Experiment) -> pa.Table:
+    """The chunk with one Experiment per set (the path for what fast_sets does not cover)."""
     n = task.size
     exps: list[Experiment | None] = []
     errors: list[str | None] = []
@@ -91,35 +164,10 @@ def run_chunk(task: ChunkTask) -> pa.Table:
             exps.append(None)
             errors.append(str(err))
     valid = [j for j in range(n) if exps[j] is not None]
-    # A batch of one set sums its products in another order than a batch of several (numpy's
-    # einsum path for one column); running a lone set twice keeps results independent of the
-    # chunking.
     run = [exps[j] for j in valid]
     batch = simulate_batch(run if len(run) != 1 else run * 2) if run else None
-    rows: dict[str, list[Any]] = {f.name: [] for f in schema(list(task.values))}
-    metric_names = [k for k, _ in metric_columns()]
-    position = {j: b for b, j in enumerate(valid)}
-    for j in range(n):
-        rows["set_id"].append(task.start + j)
-        for k, v in task.values.items():
-            rows[k].append(float(v[j]))
-        if exps[j] is None:
-            for k in (*metric_names, *COUNT_COLUMNS, "failed"):
-                rows[k].append(None)
-            rows["passed"].append(False)
-            rows["error"].append(errors[j])
-            continue
-        b = position[j]
-        metrics = set_metrics(batch, b, exps[j])
-        for k in metric_names:
-            rows[k].append(metrics.get(k))
-        rows["rejected_commands"].append(int(batch.rejected_commands[b]))
-        rows["clamped_commands"].append(int(batch.clamped_commands[b]))
-        passed, failed = judge(task.criteria, metrics)
-        rows["passed"].append(passed)
-        rows["failed"].append(failed)
-        rows["error"].append(None)
-    return pa.table(rows, schema=schema(list(task.values)))
+    metrics = [set_metrics(batch, b, exps[j]) for b, j in enumerate(valid)]
+    return _table(task, errors, {j: b for b, j in enumerate(valid)}, metrics, batch)
 
 
 def check_runnable(task: ChunkTask) -> None:
