@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -107,44 +108,72 @@ def test_worker_signal_names_are_the_exported_ones():
     assert tuple(name for name, _ in CONTROLLER_SIGNALS) == EXPORTED_SIGNALS
 
 
-def test_interrupted_then_resumed_equals_uninterrupted(tmp_path):
-    args = [
-        sys.executable,
-        "-m",
-        "servo_sim.cli",
-        "sweep",
-        str(ARSMC),
-        "--monte-carlo",
-        MC[0],
-        "--samples",
-        "30",
-        "--duration",
-        "1.0",
-        "--chunk-size",
-        "1",
-        "--workers",
-        "1",
-        "--no-progress",
-    ]
-    whole = tmp_path / "whole"
-    subprocess.run([*args, "--out", str(whole)], check=True, timeout=600)
-    cut = tmp_path / "cut"
-    proc = subprocess.Popen([*args, "--out", str(cut)], stderr=subprocess.PIPE, text=True)
+INTERRUPTED_SETS, INTERRUPTED_CHUNK = 40, 2
+SWEEP = [
+    sys.executable,
+    "-m",
+    "servo_sim.cli",
+    "sweep",
+    str(ARSMC),
+    "--monte-carlo",
+    MC[0],
+    "--samples",
+    str(INTERRUPTED_SETS),
+    "--duration",
+    "0.1",
+    "--chunk-size",
+    str(INTERRUPTED_CHUNK),
+    "--workers",
+    "2",
+    "--no-progress",
+]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    """results.parquet of the study run without an interrupt."""
+    whole = tmp_path_factory.mktemp("whole") / "study"
+    subprocess.run([*SWEEP, "--out", str(whole)], check=True, timeout=600)
+    return whole / store.RESULTS
+
+
+def _wait_for(path_glob, directory: Path, proc: subprocess.Popen) -> None:
     deadline = time.monotonic() + 300
-    while not list((cut / store.CHUNKS).glob("chunk-*.parquet")):
-        assert proc.poll() is None and time.monotonic() < deadline, "no chunk was ever written"
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    while not list(directory.glob(path_glob)):
+        assert proc.poll() is None, f"the sweep ended before {path_glob} appeared"
+        assert time.monotonic() < deadline, f"no {path_glob} in {directory} after 300 s"
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("moment", ["after the first chunk", "while the workers start"])
+def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, moment):
+    """Ctrl-C as a terminal sends it: SIGINT to the whole process group of a running
+    ``servo-sim sweep`` (the study loop and its pool workers), once a chunk is kept or as soon
+    as the pool exists (its workers still importing); the kept chunks stay and --resume
+    computes only the others, into the bytes of an uninterrupted run."""
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen(
+        [*SWEEP, "--out", str(cut)], stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    if moment == "after the first chunk":
+        _wait_for("chunk-*.parquet", cut / store.CHUNKS, proc)
+    else:
+        _wait_for(store.STUDY_JSON, cut, proc)  # written once the pool has been started
+    os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, f"the study finished before the interrupt reached it: {err}"
-    assert "--resume continues" in err and "Traceback" not in err
-    kept = len(list((cut / store.CHUNKS).glob("chunk-*.parquet")))
-    assert 1 <= kept < 30 and not (cut / store.RESULTS).exists()
-    assert store.read_record(cut)["status"] == "interrupted"
-    subprocess.run([*args[:4], str(cut), "--resume", "--no-progress"], check=True, timeout=600)
+    assert "interrupted" in err and "Traceback" not in err, err
+    kept = sorted(p.name for p in (cut / store.CHUNKS).glob("chunk-*.parquet"))
+    n_chunks = INTERRUPTED_SETS // INTERRUPTED_CHUNK
+    assert len(kept) < n_chunks and not (cut / store.RESULTS).exists()
+    if moment == "after the first chunk":
+        assert kept and "--resume continues" in err
+        assert store.read_record(cut)["status"] == "interrupted"
+    subprocess.run([*SWEEP[:4], str(cut), "--resume", "--no-progress"], check=True, timeout=600)
     record = store.read_record(cut)
-    assert record["status"] == "complete" and record["runs"][-1]["computed_chunks"] == 30 - kept
-    assert (cut / store.RESULTS).read_bytes() == (whole / store.RESULTS).read_bytes()
+    assert record["status"] == "complete"
+    assert record["runs"][-1]["computed_chunks"] == n_chunks - len(kept), "kept chunks recomputed"
+    assert (cut / store.RESULTS).read_bytes() == uninterrupted.read_bytes()
 
 
 def _closed_port() -> int:

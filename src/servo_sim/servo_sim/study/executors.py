@@ -12,6 +12,7 @@ import multiprocessing
 import os
 import re
 import signal
+import threading
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
@@ -37,6 +38,28 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _started() -> None:
+    """A no-op task: submitting one spawns a pool worker."""
+
+
+def _spawn_ignoring_sigint(pool: ProcessPoolExecutor, n: int) -> None:
+    """Start the pool's ``n`` workers with SIGINT ignored from their first instruction on.
+
+    The initializer ignores it too, but only once the worker has imported its modules; a
+    terminal's Ctrl-C (sent to the whole process group) in those seconds killed a worker and
+    broke the pool. A process started while SIGINT is ignored keeps ignoring it (Python
+    installs its KeyboardInterrupt handler only over the default action).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return  # signal handlers can only be set in the main thread; the initializer covers it
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        for _ in range(n):
+            pool.submit(_started)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def default_workers() -> int:
     """The cores this process may run on."""
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
@@ -51,6 +74,7 @@ def local(workers: int | None = None) -> Iterator[tuple[Executor, Where]]:
     pool = ProcessPoolExecutor(
         max_workers=n, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint
     )
+    _spawn_ignoring_sigint(pool, n)
     try:
         yield pool, Where("local processes", n)
     finally:
