@@ -103,7 +103,7 @@ def test_equation_stack_is_derive_per_set():
     values["load_inertia"] = rng.uniform(0, 0.01, n)
     values["gear_efficiency"] = rng.uniform(0.5, 1.0, n)
     values["armature_resistance"] = rng.lognormal(1.0, 0.3, n)
-    stack = equation_stack(path, "bond_graph", values, n)
+    stack = equation_stack(path, "bond_graph", values, n, defaults)
     for i in range(n):
         eqs = models.equations(path, {k: float(v[i]) for k, v in values.items()})
         for name in ("A", "B", "C", "D"):

@@ -64,11 +64,17 @@ def _evaluate(entry, args: list[np.ndarray], n: int) -> np.ndarray:
 
 
 def equation_stack(
-    model_file: str, kind: str, values: Mapping[str, np.ndarray | float], n: int
+    model_file: str,
+    kind: str,
+    values: Mapping[str, np.ndarray | float],
+    n: int,
+    base: Mapping[str, float],
 ) -> EquationStack | None:
     """The equations of ``model_file`` for ``n`` sets of model ``values`` (name -> array of n
     or a float shared by all; every parameter given), or None where only per-set derivation
-    applies (hand-written ODEs, nonlinear modulation, static nonlinear laws)."""
+    applies (hand-written ODEs, nonlinear modulation, static nonlinear laws). ``base`` are the
+    study's nominal values, whose equations (one cache entry, not one per set) give the names,
+    input defaults and nonlinear elements."""
     if kind != "bond_graph":
         return None
     path = Path(model_file).resolve()
@@ -77,8 +83,7 @@ def equation_stack(
         return None
     names, entries, levels = compiled
     args = [np.broadcast_to(np.asarray(values[name], dtype=float), (n,)) for name in names]
-    first = {name: float(np.asarray(values[name]).reshape(-1)[0]) for name in names}
-    eqs = models.equations(model_file, first, kind)
+    eqs = models.equations(model_file, base, kind)
     mats = {
         k: (
             np.stack([np.stack([_evaluate(e, args, n) for e in row], axis=1) for row in rows], 1)

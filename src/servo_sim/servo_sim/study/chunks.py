@@ -100,9 +100,7 @@ def run_chunk(task: ChunkTask) -> pa.Table:
         return set_metrics(batch, b, set_experiment(base, task.params, values))
 
     metrics = (
-        batch_metrics(batch, plan.kind, infos, per_set)[: len(valid)]
-        if batch is not None
-        else []
+        batch_metrics(batch, plan.kind, infos, per_set)[: len(valid)] if batch is not None else []
     )
     by_set = dict(zip(valid, range(len(valid)), strict=True))
     return _table(task, errors, by_set, metrics, batch)

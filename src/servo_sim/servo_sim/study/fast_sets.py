@@ -126,7 +126,9 @@ def prepare(
     model = {k: v[valid] for k, v in varied["model"].items()}
     plant = {k: v[valid] for k, v in varied["plant"].items()}
     model_values = {**{k: float(v) for k, v in settings.model_values.items()}, **model}
-    stack = equation_stack(settings.model_file, settings.plant_equations, model_values, m)
+    stack = equation_stack(
+        settings.model_file, settings.plant_equations, model_values, m, settings.model_values
+    )
     if stack is None or stack.eqs.initial_state is not None or np.any(stack.coulomb_levels):
         return None
     eqs = stack.eqs
