@@ -137,11 +137,25 @@ def uninterrupted(tmp_path_factory) -> Path:
     return whole / store.RESULTS
 
 
-def _wait_for(path_glob, directory: Path, proc: subprocess.Popen) -> None:
+def _pool_workers(pid: int) -> list[int]:
+    """The spawned pool workers among the children of process ``pid`` (Linux /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid and b"spawn_main" in cmdline:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _wait_until(ready, what: str, proc: subprocess.Popen) -> None:
     deadline = time.monotonic() + 300
-    while not list(directory.glob(path_glob)):
-        assert proc.poll() is None, f"the sweep ended before {path_glob} appeared"
-        assert time.monotonic() < deadline, f"no {path_glob} in {directory} after 300 s"
+    while not ready():
+        assert proc.poll() is None, f"the sweep ended before {what}"
+        assert time.monotonic() < deadline, f"no {what} after 300 s"
         time.sleep(0.02)
 
 
@@ -156,13 +170,18 @@ def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, 
         [*SWEEP, "--out", str(cut)], stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     if moment == "after the first chunk":
-        _wait_for("chunk-*.parquet", cut / store.CHUNKS, proc)
+        chunks = cut / store.CHUNKS
+        _wait_until(lambda: list(chunks.glob("chunk-*.parquet")), "a kept chunk", proc)
     else:
-        _wait_for(store.STUDY_JSON, cut, proc)  # written once the pool has been started
+        # study.json is written once the pool exists; its workers take seconds to import
+        # their modules, so a signal now reaches them while they start.
+        _wait_until(lambda: (cut / store.STUDY_JSON).is_file(), "study.json", proc)
+        _wait_until(lambda: _pool_workers(proc.pid), "pool worker processes", proc)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 130, f"the study finished before the interrupt reached it: {err}"
-    assert "interrupted" in err and "Traceback" not in err, err
+    assert "Traceback" not in err, f"the interrupt broke the sweep (exit {proc.returncode}): {err}"
+    assert proc.returncode == 130, f"exit {proc.returncode}, not 130 (finished first?): {err}"
+    assert "interrupted" in err, err
     kept = sorted(p.name for p in (cut / store.CHUNKS).glob("chunk-*.parquet"))
     n_chunks = INTERRUPTED_SETS // INTERRUPTED_CHUNK
     assert len(kept) < n_chunks and not (cut / store.RESULTS).exists()
