@@ -40,6 +40,8 @@ MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=unif
 CHUNK = 250
 SIZES_VARIABLE = "SERVO_SIM_BENCH_STUDY_SIZES"
 CONFIGS = ("w1", "w2", "dask")
+#: Bumped when what a set costs changes (entries of other versions are not merged).
+VERSION = 2
 
 
 def _request(out: Path, n: int, **kw) -> StudyRequest:
@@ -193,11 +195,8 @@ def _previous() -> dict[str, Any]:
     if not path.is_file():
         return {}
     raw = json.loads(path.read_text()).get("sections", {}).get("study", {}).get("raw", {})
-    same = (raw.get("duration"), raw.get("chunk_size"), raw.get("monte_carlo")) == (
-        DURATION,
-        CHUNK,
-        list(MC),
-    )
+    same = (raw.get("duration"), raw.get("chunk_size"), raw.get("monte_carlo"),
+            raw.get("version")) == (DURATION, CHUNK, list(MC), VERSION)  # fmt: skip
     return {k: v for k, v in raw.items() if k.isdigit()} if same else {}
 
 
@@ -207,7 +206,9 @@ def run(quick: bool) -> Section:
     chosen = os.environ.get(SIZES_VARIABLE)  # e.g. "100000": re-measure one size only
     if chosen:
         sizes = [int(v) for v in chosen.split(",")]
-    raw: dict[str, Any] = {"duration": DURATION, "chunk_size": CHUNK, "monte_carlo": list(MC)}
+    raw: dict[str, Any] = {
+        "duration": DURATION, "chunk_size": CHUNK, "monte_carlo": list(MC), "version": VERSION
+    }  # fmt: skip
     if chosen and not quick:
         raw.update(_previous())
     raw["chunk_overhead"] = _chunk_overhead()
