@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
 from controllers.base import ControlLaw, Gains, Measurement, Reference, clamp
 from motor_sim.rk4 import rk4_steps
@@ -144,6 +143,8 @@ def _program(g: BondGraphGains) -> _Program:
 @functools.lru_cache(maxsize=32)
 def _compile(path: str, inputs: str, command: str, parameters: str, limits: str) -> _Program:
     """Compile once per model file and text settings (sweeps and the node share the work)."""
+    import sympy as sp  # lazy: only a bond-graph controller needs it, not every CLI start
+
     from motor_sim.bondgraph import BondGraphError, derive, derive_symbolic, load_model
     from motor_sim.bondgraph.expressions import ExpressionError, parse_expression
     from motor_sim.bondgraph.general import derive_general

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from controllers.base import ControlLaw, GainError, Gains, Measurement, Reference, clamp
 
@@ -74,6 +73,8 @@ class LtiGains(Gains):
 
     def discrete(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C, D) of the discretised controller."""
+        from scipy import signal  # lazy: scipy.signal alone costs ~1 s of start-up
+
         num, den = self._coefficients("numerator"), self._coefficients("denominator")
         A, B, C, D = signal.tf2ss(num, den)
         Ad, Bd, Cd, Dd, _ = signal.cont2discrete((A, B, C, D), self.sample_time, self.method)

@@ -6,14 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from servo_sim.study.spec import StudyError
-
 INTERRUPTED = 130
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from servo_sim.study import store
     from servo_sim.study.runner import StudyRequest, run_study
+    from servo_sim.study.spec import StudyError  # lazy: numpy and the experiment layer
 
     target = Path(args.target)
     is_study = target.is_dir() and (target / store.STUDY_JSON).is_file()

@@ -12,12 +12,11 @@ import argparse
 import json
 from pathlib import Path
 
-from motor_sim.bondgraph import BondGraphError, load_model
-from motor_sim.bondgraph.transfer import loop_gain_coefficients, transfer_coefficients
-
 
 def _assignments(texts: list[str], option: str) -> dict[str, list[float]]:
     """``name=v1,v2`` texts as ``{name: [v1, v2]}``, or a one-line error naming the option."""
+    from motor_sim.bondgraph.errors import BondGraphError  # lazy: sympy only when tf runs
+
     out: dict[str, list[float]] = {}
     for text in texts:
         name, sep, values = text.partition("=")
@@ -32,6 +31,8 @@ def _assignments(texts: list[str], option: str) -> dict[str, list[float]]:
 
 def _cases(args: argparse.Namespace) -> list[dict[str, float]]:
     """Parameter values of each case: the --set values, times each --sweep value."""
+    from motor_sim.bondgraph.errors import BondGraphError
+
     fixed = {k: v[0] for k, v in _assignments(args.set, "--set").items()}
     sweep = _assignments(args.sweep, "--sweep")
     if len(sweep) > 1:
@@ -71,6 +72,9 @@ def _bode(path: Path, curves: list[tuple[str, list[float], list[float]]], title:
 def cmd_tf(args: argparse.Namespace) -> int:
     """Print (and optionally draw) the transfer function(s)."""
     import control
+
+    from motor_sim.bondgraph import BondGraphError, load_model
+    from motor_sim.bondgraph.transfer import loop_gain_coefficients, transfer_coefficients
 
     model = load_model(args.model)
     if (args.input is None) != (args.output is None):
