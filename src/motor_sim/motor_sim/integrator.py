@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from motor_sim import model_cache
+from motor_sim.roots import brentq
 from motor_sim.statespace import StateEquations
 
 _ROOT_XTOL = 1e-15
@@ -232,8 +233,6 @@ class ExactStepper:
 
     def _first_event(self, x0, v, x_end, h, stuck):
         """Earliest flow reversal (slipping element) or breakaway (stuck element) in ``(0, h]``."""
-        from scipy.optimize import brentq  # here: only friction models need it (0.3 s import)
-
         best = None
         at = self._propagator(x0, v, stuck)
         for c in self._coulomb:
