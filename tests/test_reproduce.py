@@ -4,6 +4,7 @@ every claim is judged on numbers recomputed here."""
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -121,3 +122,24 @@ def test_bond_graph_controllers_are_drawn_run_and_judged(rep) -> None:
     block = rep.runs["pid_speed_ki_sweep"][0].table["voltage_command"]
     assert bg[0] == pytest.approx(11.0, rel=1e-12) and block[0] == pytest.approx(1.0, rel=1e-12)
     assert "Controllers as bond graphs" in (rep.out / "REPORT.md").read_text()
+
+
+def test_the_same_files_whatever_the_number_of_workers(rep, tmp_path, monkeypatch) -> None:
+    """Run in line (one worker), every bag, figure and REPORT.md is the parallel run's, byte for
+    byte; run.json differs only by its wall-clock fields."""
+    from servo_sim.tools import parallel
+
+    monkeypatch.setenv(parallel.WORKERS_ENV, "1")
+    serial = reproduce(tmp_path / "serial", in_process=True, quick=True, progress=False)
+    files = sorted(p.relative_to(rep.out) for p in rep.out.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(serial.out) for p in serial.out.rglob("*") if p.is_file())
+    clock = {"started_unix", "wall_time"}
+    for name in files:
+        a, b = (rep.out / name).read_bytes(), (serial.out / name).read_bytes()
+        if name.name == "run.json":
+            a_info, b_info = json.loads(a), json.loads(b)
+            assert {k: v for k, v in a_info.items() if k not in clock} == {
+                k: v for k, v in b_info.items() if k not in clock
+            }, name
+        else:
+            assert a == b, name

@@ -179,6 +179,8 @@ class PlantSettings:
     model_values: Mapping[str, float]
 
     def __getattr__(self, name: str) -> Any:
+        if name == "values":  # not set yet (unpickling): no lookup in itself, endlessly
+            raise AttributeError(name)
         try:
             return self.values[name]
         except KeyError as err:

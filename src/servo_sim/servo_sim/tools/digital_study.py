@@ -7,7 +7,8 @@ function (``controllers.sampling``) is marked on the figure.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from servo_sim.analysis.claims import SETTLE_FROM, RateRun, rms_after, speed_err
 from servo_sim.analysis.metrics import compute_metrics
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.sim.loop import Trace, simulate
+from servo_sim.tools.parallel import InlineExecutor
 
 RATES_HZ = (1000.0, 2500.0, 5000.0, 10000.0)
 LAYERS = ("sign", "sat")
@@ -95,33 +97,56 @@ def run_info(exp: Experiment) -> dict[str, Any]:
     }
 
 
+def run_case(
+    experiment: Path, layer: str, rate: float, duration: float | None = None
+) -> tuple[StudyRun, SamplingReport, float, float]:
+    """One run of the study (``experiment`` at ``rate`` Hz with switching ``layer``), the
+    sampled-data bound of its law at that rate, its switching gain k and its voltage limit."""
+    overrides: dict[str, Any] = {
+        "plant.period": 1.0 / rate,
+        "controllers.0.gains.boundary_layer": layer,
+    }
+    if duration is not None:
+        overrides["duration"] = duration
+    exp = load_experiments(experiment, overrides)[0]
+    spec = exp.controllers[0]
+    table = trace_table(simulate(exp), spec.node)
+    info = run_info(exp)
+    run = StudyRun(rate, layer, table, info, compute_metrics(table, info))
+    model = voltage_referred_model(exp.plant_settings.model_values)
+    gains = gains_from_parameters(spec.kind, spec.gains)
+    bound = sampling_report(gains, model.inertia, model.damping, 1.0 / rate)
+    return run, bound, float(gains.k), float(exp.plant_params.get("voltage_max", np.inf))
+
+
+def submit_study(
+    pool: Executor, experiment: Path, duration: float | None = None,
+    rates: Sequence[float] = RATES_HZ,
+) -> Callable[[], Study]:  # fmt: skip
+    """Submit every run of the study to ``pool``; returns the function that waits for them and
+    assembles the :class:`Study` (the highest rates first: they take longest)."""
+    cases = [(layer, rate) for layer in LAYERS for rate in rates]
+    order = sorted(range(len(cases)), key=lambda i: -cases[i][1])
+    futures = {i: pool.submit(run_case, experiment, *cases[i], duration) for i in order}
+
+    def assemble() -> Study:
+        results = [futures[i].result() for i in range(len(cases))]
+        bounds: dict[str, SamplingReport] = {}
+        k = v_max = float("nan")
+        for run, bound, k_run, v_run in results:
+            if run.boundary_layer not in bounds:  # at the first rate of each switching function
+                bounds[run.boundary_layer] = bound
+                k, v_max = k_run, v_run
+        return Study([r[0] for r in results], bounds, k, v_max)
+
+    return assemble
+
+
 def run_study(
     experiment: Path, duration: float | None = None, rates: Sequence[float] = RATES_HZ
 ) -> Study:
     """Run ``experiment`` (an ARSMC on the motor) at each rate with sign and with sat."""
-    runs = []
-    bounds: dict[str, SamplingReport] = {}
-    k = v_max = float("nan")
-    for layer in LAYERS:
-        for rate in rates:
-            overrides: dict[str, Any] = {
-                "plant.period": 1.0 / rate,
-                "controllers.0.gains.boundary_layer": layer,
-            }
-            if duration is not None:
-                overrides["duration"] = duration
-            exp = load_experiments(experiment, overrides)[0]
-            spec = exp.controllers[0]
-            table = trace_table(simulate(exp), spec.node)
-            info = run_info(exp)
-            runs.append(StudyRun(rate, layer, table, info, compute_metrics(table, info)))
-            if layer not in bounds:
-                model = voltage_referred_model(exp.plant_settings.model_values)
-                gains = gains_from_parameters(spec.kind, spec.gains)
-                bounds[layer] = sampling_report(gains, model.inertia, model.damping, 1.0 / rate)
-                k = float(gains.k)
-                v_max = float(exp.plant_params.get("voltage_max", np.inf))
-    return Study(runs, bounds, k, v_max)
+    return submit_study(InlineExecutor(), experiment, duration, rates)()
 
 
 def plot_study(study: Study, path: str | Path) -> plots.PlotResult:

@@ -8,6 +8,7 @@ the paper next to what was measured, judged true or false with the numbers.
 
 from __future__ import annotations
 
+from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,8 @@ from servo_sim.analysis.metrics import compute_metrics, format_table
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.progress import Progress
 from servo_sim.results.rundir import prepare_output
-from servo_sim.tools.digital_study import Study, plot_study, run_study, table_rows
+from servo_sim.tools.digital_study import Study, plot_study, submit_study, table_rows
+from servo_sim.tools.parallel import InlineExecutor, executor
 
 FIGURES = (
     "fig10_pid_ki_sweep.png",
@@ -92,35 +94,58 @@ def _experiments(quick: bool, in_process: bool = False) -> dict[str, list[Experi
     return found
 
 
-def _run_all(
-    exps: dict[str, list[Experiment]], out: Path, in_process: bool, progress: bool
-) -> dict[str, list[LoadedRun]]:
-    from servo_sim.orchestration.ros_run import run_experiment
-    from servo_sim.sim.in_process import run_in_process
+def _run_one(exp: Experiment, target: Path, in_process: bool, on_progress=None) -> LoadedRun:
+    """One scenario run into ``target``, loaded, with its summary.json written."""
+    if in_process:
+        from servo_sim.sim.in_process import run_in_process
 
+        result = run_in_process(exp, target, progress=False, on_progress=on_progress)
+    else:
+        from servo_sim.orchestration.ros_run import run_experiment
+
+        result = run_experiment(exp, target, progress=False, on_progress=on_progress)
+    run = load_run(result.out, data=result.data)
+    write_summary(run, compute_metrics(run.table, run.info))
+    return run
+
+
+def _run_all(
+    exps: dict[str, list[Experiment]],
+    out: Path,
+    in_process: bool,
+    progress: bool,
+    pool: Executor | None = None,
+    forced: frozenset[str] = IN_PROCESS,
+) -> dict[str, list[LoadedRun]]:
+    """Every run of ``exps``: the in-process ones (``in_process``, or a scenario in ``forced``)
+    in ``pool``, longest first, while those through ROS run here one after the other."""
+    pool = pool or InlineExecutor()
     total = sum(e.duration for group in exps.values() for e in group)
     bar = Progress(total, enabled=progress, label="reproduce (simulated time)")
-    done = 0.0
-    runs: dict[str, list[LoadedRun]] = {}
-    for name, group in exps.items():
-        runs[name] = []
-        for exp in group:
-            target = out / "runs" / name / (exp.variant or "run")
+    jobs = [(name, i, exp) for name, group in exps.items() for i, exp in enumerate(group)]
+    local = [job for job in jobs if in_process or job[0] in forced]
+    futures: dict[Future, tuple[str, int, Experiment]] = {}
+    for name, i, exp in sorted(local, key=lambda job: -job[2].steps):
+        target = out / "runs" / name / (exp.variant or "run")
+        futures[pool.submit(_run_one, exp, target, True)] = (name, i, exp)
+    done: dict[tuple[str, int], LoadedRun] = {}
+    finished = 0.0
+    for name, i, exp in (job for job in jobs if job not in local):
+        target = out / "runs" / name / (exp.variant or "run")
 
-            def on_progress(t: float, base=done) -> None:
-                return bar.update(base + t)
+        def on_progress(t: float, base=finished) -> None:
+            return bar.update(base + t)
 
-            if in_process or name in IN_PROCESS:
-                result = run_in_process(exp, target, progress=False, on_progress=on_progress)
-            else:
-                result = run_experiment(exp, target, progress=False, on_progress=on_progress)
-            done += exp.duration
-            bar.update(done)
-            run = load_run(result.out, data=result.data)
-            write_summary(run, compute_metrics(run.table, run.info))
-            runs[name].append(run)
+        done[name, i] = _run_one(exp, target, False, on_progress)
+        finished += exp.duration
+        bar.update(finished)
+    for future in as_completed(futures):
+        name, i, exp = futures[future]
+        done[name, i] = future.result()
+        finished += exp.duration
+        bar.update(finished)
     bar.close()
-    return runs
+    return {name: [done[name, i] for i in range(len(group))] for name, group in exps.items()}
 
 
 def _labelled(runs: list[LoadedRun]) -> list[plots.Run]:
@@ -173,13 +198,21 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
 
 
 def draw_figures(
-    runs: dict[str, list[LoadedRun]], out: Path, study: Study | None = None
+    runs: dict[str, list[LoadedRun]],
+    out: Path,
+    study: Study | None = None,
+    pool: Executor | None = None,
 ) -> dict[str, plots.PlotResult]:
-    """The figure files of the reproduction."""
+    """The figure files of the reproduction (each drawn as one task of ``pool``)."""
+    pool = pool or InlineExecutor()
     pid = _labelled(runs["pid_speed_ki_sweep"])
     figs = {
-        "fig10_pid_ki_sweep.png": plots.plot_time_response(pid, out / "fig10_pid_ki_sweep.png"),
-        "fig11_pid_phase.png": plots.plot_phase_portrait(pid, out / "fig11_pid_phase.png"),
+        "fig10_pid_ki_sweep.png": pool.submit(
+            plots.plot_time_response, pid, out / "fig10_pid_ki_sweep.png"
+        ),
+        "fig11_pid_phase.png": pool.submit(
+            plots.plot_phase_portrait, pid, out / "fig11_pid_phase.png"
+        ),
     }
     for name, tracking, control in (
         ("smc_general", "fig13_smc_tracking.png", None),
@@ -187,15 +220,18 @@ def draw_figures(
         ("arsmc_motor", "fig17_arsmc_motor_tracking.png", "fig18_arsmc_motor_control.png"),
     ):
         run = _labelled(runs[name])
-        figs[tracking] = plots.plot_time_response(run, out / tracking)
+        figs[tracking] = pool.submit(plots.plot_time_response, run, out / tracking)
         if control:
-            figs[control] = plots.plot_control(run, out / control)
+            figs[control] = pool.submit(plots.plot_control, run, out / control)
             inertia = control.replace("control", "inertia")
-            figs[inertia] = plots.plot_inertia_estimate(run, out / inertia)
+            figs[inertia] = pool.submit(plots.plot_inertia_estimate, run, out / inertia)
     if study is not None:
-        figs["fig18_digital_rates.png"] = plot_study(study, out / "fig18_digital_rates.png")
+        figs["fig18_digital_rates.png"] = pool.submit(
+            plot_study, study, out / "fig18_digital_rates.png"
+        )
     bg, ode = runs["open_loop_bond_graph"][0], runs["open_loop_ode"][0]
-    figs["bond_graph_vs_ode.png"] = plots.plot_comparison(
+    figs["bond_graph_vs_ode.png"] = pool.submit(
+        plots.plot_comparison,
         bg.table["t"],
         bg.table["omega"],
         ode.table["omega"],
@@ -204,7 +240,7 @@ def draw_figures(
         ylabel="ω [rad/s]",
         title="Open-loop 6 V step: bond-graph-derived vs hand-written ODE plant",
     )
-    return figs
+    return {name: future.result() for name, future in figs.items()}
 
 
 def _cell(text: str) -> str:
@@ -361,19 +397,33 @@ def reproduce(
     quick: bool = False,
     progress: bool = True,
 ) -> Reproduction:
-    """Run every scenario and the digital study, draw the figures and write REPORT.md."""
+    """Run every scenario and the digital study, draw the figures and write REPORT.md.
+
+    The in-process runs, the study's runs and the figures are spread over the cores
+    (:mod:`servo_sim.tools.parallel`); the outputs are the same as one after the other.
+    """
+    from servo_sim.tools import reproduce_bond_graph as bond
+
     exps = _experiments(quick, in_process)
+    bond_exps = bond.experiments(quick)
     out = prepare_output(out, overwrite, marker="REPORT.md")
     rep = Reproduction(out=out)
-    rep.runs = _run_all(exps, out, in_process, progress)
-    rep.study = run_study(
-        paths.config_dir() / "experiments" / "arsmc_motor.yaml",
-        duration=QUICK_STUDY_DURATION if quick else None,
-    )
-    rep.figures = draw_figures(rep.runs, out, rep.study)
-    rep.claims = evaluate_claims(rep.runs, rep.study)
-    rep.report = write_report(rep)
-    from servo_sim.tools import reproduce_bond_graph
-
-    reproduce_bond_graph.extend(rep, in_process, quick, progress)
+    with executor() as pool:
+        drawings = bond.submit_drawings(pool, out)
+        study = submit_study(
+            pool,
+            paths.config_dir() / "experiments" / "arsmc_motor.yaml",
+            duration=QUICK_STUDY_DURATION if quick else None,
+        )
+        runs = _run_all(
+            {**exps, **bond_exps}, out, in_process, progress, pool, IN_PROCESS | bond.IN_PROCESS
+        )
+        rep.runs = {name: runs[name] for name in exps}
+        rep.study = study()
+        rep.figures = draw_figures(rep.runs, out, rep.study, pool)
+        rep.claims = evaluate_claims(rep.runs, rep.study)
+        rep.report = write_report(rep)
+        bond.extend(rep, {name: runs[name] for name in bond_exps}, pool)
+        for future in drawings:
+            future.result()
     return rep

@@ -9,6 +9,7 @@ the sampled op-amp PID to the block pid_controller (a sampling rule, tabulated, 
 
 from __future__ import annotations
 
+from concurrent.futures import Executor, Future
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,7 @@ import numpy as np
 
 from servo_sim import paths
 from servo_sim.analysis.metrics import compute_metrics
-from servo_sim.experiment import load_experiments
+from servo_sim.experiment import Experiment, load_experiments
 
 #: Scenario -> experiment file; the block-form runs they are compared with come from reproduce.
 SCENARIOS = {
@@ -24,6 +25,8 @@ SCENARIOS = {
     "arsmc_motor_bond_graph": "arsmc_motor_bond_graph.yaml",
 }
 QUICK_DURATION = {"arsmc_motor_bond_graph": 3.0}
+#: The 10 kHz ARSMC runs in-process, as reproduce runs arsmc_motor (100 000 lockstep steps).
+IN_PROCESS = frozenset({"arsmc_motor_bond_graph"})
 DRAWINGS = {
     "fig04_block_diagram.png": ("dc_motor", True),
     "fig08_pid_opamp.png": ("pid_opamp", False),
@@ -34,14 +37,30 @@ FIGURES = (*DRAWINGS, "fig10_pid_bond_graph.png", "fig17_arsmc_bond_graph.png")
 KP, KD, T = 1.0, 0.01, 1e-3  # the gains of Fig 10 (k_i swept)
 
 
-def _draw_models(out: Path) -> None:
+def _draw_model(out: Path, file: str) -> None:
     from motor_sim.bondgraph import load_model, render_png
     from motor_sim.bondgraph.block_diagram import render_block_diagram
 
-    models = paths.config_dir() / "models"
-    for file, (name, block) in DRAWINGS.items():
-        model = load_model(models / f"{name}.yaml")
-        (render_block_diagram if block else render_png)(model, out / file)
+    name, block = DRAWINGS[file]
+    model = load_model(paths.config_dir() / "models" / f"{name}.yaml")
+    (render_block_diagram if block else render_png)(model, out / file)
+
+
+def submit_drawings(pool: Executor, out: Path) -> list[Future]:
+    """Draw Figs 4, 8, 9 and 16 from their model files, one task of ``pool`` each."""
+    return [pool.submit(_draw_model, out, file) for file in DRAWINGS]
+
+
+def experiments(quick: bool) -> dict[str, list[Experiment]]:
+    """The bond-graph controller scenarios (shortened with ``quick``)."""
+    config = paths.config_dir() / "experiments"
+    return {
+        name: load_experiments(
+            config / file,
+            {"duration": QUICK_DURATION[name]} if quick and name in QUICK_DURATION else {},
+        )
+        for name, file in SCENARIOS.items()
+    }
 
 
 def _symbolic_pid_difference() -> Any:
@@ -79,12 +98,14 @@ def _block_loop(ki: float, values: dict[str, float]) -> tuple[np.ndarray, ...]:
 
 def _continuous_loop_difference(ki: float) -> tuple[float, float]:
     """Max |omega_BG - omega_block| of the unit step over 0.3 s (1 ms grid), and the overshoot."""
-    from motor_sim.bondgraph import derive, load_model
+    from motor_sim import models
+    from motor_sim.bondgraph import load_model
     from motor_sim.integrator import ExactStepper
     from motor_sim.statespace import StateEquations
 
-    model = load_model(paths.config_dir() / "models" / "pid_speed_loop.yaml")
-    eqs = derive(model, {"k_i": ki})
+    path = paths.config_dir() / "models" / "pid_speed_loop.yaml"
+    model = load_model(path)
+    eqs = models.equations(path, {"k_i": ki})  # derived once, then from the model cache
     a, b, c = _block_loop(ki, model.resolve_values({"k_i": ki}))
     block = StateEquations(("x",) * len(a), ("v",), ("w",), a, b, c, np.zeros((1, 1)))
     u = np.zeros(len(eqs.input_names))
@@ -185,31 +206,22 @@ def _plots(out: Path, runs: dict[str, list], block: dict[str, list]) -> None:
     fig.savefig(out / "fig17_arsmc_bond_graph.png")
 
 
-def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
-    """Run the bond-graph controller scenarios into ``rep.out`` and append their section."""
-    from servo_sim.tools.reproduce import Claim, _run_all
+def extend(rep, runs: dict[str, list], pool: Executor) -> None:
+    """Append the section of the bond-graph controller runs ``runs`` (of :func:`experiments`)
+    to ``rep``: their figures, the equality claims and tables."""
+    from servo_sim.tools.reproduce import Claim
 
-    config = paths.config_dir() / "experiments"
-    exps = {
-        name: load_experiments(
-            config / file,
-            {"duration": QUICK_DURATION[name]} if quick and name in QUICK_DURATION else {},
-        )
-        for name, file in SCENARIOS.items()
-    }
-    # The 10 kHz ARSMC runs in-process, as reproduce runs arsmc_motor (100 000 lockstep steps).
-    runs = _run_all(
-        {"pid_speed_bond_graph": exps["pid_speed_bond_graph"]}, rep.out, in_process, progress
-    )
-    runs |= _run_all(
-        {"arsmc_motor_bond_graph": exps["arsmc_motor_bond_graph"]}, rep.out, True, progress
-    )
     rep.runs.update(runs)
-    _draw_models(rep.out)
-    _plots(rep.out, runs, rep.runs)
+    block = {name: rep.runs[name] for name in ("pid_speed_ki_sweep", "arsmc_motor")}
+    plotted = pool.submit(_plots, rep.out, runs, block)
+    symbolic = pool.submit(_symbolic_pid_difference)
+    pairs = list(zip(runs["pid_speed_bond_graph"], rep.runs["pid_speed_ki_sweep"], strict=True))
+    kis = [float(bl.info["controller"]["gains"]["ki"]) for _, bl in pairs]
+    continuous = [pool.submit(_continuous_loop_difference, ki) for ki in kis]
+    arsmc = _arsmc_replay(runs["arsmc_motor_bond_graph"][0])
     lines = ["", "## Controllers as bond graphs (Figs 4, 8, 9, 16)", ""]
     lines += [f"![{f}]({f})" for f in FIGURES]
-    difference = _symbolic_pid_difference()
+    difference = symbolic.result()
     claims = [
         Claim(
             "Fig 8",
@@ -226,9 +238,8 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     worst_cont = worst_sampled = 0.0
-    for bg, bl in zip(runs["pid_speed_bond_graph"], rep.runs["pid_speed_ki_sweep"], strict=True):
-        ki = float(bl.info["controller"]["gains"]["ki"])
-        cont, over = _continuous_loop_difference(ki)
+    for (bg, bl), ki, loop in zip(pairs, kis, continuous, strict=True):
+        cont, over = loop.result()
         errors = bg.table["omega_ref"] - bg.table["tach_voltage"]
         sampled = float(np.max(np.abs(bg.table["voltage_command"] - _zoh_block_pid(ki, errors))))
         worst_cont, worst_sampled = max(worst_cont, cont), max(worst_sampled, sampled)
@@ -250,7 +261,6 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
             "for every k_i of Fig 10",
         )
     )
-    arsmc = _arsmc_replay(runs["arsmc_motor_bond_graph"][0])
     claims.append(
         Claim(
             "Fig 16-18",
@@ -295,5 +305,6 @@ def extend(rep, in_process: bool, quick: bool, progress: bool) -> None:
         format_table(table),
         "```",
     ]
+    plotted.result()
     with (rep.out / "REPORT.md").open("a") as report:
         report.write("\n".join(lines) + "\n")
