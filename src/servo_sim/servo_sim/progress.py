@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import sys
 
-from tqdm import tqdm
-
 
 class Progress:
     """Shows how much of ``duration`` seconds of simulated time has run."""
@@ -13,6 +11,8 @@ class Progress:
     def __init__(self, duration: float, enabled: bool = True, label: str = "") -> None:
         self._bar = None
         if enabled:
+            from tqdm import tqdm  # lazy: 0.1 s of imports a --no-progress run skips
+
             self._bar = tqdm(
                 total=duration,
                 desc=label,
