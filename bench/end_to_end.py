@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import resource
 import shutil
 import subprocess
 import tempfile
@@ -29,6 +30,7 @@ from motor_sim import models
 from motor_sim.plant_settings import build_plant
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.recording.bag_reader import read_bag
+from servo_sim.tools.parallel import workers as parallel_workers
 
 #: The experiment files of `servo-sim reproduce` (its open-loop ODE variant is the same file).
 FILES = ("open_loop_step", "pid_speed_ki_sweep", "smc_general", "arsmc_general", "arsmc_motor")
@@ -74,18 +76,52 @@ def naive_loop(exp: Experiment) -> np.ndarray:
     return thetas
 
 
+#: CPU seconds (user + sys) of the last :func:`_command`, its children included.
+LAST_CPU: list[float] = [math.nan]
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def _command(args: list[str], env: dict[str, str]) -> float:
-    """Wall time of ``servo-sim ARGS`` in a child process; raises if it fails."""
+    """Wall time of ``servo-sim ARGS`` in a child process (its CPU time in LAST_CPU); raises if
+    it fails."""
+    cpu0 = _children_cpu()
     t0 = time.perf_counter()
     done = subprocess.run(
         [python(), "-m", "servo_sim.cli", *args], env=env, capture_output=True, text=True,
         check=False, timeout=900,
     )  # fmt: skip
     wall = time.perf_counter() - t0
+    LAST_CPU[0] = _children_cpu() - cpu0
     if done.returncode != 0:
         raise RuntimeError(f"servo-sim {' '.join(args)}: exit {done.returncode}: "
                            f"{done.stderr.strip()[-300:]}")  # fmt: skip
     return wall
+
+
+def _timed(args: list[str], env: dict[str, str], repeats: int) -> tuple[float, float, list[float]]:
+    """Median wall and median CPU time of ``repeats`` runs of ``servo-sim ARGS``, and the walls."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        walls.append(_command(args, env))
+        cpus.append(LAST_CPU[0])
+    return float(np.median(walls)), float(np.median(cpus)), walls
+
+
+def _load() -> float:
+    """The 1-minute load average now (the machine is shared: it explains wall over CPU)."""
+    return os.getloadavg()[0]
+
+
+def _user_env(tmp: Path) -> dict[str, str]:
+    """The children's environment: one BLAS thread, and compiled bytecode kept (in ``tmp``) as
+    a user's second run finds it, even where ``PYTHONDONTWRITEBYTECODE`` is set."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONPYCACHEPREFIX": str(tmp / "pyc")}
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
 
 
 def _theta_error(out: Path, exps: list[Experiment], naive: list[np.ndarray]) -> float:
@@ -115,10 +151,10 @@ def _import_seconds(args: list[str], env: dict[str, str]) -> float:
 
 def run(quick: bool) -> Section:
     sec = Section("end_to_end", "0. End to end: the commands users run vs a naive solve_ivp loop")
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
     files = FILES[:1] if quick else FILES
     repeats = 1 if quick else 3
     tmp = Path(tempfile.mkdtemp(prefix="bench_e2e_"))
+    env = _user_env(tmp)
     raw: dict[str, Any] = {}
     try:
         for name in files:
@@ -129,11 +165,11 @@ def run(quick: bool) -> Section:
             args = ["run", str(path), "--in-process", "--out", str(out), "--overwrite",
                     "--no-progress"]  # fmt: skip
             _command(args, env)  # warm the model cache, as a user's second run finds it
-            walls = [_command(args, env) for _ in range(repeats)]
-            t_in = float(np.median(walls))
-            t0 = time.perf_counter()
+            load = _load()
+            t_in, cpu_in, walls = _timed(args, env, repeats)
+            t0, c0 = time.perf_counter(), time.process_time()
             naive = [naive_loop(e) for e in exps]
-            t_naive = time.perf_counter() - t0
+            t_naive, cpu_naive = time.perf_counter() - t0, time.process_time() - c0
             err = _theta_error(out, exps, naive)
             ros_out = tmp / f"{name}_ros"
             t_ros = _command(["run", str(path), "--out", str(ros_out), "--no-progress"], env)
@@ -141,31 +177,39 @@ def run(quick: bool) -> Section:
             label = f"{name} ({len(exps)} runs, " if len(exps) > 1 else f"{name} ("
             sec.rows.append(Row(
                 f"{label}{sim:g} s simulated)",
-                f"in-process {fmt_time(t_in)} (RTF {sim / t_in:.1f}); through ROS "
-                f"{fmt_time(t_ros)} (RTF {sim / t_ros:.2f})",
-                f"naive loop {fmt_time(t_naive)}",
-                f"in-process {ratio:.1f}x faster than naive; ROS {t_naive / t_ros:.2f}x",
-                f"max|Δθ| vs naive {err:.1e} rad",
+                f"in-process {fmt_time(t_in)} (CPU {fmt_time(cpu_in)}, RTF {sim / t_in:.1f}); "
+                f"through ROS {fmt_time(t_ros)} (RTF {sim / t_ros:.2f})",
+                f"naive loop {fmt_time(t_naive)} (CPU {fmt_time(cpu_naive)})",
+                f"in-process {ratio:.1f}x faster than naive (CPU {cpu_naive / cpu_in:.1f}x); "
+                f"ROS {t_naive / t_ros:.2f}x",
+                f"max|Δθ| vs naive {err:.1e} rad; load {load:.1f}",
             ))  # fmt: skip
-            raw[name] = {"in_process_s": t_in, "in_process_all_s": walls, "ros_s": t_ros,
-                         "naive_s": t_naive, "sim_s": sim, "max_dtheta": err}  # fmt: skip
+            raw[name] = {"in_process_s": t_in, "in_process_all_s": walls,
+                         "in_process_cpu_s": cpu_in, "ros_s": t_ros, "naive_s": t_naive,
+                         "naive_cpu_s": cpu_naive, "sim_s": sim, "max_dtheta": err,
+                         "load_1min": load}  # fmt: skip
         if not quick:
             rep = ["reproduce", "--in-process", "--out", str(tmp / "rep"), "--overwrite",
                    "--no-progress"]  # fmt: skip
+            _command(rep, env)  # warm: the bond-graph controllers' models, as a second run
+            load = _load()
             t_rep = _command(rep, env)
+            cpu_rep = LAST_CPU[0]
             naive_all = sum(v["naive_s"] for v in raw.values())
             t_rep_ros = _command(["reproduce", "--out", str(tmp / "rep_ros"), "--overwrite",
                                   "--no-progress"], env)  # fmt: skip
             sec.rows.append(Row(
                 "servo-sim reproduce (every scenario, figures, REPORT.md)",
-                f"--in-process {fmt_time(t_rep)}; through ROS {fmt_time(t_rep_ros)}",
+                f"--in-process {fmt_time(t_rep)} (CPU {fmt_time(cpu_rep)} on "
+                f"{parallel_workers()} workers); through ROS {fmt_time(t_rep_ros)}",
                 f"naive loops of the runs above {fmt_time(naive_all)}",
                 f"in-process {naive_all / t_rep:.1f}x; target < 10 s: "
                 f"{'met' if t_rep < 10 else 'missed'}",
-                "figures and report included in this project's time",
+                f"figures and report included in this project's time; load {load:.1f}",
             ))  # fmt: skip
-            raw["reproduce"] = {"in_process_s": t_rep, "ros_s": t_rep_ros,
-                                "naive_s": naive_all}  # fmt: skip
+            raw["reproduce"] = {"in_process_s": t_rep, "in_process_cpu_s": cpu_rep,
+                                "ros_s": t_rep_ros, "naive_s": naive_all,
+                                "load_1min": load}  # fmt: skip
         one_s = tmp / "one_second.yaml"
         text = (EXPERIMENTS / "arsmc_motor.yaml").read_text().replace("duration: 10.0",
                                                                       "duration: 1.0")  # fmt: skip
@@ -173,6 +217,8 @@ def run(quick: bool) -> Section:
         run_args = ["run", str(one_s), "--in-process", "--out", str(tmp / "one"), "--overwrite",
                     "--no-progress"]  # fmt: skip
         cli = ["-m", "servo_sim.cli"]
+        for args in ([*cli, "--help"], [*cli, *run_args]):
+            _import_seconds(args, env)  # compiled bytecode and the model cache warm
         imports = {"--help": _import_seconds([*cli, "--help"], env),
                    "1 s run": _import_seconds([*cli, *run_args], env)}  # fmt: skip
         t_numpy = _import_seconds(["-c", "import numpy"], env)
@@ -191,9 +237,12 @@ def run(quick: bool) -> Section:
     sec.notes.append(
         "Wall times of the full commands in child processes (median of the repeats for "
         "in-process, one ROS run each), the naive loop timed once in the suite's process on the "
-        "same experiments; all in one run on the shared 2-core VM, so compare the ratios. The "
-        "model cache (motor_sim.model_cache) is warm, as on a user's second run. RTF = simulated "
-        "time over wall time."
+        "same experiments; all in one run on the shared 2-core VM, so compare the ratios; CPU "
+        "is user + sys of the command and its worker processes (reproduce spreads its runs and "
+        "figures over the cores), which load on the machine does not inflate as it does wall "
+        "time; load = the 1-minute load average before the timed runs. The model cache "
+        "(motor_sim.model_cache) and compiled bytecode are warm, as on a user's second run. "
+        "RTF = simulated time over wall time."
     )
     sec.raw = raw
     return sec
