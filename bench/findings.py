@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from bench.common import Section
@@ -22,13 +23,18 @@ def _end_to_end(sections: list[Section]) -> list[str]:
         if isinstance(r, dict) and "sim_s" in r:
             out.append(
                 f"End to end, `servo-sim run {name}.yaml`: in-process {r['in_process_s']:.2f} s "
+                f"(CPU {r.get('in_process_cpu_s', math.nan):.2f} s) "
                 f"= {r['naive_s'] / r['in_process_s']:.1f}x faster than the naive solve_ivp loop "
-                f"({r['naive_s']:.2f} s, no recording, start-up not counted); through ROS "
+                f"({r['naive_s']:.2f} s, no recording, start-up not counted; by CPU time "
+                f"{r.get('naive_cpu_s', math.nan) / r.get('in_process_cpu_s', math.nan):.1f}x, "
+                f"load {r.get('load_1min', math.nan):.1f}); through ROS "
                 f"{r['ros_s']:.1f} s (real-time factor {r['sim_s'] / r['ros_s']:.2f})."
             )
     if "reproduce" in e2e:
         r = e2e["reproduce"]
-        out.append(f"`servo-sim reproduce --in-process`: {r['in_process_s']:.1f} s (target < 10 s: "
+        out.append(f"`servo-sim reproduce --in-process`: {r['in_process_s']:.1f} s, CPU "
+                   f"{r.get('in_process_cpu_s', math.nan):.1f} s over the workers, load "
+                   f"{r.get('load_1min', math.nan):.1f} (target < 10 s: "
                    f"{'met' if r['in_process_s'] < 10 else 'missed'}); through ROS "
                    f"{r['ros_s']:.0f} s.")  # fmt: skip
     if "imports" in e2e:

@@ -47,3 +47,4 @@ def test_cached_friction_run_imports_no_heavy_library(tmp_path: Path) -> None:
     _loaded(run)  # the first run fills the model cache (sympy derives the model once)
     modules = _loaded(run)
     assert _heavy(modules, HEAVY) == []
+    assert _heavy(modules, ("tqdm",)) == []  # --no-progress: no bar, no tqdm
