@@ -117,17 +117,15 @@ def _run_all(
     pool: Executor | None = None,
     forced: frozenset[str] = IN_PROCESS,
 ) -> dict[str, list[LoadedRun]]:
-    """Every run of ``exps``: the in-process ones (``in_process``, or a scenario in ``forced``)
-    in ``pool``, longest first, while those through ROS run here one after the other."""
+    """Every run of ``exps``: those through ROS here one after the other, first (nothing else
+    takes the cores from their lockstep), then the in-process ones (``in_process``, or a
+    scenario in ``forced``) in ``pool``, longest first."""
     pool = pool or InlineExecutor()
     total = sum(e.duration for group in exps.values() for e in group)
     bar = Progress(total, enabled=progress, label="reproduce (simulated time)")
     jobs = [(name, i, exp) for name, group in exps.items() for i, exp in enumerate(group)]
     local = [job for job in jobs if in_process or job[0] in forced]
     futures: dict[Future, tuple[str, int, Experiment]] = {}
-    for name, i, exp in sorted(local, key=lambda job: -job[2].steps):
-        target = out / "runs" / name / (exp.variant or "run")
-        futures[pool.submit(_run_one, exp, target, True)] = (name, i, exp)
     done: dict[tuple[str, int], LoadedRun] = {}
     finished = 0.0
     for name, i, exp in (job for job in jobs if job not in local):
@@ -139,6 +137,9 @@ def _run_all(
         done[name, i] = _run_one(exp, target, False, on_progress)
         finished += exp.duration
         bar.update(finished)
+    for name, i, exp in sorted(local, key=lambda job: -job[2].steps):
+        target = out / "runs" / name / (exp.variant or "run")
+        futures[pool.submit(_run_one, exp, target, True)] = (name, i, exp)
     for future in as_completed(futures):
         name, i, exp = futures[future]
         done[name, i] = future.result()
@@ -408,16 +409,18 @@ def reproduce(
     bond_exps = bond.experiments(quick)
     out = prepare_output(out, overwrite, marker="REPORT.md")
     rep = Reproduction(out=out)
+    every = {**exps, **bond_exps}
+    forced = IN_PROCESS | bond.IN_PROCESS
     with executor() as pool:
+        pool.submit(int).result()  # the workers fork now, before a ROS run loads rclpy here
+        runs = None if in_process else _run_all(every, out, False, progress, pool, forced)
         drawings = bond.submit_drawings(pool, out)
         study = submit_study(
             pool,
             paths.config_dir() / "experiments" / "arsmc_motor.yaml",
             duration=QUICK_STUDY_DURATION if quick else None,
         )
-        runs = _run_all(
-            {**exps, **bond_exps}, out, in_process, progress, pool, IN_PROCESS | bond.IN_PROCESS
-        )
+        runs = runs or _run_all(every, out, True, progress, pool, forced)
         rep.runs = {name: runs[name] for name in exps}
         rep.study = study()
         rep.figures = draw_figures(rep.runs, out, rep.study, pool)
