@@ -143,6 +143,8 @@ def _program(g: BondGraphGains) -> _Program:
 @functools.lru_cache(maxsize=32)
 def _compile(path: str, inputs: str, command: str, parameters: str, limits: str) -> _Program:
     """Compile once per model file and text settings (sweeps and the node share the work)."""
+    import sympy as sp  # lazy: only a bond-graph controller needs it, not every CLI start
+
     from motor_sim.bondgraph import BondGraphError, derive, derive_symbolic, load_model
     from motor_sim.bondgraph.expressions import ExpressionError, parse_expression
     from motor_sim.bondgraph.general import derive_general
@@ -163,8 +165,6 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
     except BondGraphError as err:
         raise _ProgramError("parameters", str(err)) from None
     input_names = [str(u) for u in sym.inputs]
-    import sympy as sp  # only a bond-graph controller needs it: others start without sympy
-
     channels = {c: sp.Symbol(c, real=True) for c in CHANNELS}
     defaults = model.input_defaults()
     exprs = {name: sp.Float(defaults[name]) for name in input_names}
