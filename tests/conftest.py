@@ -97,7 +97,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
     """Every test runs under a deadline and must not leave child processes running."""
     marker = item.get_closest_marker("deadline")
-    deadline = Deadline(float(marker.args[0]) if marker else DEFAULT_DEADLINE, item.nodeid)
+    deadline = Deadline(
+        float(marker.args[0]) if marker else DEFAULT_DEADLINE, item.nodeid, _LONG_LIVED
+    )
     item.stash[_BEFORE] = descendants()
     deadline.arm()
     try:

@@ -72,16 +72,25 @@ def describe(pids: set[int]) -> str:
 class Deadline:
     """Arms SIGALRM (and faulthandler as the backstop) for one test."""
 
-    def __init__(self, seconds: float, name: str) -> None:
+    def __init__(self, seconds: float, name: str, keep: set[int] | None = None) -> None:
         self.seconds = seconds
         self.name = name
+        self.keep = keep if keep is not None else set()
         self._previous = None
 
     def _expired(self, signum: int, frame: object) -> None:
-        raise DeadlineError(
+        """Name and kill every process the test started, then fail it. Killed here, before
+        the exception unwinds: ``subprocess.run`` would kill only its own child and orphan
+        the grandchildren (a sweep's pool workers), which no later check could find."""
+        running = _started(set(), self.keep)
+        message = (
             f"{self.name} exceeded its deadline of {self.seconds:g} s; still running: "
-            f"{describe(descendants())}"
+            f"{describe(running)}"
         )
+        for pid in running:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
+        raise DeadlineError(message)
 
     def arm(self) -> None:
         self._previous = signal.signal(signal.SIGALRM, self._expired)
@@ -103,17 +112,19 @@ def _ancestors(pid: int, parents: dict[int, int]) -> set[int]:
     return found
 
 
+def _started(before: set[int], keep: set[int]) -> set[int]:
+    """Descendants not in ``before`` and not under a process of ``keep``."""
+    parents = _parents()
+    return {p for p in descendants() - before if not _ancestors(p, parents) & keep}
+
+
 def stop_leftovers(before: set[int], keep: set[int], wait: float = 5.0) -> set[int]:
     """Children started since ``before`` that are still running after ``wait`` s: killed, and
     returned (a test must not leave processes behind). Processes of ``keep`` (started by module
     or session fixtures) and their descendants live on."""
 
-    def left() -> set[int]:
-        parents = _parents()
-        return {p for p in descendants() - before if not _ancestors(p, parents) & keep}
-
     deadline = time.monotonic() + wait
-    while (running := left()) and time.monotonic() < deadline:
+    while (running := _started(before, keep)) and time.monotonic() < deadline:
         time.sleep(0.1)
     for pid in running:
         with contextlib.suppress(ProcessLookupError):
