@@ -283,7 +283,7 @@ def test_a_slider_during_a_ros_run_sets_the_nodes_parameter_and_the_bag_shows_it
     the old c up to a step of the run and the new one from that step to the end (the refused
     value left no trace)."""
     page.select_option("#scenario", "smc_general.yaml")
-    page.fill("#duration", "3")
+    page.fill("#duration", "10")  # long enough that the change lands mid-run on a loaded machine
     page.check("input[name=mode][value=ros]")
     page.click("#run")
     page.wait_for_function("state.current && state.current.rows.length > 50", timeout=RUN_TIMEOUT)
@@ -292,7 +292,9 @@ def test_a_slider_during_a_ros_run_sets_the_nodes_parameter_and_the_bag_shows_it
     field.fill("2")
     field.dispatch_event("change")
     page.wait_for_function(
-        "document.querySelector(\".gain[data-name='c'] .message\").textContent.startsWith('set')"
+        "(m => m.textContent.startsWith('set') || m.classList.contains('error'))"
+        "(document.querySelector(\".gain[data-name='c'] .message\"))",
+        timeout=RUN_TIMEOUT,
     )
     assert message.inner_text() == "set smc_controller c = 2.0"
     field.fill("-1")
