@@ -106,12 +106,22 @@ class NodeProcess:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(self.popen.pid, sig)
 
-    def stop(self, grace: float = 10.0, first: int = signal.SIGINT) -> int | None:
-        """``first`` (SIGINT), then SIGINT/SIGTERM, then SIGKILL, each after ``grace`` s."""
+    def stop(
+        self,
+        grace: float = 10.0,
+        first: int = signal.SIGINT,
+        before: Callable[[int], None] | None = None,
+    ) -> int | None:
+        """``first`` (SIGINT), then SIGINT/SIGTERM, then SIGKILL, each after ``grace`` s;
+        ``before(sig)`` is called before each signal is sent (to see where the node is)."""
         sequence = [first] + [s for s in (signal.SIGINT, signal.SIGTERM) if s != first]
         for sig in (*sequence, signal.SIGKILL):
             if self.poll() is not None:
                 break
+            if before is not None:
+                before(sig)
+                if self.poll() is not None:
+                    break
             self.send_signal(sig)
             self.stopped_by = signal.Signals(sig).name
             self.wait(grace)

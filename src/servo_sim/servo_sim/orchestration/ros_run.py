@@ -28,6 +28,7 @@ from servo_sim.experiment.topology import (
     RECORDER_NODE,
     node_parameters,
 )
+from servo_sim.orchestration import stacks
 from servo_sim.orchestration.domains import reserve_domain
 from servo_sim.orchestration.processes import NodeProcess
 from servo_sim.orchestration.split_hosts import SplitHosts
@@ -256,7 +257,13 @@ def _supervise(
 def _stop_finished(proc: NodeProcess) -> dict[str, Any]:
     """Stop a node whose work is done but which did not exit; say which signal ended it."""
     finished = _has_event(proc, run_events.NODE_FINISHED) or proc.name == RECORDER_NODE
-    proc.stop(grace=STOP_GRACE)
+
+    def where(sig: int) -> None:  # with SERVO_SIM_NATIVE_STACKS=1, where it is stuck
+        if proc.popen is not None and sig in (signal.SIGINT, signal.SIGKILL):
+            name = signal.Signals(sig).name
+            stacks.capture(proc.popen.pid, proc.log_dir / f"{proc.name}.stacks-{name}.txt")
+
+    proc.stop(grace=STOP_GRACE, before=where)
     how = proc.stopped_by or "nothing (it exited as it was stopped)"
     print(
         f"servo-sim run: node '{proc.name}' "
