@@ -1,12 +1,13 @@
 """A reference generator that hangs in its own teardown, as one once did in ``destroy_node``.
 
 It runs the real reference node; once its work is done, ``destroy_node`` never returns and
-ignores SIGINT and SIGTERM (the real hang was in C++, where Python's handlers never run), so
-only SIGKILL ends it. ``tests/test_shutdown_hang.py`` starts it in place of the real node.
+ignores SIGINT and SIGTERM (``SIG_IGN``: a hang the node's own teardown cannot end), so only
+SIGKILL ends it. ``tests/test_shutdown_hang.py`` starts it in place of the real node.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
 import time
 
@@ -16,6 +17,8 @@ from controllers.ros import reference_node
 
 
 def _hang(self: rclpy.node.Node) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     while True:
         try:
             time.sleep(0.05)

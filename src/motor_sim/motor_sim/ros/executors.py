@@ -20,6 +20,7 @@ from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
 
 from motor_sim.errors import MotorSimError
+from motor_sim.ros import teardown
 
 KINDS = ("events", "single")
 #: s an executor may take to finish a callback still running when the node leaves it.
@@ -57,6 +58,8 @@ def spinning(node: Any, kind: str | None = None) -> Iterator[Executor]:
 
 
 def release(executor: Executor, node: Any) -> None:
-    """Take ``node`` out of ``executor`` and shut the executor down."""
+    """Take ``node`` out of ``executor`` and shut the executor down (in a node process, its
+    teardown begins here: :func:`motor_sim.ros.teardown.begin`)."""
+    teardown.begin()
     executor.remove_node(node)
     executor.shutdown(timeout_sec=SHUTDOWN_TIMEOUT)

@@ -7,12 +7,12 @@ waits for it to be acknowledged, which is how ``servo-sim run`` stops a run earl
 When ``spin`` returns, the node's work is done: it says so on stdout (``node_finished``), so
 ``servo-sim run`` can stop a node whose teardown hangs without failing the run. ``spin`` must
 leave its executor through :func:`motor_sim.ros.executors.spinning`, so the node is destroyed
-only once no executor holds it.
+only once no executor holds it. From there the process only ends (:mod:`motor_sim.ros.teardown`):
+a signal ends it at once, and once torn down it exits without the interpreter's finalization.
 """
 
 from __future__ import annotations
 
-import faulthandler
 import os
 import signal
 import sys
@@ -26,12 +26,11 @@ from rclpy.signals import SignalHandlerOptions
 
 from motor_sim import run_events
 from motor_sim.errors import MotorSimError
+from motor_sim.ros import teardown
 
 USER_ERROR = 2
 #: Directory to write each node's cProfile of its spin to (unset: no profile).
 PROFILE_VARIABLE = "SERVO_SIM_PROFILE"
-#: s of teardown after which the node's stacks go to its log.
-TEARDOWN_REPORT = 3.0
 
 
 def run_node(
@@ -40,11 +39,15 @@ def run_node(
     spin: Callable[[Any], None],
     args: list[str] | None = None,
     user_errors: tuple[type[Exception], ...] = (MotorSimError,),
+    end_process: bool = True,
 ) -> int:
     """Build a node and spin it; a configuration error (a parameter rclpy refuses, or one of
-    ``user_errors``: the roots of the packages the node uses) prints one line and returns 2.
-    Anything else is a bug and propagates with its traceback."""
+    ``user_errors``: the roots of the packages the node uses) prints one line and exits 2.
+    Anything else is a bug and propagates with its traceback. The process ends with the exit
+    code once the node is torn down (``end_process=False``: the code is returned instead)."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGINT)
+    if end_process:
+        teardown.final_process()
     node = None
     code = 0
     try:
@@ -58,14 +61,15 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        # A teardown that takes longer than TEARDOWN_REPORT s prints every thread's stack to
-        # the node's log (faulthandler needs no GIL), so a hang in C++ says where it is.
-        faulthandler.dump_traceback_later(TEARDOWN_REPORT, file=sys.stderr)
+        teardown.begin()  # also when spin never reached its executor (an error, a signal)
         if node is not None:
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        faulthandler.cancel_dump_traceback_later()
+        # try_shutdown also when a signal already shut the context down: it uninstalls rclpy's
+        # signal handlers (and their thread); destroying the context deletes the DDS participant.
+        rclpy.try_shutdown()
+        rclpy.get_default_context().destroy()
+    if end_process:
+        teardown.end(code)
     return code
 
 
