@@ -38,6 +38,8 @@ controllers:
     gains: {{kp: 1.0, ki: 100.0, kd: 0.01, derivative_time_constant: 0.001, feedback: tach_voltage}}
 """
 
+#: Keeps a core busy until its parent is gone (also when the parent is killed: no orphan hog).
+HOG = "import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n    pass"
 
 def _run(
     experiment: Path, out: Path, timeout: float, env: dict[str, str]
@@ -80,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="where to keep runs with a stuck node (default: a new tmp dir)")
     args = parser.parse_args(argv)
     env = dict(os.environ, SERVO_SIM_NATIVE_STACKS="1" if args.stacks else "0")
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.hog else None
+    hog = subprocess.Popen([sys.executable, "-c", HOG]) if args.hog else None
     problems: list[str] = []
     slowest: dict[str, float] = {}
     try:

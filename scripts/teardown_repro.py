@@ -31,6 +31,8 @@ from pathlib import Path
 FINISHED = "teardown_repro: finished"
 TOPICS = ("/repro/a", "/repro/b", "/repro/c")
 
+#: Keeps a core busy until its parent is gone (also when the parent is killed: no orphan hog).
+HOG = "import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n    pass"
 
 def child(name: str, messages: int) -> int:
     """One node: publish ``messages`` on every topic, hear the others, then tear down."""
@@ -164,7 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         return child(args.child, args.messages)
     out = args.out or Path(tempfile.mkdtemp(prefix="servo_sim_teardown_"))
     out.mkdir(parents=True, exist_ok=True)
-    hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.hog else None
+    hog = subprocess.Popen([sys.executable, "-c", HOG]) if args.hog else None
     stuck, slowest, exits = [], 0.0, 0
     try:
         for i in range(args.rounds):

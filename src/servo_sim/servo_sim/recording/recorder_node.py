@@ -50,7 +50,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from motor_sim import nodes, run_events
-from motor_sim.ros import qos
+from motor_sim.ros import qos, teardown
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.rclpy_compat import RCLError, queued
 from motor_sim.ros.reports import (
@@ -369,7 +369,8 @@ def _describe(text: str) -> ParameterDescriptor:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Run the recorder; returns the process exit code (see the module docstring)."""
+    """Run the recorder; ends the process with its exit code (see the module docstring) once the
+    bag is closed (a bad parameter returns 2)."""
     # ALL: rclpy's handlers turn SIGINT and SIGTERM into a context shutdown, which ends the spin
     # with ExternalShutdownException; the finally block then closes the bag.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
@@ -408,7 +409,10 @@ def main(args: list[str] | None = None) -> int:
             print(json.dumps(summary), flush=True)
             recorder.destroy_node()
         rclpy.try_shutdown()
-    return EXIT_INCOMPLETE if reason == "timeout" else EXIT_OK
+    # The bag is closed and the node torn down: end now, as every node does, without the
+    # interpreter's finalization (seconds under load; motor_sim.ros.teardown).
+    rclpy.get_default_context().destroy()
+    teardown.end(EXIT_INCOMPLETE if reason == "timeout" else EXIT_OK)
 
 
 if __name__ == "__main__":
