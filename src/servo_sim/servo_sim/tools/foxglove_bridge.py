@@ -27,6 +27,10 @@ LOOPBACK = "127.0.0.1"
 PARAMETER_TIMEOUT = 5.0
 #: Seconds between two looks at the graph for topics not yet forwarded.
 DISCOVERY_PERIOD = 0.5
+#: On leaving, the bridge forwards what its subscriptions still hold until none arrived for
+#: DRAIN_QUIET s (at most DRAIN_TIMEOUT s): a bridge lagging behind a run loses no sample.
+DRAIN_QUIET = 0.5
+DRAIN_TIMEOUT = 10.0
 #: Topics not forwarded: ROS's own logging and parameter traffic.
 IGNORED_TOPICS = ("/rosout", "/parameter_events")
 LAYOUT_DIR = "foxglove"
@@ -156,6 +160,8 @@ class FoxgloveBridge:
     def __exit__(self, *exc: object) -> None:
         import rclpy
 
+        if self._thread is not None and self._thread.is_alive():
+            self._drain()
         self._stopping.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
@@ -169,6 +175,16 @@ class FoxgloveBridge:
             release(self.executor, node)  # no executor may hold a node that is destroyed
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+    def _drain(self) -> None:
+        """Keep spinning until the subscriptions went quiet (what was published is forwarded)."""
+        give_up = time.monotonic() + DRAIN_TIMEOUT
+        seen, quiet_since = sum(self.counts.values()), time.monotonic()
+        while time.monotonic() - quiet_since < DRAIN_QUIET and time.monotonic() < give_up:
+            time.sleep(0.05)
+            now = sum(self.counts.values())
+            if now != seen:
+                seen, quiet_since = now, time.monotonic()
 
     @property
     def url(self) -> str:
