@@ -5,8 +5,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 PACKAGES := src/motor_sim src/controllers src/servo_sim
 DEMO_OUT ?= runs/demo
-# pytest-xdist workers: tests wait on ROS start-up and timeouts, so 2 cores keep 2 workers busy.
-TEST_WORKERS ?= 2
+# pytest-xdist workers: many tests wait on ROS discovery, timeouts and child processes, so three
+# workers keep two cores busy (measured: 3 min 23 s against 4 min 26 s with two).
+TEST_WORKERS ?= 3
 PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadscope
 
 .PHONY: setup demo test test-fast test-all lint bench clean browser
