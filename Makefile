@@ -9,6 +9,8 @@ DEMO_OUT ?= runs/demo
 # workers keep two cores busy (measured: 3 min 23 s against 4 min 26 s with two).
 TEST_WORKERS ?= 3
 PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadscope
+# The quick tests only compute: one worker per core.
+PYTEST_FAST := $(BIN)/python -m pytest -q -n 2 --dist loadscope
 
 .PHONY: setup demo test test-fast test-all lint bench clean browser
 
@@ -32,7 +34,7 @@ test: $(STAMP) browser
 # A quick check while developing: no ROS processes, nothing slow (2.5 min on two cores; target 60 s).
 test-fast: $(STAMP)
 	$(BIN)/ruff check src tests scripts bench
-	$(PYTEST) -m "not ros and not slow and not bench" tests
+	$(PYTEST_FAST) -m "not ros and not slow and not bench" tests
 
 # Every test, the benchmark suite's smoke test included.
 test-all: $(STAMP) browser
