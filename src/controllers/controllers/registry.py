@@ -109,9 +109,9 @@ def default_gains(kind: str) -> dict[str, Any]:
     return values
 
 
-def gains_from_parameters(kind: str, params: Mapping[str, Any]) -> Gains:
-    """Validated gains of ``kind`` from ROS-style values (0.0 means automatic where allowed)."""
-    _, gains_cls = law_kind(kind)
+def gain_values(params: Mapping[str, Any]) -> dict[str, Any]:
+    """ROS-style gain values as the gain classes take them: 0.0 -> automatic (None) where
+    allowed, integers -> floats."""
     values = dict(params)
     for name in AUTO_WHEN_ZERO:
         if values.get(name) == 0.0:
@@ -119,7 +119,13 @@ def gains_from_parameters(kind: str, params: Mapping[str, Any]) -> Gains:
     for name, value in values.items():
         if isinstance(value, int) and not isinstance(value, bool):
             values[name] = float(value)
-    return gains_cls.from_mapping(values)
+    return values
+
+
+def gains_from_parameters(kind: str, params: Mapping[str, Any]) -> Gains:
+    """Validated gains of ``kind`` from ROS-style values (0.0 means automatic where allowed)."""
+    _, gains_cls = law_kind(kind)
+    return gains_cls.from_mapping(gain_values(params))
 
 
 def make_law(kind: str, params: Mapping[str, Any]) -> ControlLaw:

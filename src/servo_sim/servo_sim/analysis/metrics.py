@@ -463,13 +463,20 @@ def _inertia_metrics(
     table: Mapping[str, np.ndarray], run_info: Mapping[str, Any] | None
 ) -> dict[str, MetricValue]:
     """Final Ĵ and its error against the true inertia (when both are known)."""
+    estimate = finite_column(table, "inertia_estimate")
+    final = None if estimate is None else float(estimate[np.isfinite(estimate)][-1])
+    return inertia_metrics(final, run_info)
+
+
+def inertia_metrics(
+    final: float | None, run_info: Mapping[str, Any] | None
+) -> dict[str, MetricValue]:
+    """The inertia metrics of a final estimate ``final`` (None: no estimate, all None)."""
     out: dict[str, MetricValue] = dict.fromkeys(
         ("inertia_estimate_final", "inertia_true", "inertia_error", "inertia_error_relative")
     )
-    estimate = finite_column(table, "inertia_estimate")
-    if estimate is None:
+    if final is None:
         return out
-    final = float(estimate[np.isfinite(estimate)][-1])
     true = true_inertia(run_info)
     out["inertia_estimate_final"] = final
     out["inertia_true"] = true

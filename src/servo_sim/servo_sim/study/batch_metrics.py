@@ -149,24 +149,9 @@ def batch_metrics(
         row["chattering"] = lists["variation"][b] / duration_u if duration_u > 0 else None
         for key, values in times.items():
             row[key] = values[b]
-        row.update(_inertia(None if estimate is None else float(estimate[b]), info))
+        row.update(m.inertia_metrics(None if estimate is None else float(estimate[b]), info))
         out[i] = row
     return out  # type: ignore[return-value]
-
-
-def _inertia(final: float | None, info: Mapping[str, Any]) -> dict[str, Any]:
-    """``_inertia_metrics`` from the final estimate."""
-    keys = ("inertia_estimate_final", "inertia_true", "inertia_error", "inertia_error_relative")
-    out: dict[str, Any] = dict.fromkeys(keys)
-    if final is None:
-        return out
-    true = m.true_inertia(info)
-    out["inertia_estimate_final"] = final
-    out["inertia_true"] = true
-    if true is not None:
-        out["inertia_error"] = final - true
-        out["inertia_error_relative"] = (final - true) / true if true != 0 else None
-    return out
 
 
 __all__ = ["batch_metrics"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from controllers.base import GainError
 from controllers.motor_design import MotorParameterError, voltage_referred_model
-from controllers.registry import AUTO_WHEN_ZERO, law_kind
+from controllers.registry import gain_values, law_kind
 from motor_sim import models
 from motor_sim.equation_stack import equation_stack
 from motor_sim.plant import INITIAL_QUANTITIES, PlantError
@@ -57,18 +57,6 @@ def _in_range(values: np.ndarray, low, high, exclusive: bool) -> np.ndarray:
     return ok
 
 
-def _gain_values(kind: str, params: Mapping[str, Any]) -> dict[str, Any]:
-    """``gains_from_parameters``' conversions (0.0 -> automatic, int -> float)."""
-    values = dict(params)
-    for name in AUTO_WHEN_ZERO:
-        if values.get(name) == 0.0:
-            values[name] = None
-    for name, value in values.items():
-        if isinstance(value, int) and not isinstance(value, bool):
-            values[name] = float(value)
-    return values
-
-
 def _by_kind(params: Sequence[Parameter], values: Mapping[str, np.ndarray]):
     out: dict[str, dict[str, np.ndarray]] = {"model": {}, "plant": {}, "gains": {}}
     for p in params:
@@ -94,7 +82,7 @@ def prepare(
         ok &= _in_range(arr, s.minimum, s.maximum, s.minimum_exclusive)
     spec0 = base.controllers[0]
     gains_cls = law_kind(spec0.kind)[1]
-    base_gains = _gain_values(spec0.kind, spec0.gains)
+    base_gains = gain_values(spec0.gains)
     gains: list[Any] = [None] * n
     shared = None if varied["gains"] else gains_cls.from_mapping(base_gains)
     for j in range(n):
@@ -103,7 +91,7 @@ def prepare(
         if shared is not None:
             gains[j] = shared
             continue
-        changed = _gain_values(spec0.kind, {k: float(a[j]) for k, a in varied["gains"].items()})
+        changed = gain_values({k: float(a[j]) for k, a in varied["gains"].items()})
         try:
             g = gains_cls(**{**base_gains, **changed})
             g.validate()
