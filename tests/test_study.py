@@ -108,7 +108,7 @@ def test_worker_signal_names_are_the_exported_ones():
     assert tuple(name for name, _ in CONTROLLER_SIGNALS) == EXPORTED_SIGNALS
 
 
-INTERRUPTED_SETS, INTERRUPTED_CHUNK = 40, 2
+INTERRUPTED_SETS, INTERRUPTED_CHUNK = 100, 2
 SWEEP = [
     sys.executable,
     "-m",
@@ -151,6 +151,13 @@ def _pool_workers(pid: int) -> list[int]:
     return found
 
 
+def _sigint_pending(pid: int) -> bool:
+    """SIGINT sent to process ``pid`` and not delivered yet (/proc/PID/status, ShdPnd)."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    pending = next(line.split()[1] for line in status.splitlines() if line.startswith("ShdPnd"))
+    return bool(int(pending, 16) & (1 << (signal.SIGINT - 1)))
+
+
 def _wait_until(ready, what: str, proc: subprocess.Popen) -> None:
     deadline = time.monotonic() + 300
     while not ready():
@@ -177,7 +184,17 @@ def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, 
         # their modules, so a signal now reaches them while they start.
         _wait_until(lambda: (cut / store.STUDY_JSON).is_file(), "study.json", proc)
         _wait_until(lambda: _pool_workers(proc.pid), "pool worker processes", proc)
-    os.killpg(proc.pid, signal.SIGINT)
+    # The workers are paused while the signal lands, so on a loaded machine the study cannot
+    # finish in between (they ignore SIGINT and resume the chunks they hold).
+    workers = _pool_workers(proc.pid)
+    for pid in workers:
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+        _wait_until(lambda: not _sigint_pending(proc.pid), "the study loop taking SIGINT", proc)
+    finally:
+        for pid in workers:
+            os.kill(pid, signal.SIGCONT)
     _, err = proc.communicate(timeout=300)
     assert "Traceback" not in err, f"the interrupt broke the sweep (exit {proc.returncode}): {err}"
     assert proc.returncode == 130, f"exit {proc.returncode}, not 130 (finished first?): {err}"
