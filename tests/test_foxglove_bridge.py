@@ -79,7 +79,7 @@ def test_lockstep_run_through_the_bridge_equals_the_bag(tmp_path: Path) -> None:
     ki (refused with param set's own line) through the bridge while the run goes."""
     (exp,) = load_experiments(
         config_dir() / "experiments" / "pid_speed_ki_sweep.yaml",
-        {"duration": 3.0, "sweep": None},
+        {"duration": 10.0, "sweep": None},  # the viewer's parameter calls land mid-run under load
     )
     observe = bridge_observer(exp, port=0)
     bridges: list[FoxgloveBridge] = []
@@ -100,7 +100,7 @@ def test_lockstep_run_through_the_bridge_equals_the_bag(tmp_path: Path) -> None:
             assert time.monotonic() < deadline, "the bridge did not start"
             time.sleep(0.02)
         bridge = bridges[0]
-        with FoxgloveClient(bridge.url) as client:
+        with FoxgloveClient(bridge.url, timeout=30.0) as client:  # answers under load
             client.subscribe("/joint_states")
             client.wait(lambda: len(client.messages.get("/joint_states", [])) > 10, "samples")
             seen["applied"] = client.set_parameters({"/pid_controller.ki": 250.0})

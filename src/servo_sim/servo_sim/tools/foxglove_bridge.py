@@ -24,7 +24,7 @@ from servo_sim.paths import config_dir
 DEFAULT_PORT = 8765
 LOOPBACK = "127.0.0.1"
 #: Seconds a parameter request waits for the node's answer.
-PARAMETER_TIMEOUT = 5.0
+PARAMETER_TIMEOUT = 10.0
 #: Seconds between two looks at the graph for topics not yet forwarded.
 DISCOVERY_PERIOD = 0.5
 #: On leaving, the bridge forwards what its subscriptions still hold until none arrived for
@@ -111,7 +111,6 @@ class FoxgloveBridge:
         import foxglove
         import rclpy
         from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         self.context = Context()
@@ -123,7 +122,10 @@ class FoxgloveBridge:
             self.node = rclpy.create_node(
                 "foxglove_bridge", context=self.context, start_parameter_services=False
             )
-            self.executor = SingleThreadedExecutor(context=self.context)
+            from motor_sim.ros.executors import make_executor
+
+            # The EventsExecutor dispatches in C++: the bridge keeps up with a lockstep run.
+            self.executor = make_executor(self.context)
             self.executor.add_node(self.node)
             self._fox_context = foxglove.Context()
             # Channels first: a client connecting now is told of all of them at once.
