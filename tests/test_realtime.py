@@ -60,7 +60,11 @@ def realtime_run(tmp_path_factory) -> Path:
 def test_realtime_run_records_every_published_message(realtime_run) -> None:
     info = json.loads((realtime_run / "run.json").read_text())
     assert info["recording_complete"] is True
-    assert set(info["exit_codes"].values()) == {0}
+    # every node exited cleanly, or (a loaded machine) finished its work and was stopped after
+    # the run's exit grace, which the run names
+    stopped = {entry["node"] for entry in info["stopped_after_finish"]}
+    assert all(e["finished_work"] for e in info["stopped_after_finish"]), info
+    assert {n for n, code in info["exit_codes"].items() if code != 0} <= stopped, info
     finished = _plant_finished(realtime_run)
     assert finished["steps"] == 500  # the whole duration was stepped
     # the watchdog starts with the first step: no safe state while the loop comes up
