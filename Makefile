@@ -31,7 +31,7 @@ test: $(STAMP) browser
 	$(BIN)/ruff check src tests scripts bench
 	$(PYTEST) -m "not bench" tests
 
-# A quick check while developing: no ROS processes, nothing slow (2.5 min on two cores; target 60 s).
+# A quick check while developing: no ROS processes, nothing slow (under 60 s on two cores).
 test-fast: $(STAMP)
 	$(BIN)/ruff check src tests scripts bench
 	$(PYTEST_FAST) -m "not ros and not slow and not bench" tests

@@ -29,6 +29,11 @@ DOMAIN_IDS = range(110, 231)
 
 
 def pytest_configure(config: pytest.Config) -> None:
+    # Started in the background by a shell without job control (`cmd &` in a script), the
+    # suite inherits SIGINT ignored, and so would every process it starts: the tests of Ctrl-C
+    # would then see a sweep or a replay ignore it. They test the default a terminal gives.
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     config.stash[_PRIVATE_TMP] = temp_guard.isolate()
     config.addinivalue_line(
         "markers",
