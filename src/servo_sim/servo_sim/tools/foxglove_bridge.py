@@ -111,6 +111,7 @@ class FoxgloveBridge:
         import foxglove
         import rclpy
         from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         self.context = Context()
@@ -122,10 +123,9 @@ class FoxgloveBridge:
             self.node = rclpy.create_node(
                 "foxglove_bridge", context=self.context, start_parameter_services=False
             )
-            from motor_sim.ros.executors import make_executor
-
-            # The EventsExecutor dispatches in C++: the bridge keeps up with a lockstep run.
-            self.executor = make_executor(self.context)
+            # The SingleThreadedExecutor: with the EventsExecutor, parameter clients made
+            # while it spins went unanswered in 2 of 4 loaded suite runs.
+            self.executor = SingleThreadedExecutor(context=self.context)
             self.executor.add_node(self.node)
             self._fox_context = foxglove.Context()
             # Channels first: a client connecting now is told of all of them at once.
