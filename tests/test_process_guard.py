@@ -8,22 +8,17 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
-from process_guard import Deadline, DeadlineError
+from process_guard import Deadline, DeadlineError, _parents
 
 #: s the child may take to start its own child on a loaded machine.
 START_TIMEOUT = 60.0
 
 
 def _alive(pid: int) -> bool:
-    """Running, not a zombie waiting to be reaped."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat[stat.rindex(")") + 2] != "Z"
+    """Running, not a zombie waiting to be reaped (the guard's own view of /proc)."""
+    return pid in _parents()
 
 
 def test_a_deadline_kills_the_grandchildren_before_the_caller_kills_its_child(tmp_path) -> None:
