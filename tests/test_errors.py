@@ -76,9 +76,7 @@ def test_a_user_error_exits_2_with_one_line(tmp_path):
         f"sys.exit(main(['export', {str(missing)!r}, '--csv', {str(tmp_path / 'x.csv')!r}]))"
     )
     assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip().splitlines() == [
-        f"servo-sim export: {missing}: does not exist"
-    ]
+    assert proc.stderr.strip().splitlines() == [f"servo-sim export: {missing}: does not exist"]
 
 
 def test_an_internal_error_is_a_traceback_and_exit_1(tmp_path):

@@ -22,9 +22,7 @@ SERVO_SIM = Path(sys.executable).parent / "servo-sim"
 K_N = 81 * 0.0168  # back-EMF constant at the output shaft, V s/rad
 
 
-def drive_plant(
-    rclpy_context, start_process, wait_until, params: dict, command_for_step
-) -> dict:
+def drive_plant(rclpy_context, start_process, wait_until, params: dict, command_for_step) -> dict:
     """Run the plant node against this test acting as its controller and its recorder.
 
     ``command_for_step(k)`` gives the command for step k, or None to stay silent. Returns the

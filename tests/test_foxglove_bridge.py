@@ -83,14 +83,25 @@ def test_lockstep_run_through_the_bridge_equals_the_bag(tmp_path: Path) -> None:
     )
     observe = bridge_observer(exp, port=0)
     bridges: list[FoxgloveBridge] = []
+    seen: dict = {}
+    clients: list[FoxgloveClient] = []
 
-    def observer(domain_id: int) -> FoxgloveBridge:
+    @contextlib.contextmanager
+    def observer(domain_id: int):
+        """The run's bridge, left only once the viewer holds all it forwarded: a viewer that
+        lags on a loaded machine must not lose the tail when the server stops."""
         bridge = observe(domain_id)
         bridge.wait_for_subscription = {"/joint_states"}
         bridges.append(bridge)
-        return bridge
-
-    seen: dict = {}
+        with bridge:
+            yield bridge
+            bridge._drain()
+            seen["forwarded"] = bridge.counts["/joint_states"]
+            deadline = time.monotonic() + 60.0
+            while time.monotonic() < deadline and not (
+                clients and len(clients[0].messages.get("/joint_states", [])) >= seen["forwarded"]
+            ):
+                time.sleep(0.02)
 
     def viewer() -> None:
         """What a user at Foxglove does while the run goes (run_experiment needs the main
@@ -101,6 +112,7 @@ def test_lockstep_run_through_the_bridge_equals_the_bag(tmp_path: Path) -> None:
             time.sleep(0.02)
         bridge = bridges[0]
         with FoxgloveClient(bridge.url, timeout=30.0) as client:  # answers under load
+            clients.append(client)
             client.subscribe("/joint_states")
             client.wait(lambda: len(client.messages.get("/joint_states", [])) > 10, "samples")
             seen["applied"] = client.set_parameters({"/pid_controller.ki": 250.0})
@@ -133,6 +145,7 @@ def test_lockstep_run_through_the_bridge_equals_the_bag(tmp_path: Path) -> None:
     received = seen["received"]
     bag = _bag_samples(result.bag, "/joint_states")
     assert len(bag) == exp.steps + 1
+    assert seen["forwarded"] == len(bag), "the bridge forwarded every published sample"
     assert received == [sample for _, sample in bag]
 
 

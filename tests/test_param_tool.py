@@ -30,6 +30,8 @@ def smc_node(start_process, capsys):
     """The project's SMC controller node with c = 0.5, answering parameter requests."""
     proc = start_process([*SMC_NODE, "--ros-args", "-p", "c:=0.5"])
     code, _, err = invoke(capsys, "list", NODE, "--timeout", START_TIMEOUT)
+    if code != 0 and proc.poll() is not None:
+        err += f"the node exited with {proc.returncode}: {proc.stderr.read()[-2000:]}"
     assert code == 0, err
     yield proc
     assert proc.poll() is None, "the controller node died during the test"
@@ -83,7 +85,8 @@ def test_wrong_node_is_a_user_error(capsys, ros_domain_id):
     code, out, err = invoke(capsys, "get", "no_such_node", "c", "--timeout", "0.5")
     assert (code, out) == (2, "")
     assert err == (
-        f"servo-sim param: no node 'no_such_node' answered on domain {ros_domain_id} within 0.5 s\n"
+        f"servo-sim param: no node 'no_such_node' answered on domain {ros_domain_id} within 0.5 s"
+        " (no node seen)\n"
     )
 
 

@@ -40,6 +40,11 @@ def published_signals(spec: ControllerSpec) -> dict[str, str]:
     return default_signals(spec.kind, spec.gains)
 
 
+def recorder_waits_for(exp: Experiment) -> list[str]:
+    """The nodes whose publication reports end a run of ``exp`` (the plant and its drivers)."""
+    return [nodes.PLANT, *exp.driver_nodes]
+
+
 def recorded_topics(
     exp: Experiment, plant_outputs: tuple[str, ...], ros: bool = True
 ) -> dict[str, str]:
@@ -109,7 +114,7 @@ def node_parameters(
     params_of[RECORDER_NODE] = {
         "output": str(bag),
         "topics": list(recorded),
-        "wait_for": [nodes.PLANT, *exp.driver_nodes],
+        "wait_for": recorder_waits_for(exp),
         "finish_timeout": RECORDER_FINISH_TIMEOUT,
     }
     if extra:

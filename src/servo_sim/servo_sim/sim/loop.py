@@ -71,9 +71,7 @@ def simulate(
     if reference is None:
         voltage = changes[nodes.VOLTAGE_SOURCE] = VoltageSourceChanges(exp.voltage_profile)
     else:
-        references = changes[nodes.REFERENCE] = ReferenceChanges(
-            reference, exp.reference.quantity
-        )
+        references = changes[nodes.REFERENCE] = ReferenceChanges(reference, exp.reference.quantity)
     schedules = {node: Schedule(exp.events_for(node)) for node in (nodes.PLANT, *exp.driver_nodes)}
     tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
     active = plant_changes.command_source or nodes.VOLTAGE_SOURCE
@@ -137,4 +135,3 @@ def simulate(
     trace.rejected_commands = plant.rejected_commands
     trace.clamped_commands = plant.clamped_commands
     return trace
-

@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +27,14 @@ LOOPBACK = "127.0.0.1"
 PARAMETER_TIMEOUT = 10.0
 #: Seconds between two looks at the graph for topics not yet forwarded.
 DISCOVERY_PERIOD = 0.5
-#: On leaving, the bridge forwards what its subscriptions still hold until none arrived for
-#: DRAIN_QUIET s (at most DRAIN_TIMEOUT s): a bridge lagging behind a run loses no sample.
+#: On leaving, a bridge lagging behind a run forwards what its subscriptions still hold: until
+#: it has forwarded as many messages per topic as the run's publication reports say were
+#: published (a run), or until none arrived for DRAIN_QUIET s (a replay, which reports nothing);
+#: at most DRAIN_TIMEOUT s, or DRAIN_STALL s with nothing new (a run whose node died never
+#: reports), then it says which topics came short.
 DRAIN_QUIET = 0.5
-DRAIN_TIMEOUT = 10.0
+DRAIN_STALL = 5.0
+DRAIN_TIMEOUT = 30.0
 #: Topics not forwarded: ROS's own logging and parameter traffic.
 IGNORED_TOPICS = ("/rosout", "/parameter_events")
 LAYOUT_DIR = "foxglove"
@@ -82,6 +86,7 @@ class FoxgloveBridge:
         wait_for_subscription: Iterable[str] = (),
         wait_timeout: float = 30.0,
         name: str = "servo-sim",
+        report_nodes: Iterable[str] = (),
     ) -> None:
         self.port = port
         self.host = host
@@ -91,6 +96,8 @@ class FoxgloveBridge:
         self.wait_for_subscription = set(wait_for_subscription)
         self.wait_timeout = wait_timeout
         self.name = name
+        self.report_nodes = {n.lstrip("/") for n in report_nodes}
+        self.reports: dict[str, dict[str, int]] = {}
         self.counts: dict[str, int] = {}
         self._channels: dict[str, Any] = {}
         self._subscribed: set[str] = set()
@@ -98,6 +105,7 @@ class FoxgloveBridge:
         self._lock = threading.Lock()
         self._clients: dict[str, Any] = {}
         self._server: Any = None
+        self._data_subscriptions: list[tuple[Any, Callable[[bytes], None]]] = []
         self._thread: threading.Thread | None = None
         self._stopping = threading.Event()
 
@@ -150,6 +158,8 @@ class FoxgloveBridge:
             for args in pending:
                 if args is not None:
                     self._subscribe(*args)
+            if self.report_nodes:
+                self._subscribe_reports()
             self.node.create_timer(DISCOVERY_PERIOD, self._discover)
             self._thread = threading.Thread(target=self._spin, name="foxglove-bridge", daemon=True)
             self._thread.start()
@@ -179,14 +189,57 @@ class FoxgloveBridge:
         rclpy.try_shutdown(context=self.context)
 
     def _drain(self) -> None:
-        """Keep spinning until the subscriptions went quiet (what was published is forwarded)."""
+        """Keep spinning until what was published is forwarded (see DRAIN_QUIET)."""
         give_up = time.monotonic() + DRAIN_TIMEOUT
+        quiet_limit = DRAIN_STALL if self.report_nodes else DRAIN_QUIET
         seen, quiet_since = sum(self.counts.values()), time.monotonic()
-        while time.monotonic() - quiet_since < DRAIN_QUIET and time.monotonic() < give_up:
-            time.sleep(0.05)
+        while time.monotonic() - quiet_since < quiet_limit and time.monotonic() < give_up:
+            if self.report_nodes and not self.shortfall():
+                return
+            time.sleep(0.02)
             now = sum(self.counts.values())
             if now != seen:
                 seen, quiet_since = now, time.monotonic()
+        short = self.shortfall() if self.report_nodes else ""
+        if short:
+            print(
+                f"warning: the Foxglove bridge forwarded fewer messages than were published: "
+                f"{short}",
+                file=sys.stderr,
+            )
+
+    def shortfall(self) -> str:
+        """What is still to forward by the reports of ``report_nodes`` ('' once all is)."""
+        from motor_sim.reports import summed_counts
+
+        with self._lock:
+            missing = sorted(self.report_nodes - set(self.reports))
+            expected = summed_counts(self.reports)
+        if missing:
+            return f"no publication report yet from {', '.join(missing)}"
+        short = [
+            f"{topic} {self.counts[topic]} of {count}"
+            for topic, count in sorted(expected.items())
+            if topic in self.counts and self.counts[topic] < count
+        ]
+        return ", ".join(short)
+
+    def _subscribe_reports(self) -> None:
+        """Keep the publication reports: they say how many messages each topic must bring."""
+        from diagnostic_msgs.msg import DiagnosticStatus
+
+        from motor_sim.ros.reports import REPORT_QOS, REPORT_TOPIC, ReportError, parse_report
+
+        def on_report(msg: Any) -> None:
+            try:
+                name, counts = parse_report(msg)
+            except ReportError as err:
+                self.node.get_logger().warning(f"{REPORT_TOPIC}: {err}")
+                return
+            with self._lock:
+                self.reports[name.lstrip("/")] = counts
+
+        self.node.create_subscription(DiagnosticStatus, REPORT_TOPIC, on_report, REPORT_QOS)
 
     @property
     def url(self) -> str:
@@ -194,11 +247,18 @@ class FoxgloveBridge:
         return f"ws://{self.host}:{self.port}"
 
     def _spin(self) -> None:
+        """One executor round (parameters, discovery, a message), then every subscription's
+        queue taken dry: one wake-up per burst keeps a bridge on a loaded machine in step."""
         from rclpy.executors import ExternalShutdownException
+
+        from motor_sim.ros.rclpy_compat import queued
 
         try:
             while not self._stopping.is_set() and self.context.ok():
                 self.executor.spin_once(timeout_sec=0.05)
+                for subscription, on_message in self._data_subscriptions:
+                    for data in queued(subscription):
+                        on_message(data)
         except ExternalShutdownException:
             pass
 
@@ -253,9 +313,10 @@ class FoxgloveBridge:
             channel.log(bytes(data), log_time=now)
             self.counts[topic] += 1
 
-        self.node.create_subscription(
+        subscription = self.node.create_subscription(
             message_class(msgtype, topic), topic, on_message, qos_for(topic), raw=True
         )
+        self._data_subscriptions.append((subscription, on_message))
 
     _now_ns = 0
 
@@ -430,7 +491,7 @@ def announce(bridge: FoxgloveBridge) -> None:
 
 def bridge_observer(exp: Any, port: int, host: str = LOOPBACK) -> Any:
     """``run_experiment``'s observer: a bridge on the run's domain with its topics and nodes."""
-    from servo_sim.experiment.topology import recorded_topics
+    from servo_sim.experiment.topology import recorded_topics, recorder_waits_for
     from servo_sim.results import rundir as run_files
 
     def observer(domain_id: int) -> FoxgloveBridge:
@@ -440,6 +501,7 @@ def bridge_observer(exp: Any, port: int, host: str = LOOPBACK) -> Any:
             topics=recorded_topics(exp, run_files.plant_outputs(exp)),
             parameter_nodes=["motor_sim", *exp.driver_nodes],
             domain_id=domain_id,
+            report_nodes=recorder_waits_for(exp),
         )
         return bridge
 

@@ -207,7 +207,16 @@ class _Session:
         domain = self.context.get_domain_id()
         return ParamToolError(
             f"no node {self.node_name!r} answered on domain {domain} within {self.timeout:g} s"
+            f" ({self._graph_seen()})"
         )
+
+    def _graph_seen(self) -> str:
+        """What discovery found: tells a wrong name or domain from a node that does not answer."""
+        node = getattr(self, "node", None)
+        seen = [] if node is None else sorted(set(node.get_node_names()) - {node.get_name()})
+        if self.node_name.lstrip("/") in seen:
+            return "the node is there; its parameter services did not answer"
+        return f"nodes seen: {', '.join(seen)}" if seen else "no node seen"
 
     def call(self, request: Callable[[], Any]) -> Any:
         """Send one request and wait for its response (within the session's timeout)."""
