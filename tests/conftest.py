@@ -25,6 +25,12 @@ import pytest
 import temp_guard
 from process_guard import DEFAULT_DEADLINE, Deadline, descendants, describe, stop_leftovers
 
+from servo_sim import blas_threads
+
+# One BLAS thread in the suite and the nodes it starts, as the servo-sim command gives its runs
+# (set here, before a test module imports numpy).
+blas_threads.pin()
+
 DOMAIN_IDS = range(110, 231)
 
 

@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from study_probe import modules_after_a_chunk
+from study_probe import blas_threads_variable, modules_after_a_chunk
 
-from servo_sim import cli, paths
+from servo_sim import blas_threads, cli, paths
 from servo_sim.analysis.export import CONTROLLER_SIGNALS
 from servo_sim.analysis.loaded_run import load_run, run_metrics
 from servo_sim.study import executors, store
@@ -102,6 +102,13 @@ def test_worker_path_does_not_import_rclpy():
         loaded = pool.submit(modules_after_a_chunk, task).result(timeout=300)
     assert "servo_sim" in loaded and "numpy" in loaded
     assert "rclpy" not in loaded
+
+
+def test_workers_get_one_blas_thread_and_the_caller_keeps_its_environment(monkeypatch):
+    monkeypatch.delenv(blas_threads.VARIABLE, raising=False)
+    with executors.local(1) as (pool, _):
+        assert pool.submit(blas_threads_variable).result(timeout=300) == "1"
+    assert blas_threads.VARIABLE not in os.environ
 
 
 def test_worker_signal_names_are_the_exported_ones():

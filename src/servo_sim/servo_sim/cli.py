@@ -268,6 +268,9 @@ def main(argv: list[str] | None = None) -> int:
     run returns its :class:`~servo_sim.results.run_result.RunError` code; anything else is a bug and
     propagates with its traceback (exit 1).
     """
+    from servo_sim import blas_threads
+
+    blas_threads.pin()  # before anything imports numpy; the nodes and workers inherit it
     from servo_sim.results.run_result import RunError
 
     args = build_parser().parse_args(argv)

@@ -18,6 +18,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+from servo_sim import blas_threads
 from servo_sim.study.spec import StudyError
 
 _ADDRESS = re.compile(r"^tcp://[^\s:/]+:\d{1,5}$")
@@ -71,14 +72,17 @@ def local(workers: int | None = None) -> Iterator[tuple[Executor, Where]]:
     n = workers or default_workers()
     if n < 1:
         raise StudyError(f"--workers: expected >= 1, got {n}")
-    pool = ProcessPoolExecutor(
-        max_workers=n, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_sigint
-    )
-    _spawn_ignoring_sigint(pool, n)
-    try:
-        yield pool, Where("local processes", n)
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    with blas_threads.pinned_for_children():  # workers spawned later (off the main thread) too
+        pool = ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_ignore_sigint,
+        )
+        _spawn_ignoring_sigint(pool, n)
+        try:
+            yield pool, Where("local processes", n)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 @contextmanager

@@ -16,6 +16,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from servo_sim import blas_threads
+
 #: Seconds to wait for the scheduler file and for every worker to register.
 START_TIMEOUT = 120.0
 
@@ -32,7 +34,7 @@ def loopback_cluster(workdir: Path, workers: int = 2) -> Iterator[str]:
     common = ["--no-dashboard"]
     procs: list[subprocess.Popen] = []
     # Dask's scratch space (locks, spilled data) in workdir, not in the system temp directory.
-    env = {**os.environ, "DASK_TEMPORARY_DIRECTORY": str(workdir / "scratch")}
+    env = blas_threads.pin({**os.environ, "DASK_TEMPORARY_DIRECTORY": str(workdir / "scratch")})
     log = (workdir / "cluster.log").open("w")
     try:
         procs.append(
