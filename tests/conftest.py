@@ -1,10 +1,12 @@
 """Shared fixtures: an isolated ROS 2 graph per test process, private rclpy contexts, processes.
 
-Isolation: every pytest process claims one ROS_DOMAIN_ID in 110..230 (valid Fast DDS ids are
-0..232) with an exclusive lock file, so concurrent test runs on one machine never share a graph,
-and discovery is limited to this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). The variables are
-set in ``os.environ`` before any test runs, so they hold for the test process and, through
-``ros_env``, for the subprocesses it starts.
+Isolation: every pytest process claims one ROS_DOMAIN_ID in 215..231 with an exclusive lock
+file, so concurrent test runs on one machine never share a graph (runs take 1..100; ids 102..214
+put Fast DDS's UDP ports inside Linux's ephemeral range 32768..60999, where another socket may
+hold them, which ROS's docs advise against), and discovery is limited to this host
+(ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST). The variables are set in ``os.environ`` before any
+test runs, so they hold for the test process and, through ``ros_env``, for the subprocesses it
+starts.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from servo_sim import blas_threads
 # (set here, before a test module imports numpy).
 blas_threads.pin()
 
-DOMAIN_IDS = range(110, 231)
+DOMAIN_IDS = range(215, 232)
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -2,7 +2,7 @@
 sample, holds every published message, and the run directory is laid out as documented.
 
 Each ROS run reserves its own domain in 1..100 for the whole run, apart from this test
-process's own domain (110..230, see conftest). Experiments are trimmed copies of the shipped
+process's own domain (215..231, see conftest). Experiments are trimmed copies of the shipped
 files (0.2-0.5 s of simulated time) so the module stays within a minute on a small machine.
 """
 
@@ -132,7 +132,7 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     assert info["command_timeouts"] == 0
     assert info["published_counts"] == reports["motor_sim"]
     assert set(info["exit_codes"].values()) == {0}
-    assert info["ros_domain_id"] in DOMAIN_RANGE  # the run's own, apart from the tests' 110..230
+    assert info["ros_domain_id"] in DOMAIN_RANGE  # the run's own, apart from the tests' 215..231
 
     steps = info["steps"]
     period_ns = round(info["parameters"]["motor_sim"]["period"] * 1e9)
