@@ -13,7 +13,13 @@ from motor_sim.equation_stack import equation_stack
 from servo_sim import paths
 from servo_sim.sim.batch import run_plan
 from servo_sim.study import fast_sets
-from servo_sim.study.chunks import ChunkTask, _run_chunk_per_set, base_experiment, run_chunk
+from servo_sim.study.chunks import (
+    ChunkTask,
+    _run_chunk_per_set,
+    base_experiment,
+    check_runnable,
+    run_chunk,
+)
 from servo_sim.study.criteria import from_cli
 from servo_sim.study.spec import draw_values, parse_spec
 
@@ -111,3 +117,29 @@ def test_equation_stack_is_derive_per_set():
         for j, r in enumerate(eqs.nonlinear):
             np.testing.assert_array_equal(stack.matrices["G"][i, :, j], r.effort_gain)
             assert stack.coulomb_levels[i, j] == r.coulomb_level
+
+
+@pytest.mark.parametrize("first", ["invalid", "valid"])
+def test_an_invalid_first_set_is_its_rows_error_not_the_studys(first):
+    """The study's up-front check tries the first valid set: a negative load inertia in set 0
+    is that set's error row, as it is in any later set (it refused the whole study)."""
+    path = str(EXPERIMENTS / "arsmc_motor.yaml")
+    overrides = (("duration", 0.01),)
+    base = base_experiment(path, overrides)
+    spec = parse_spec(base, grid=["plant.model.load_inertia=-1e-6,1e-5"])
+    values = draw_values(spec)
+    if first == "valid":
+        values = {k: v[::-1].copy() for k, v in values.items()}
+    task = ChunkTask(path, overrides, spec.parameters, 0, values, ())
+    check_runnable(task)
+    errors = run_chunk(task).column("error").to_pylist()
+    bad = 0 if first == "invalid" else 1
+    assert "model.load_inertia: -1e-06 kg m^2 is outside" in errors[bad]
+    assert errors[1 - bad] is None
+
+
+def test_a_chunk_with_no_valid_set_has_nothing_to_check():
+    path = str(EXPERIMENTS / "arsmc_motor.yaml")
+    base = base_experiment(path, ())
+    spec = parse_spec(base, grid=["plant.model.load_inertia=-2e-6,-1e-6"])
+    check_runnable(ChunkTask(path, (), spec.parameters, 0, draw_values(spec), ()))

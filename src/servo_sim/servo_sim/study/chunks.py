@@ -169,11 +169,20 @@ def _run_chunk_per_set(task: ChunkTask, base: Experiment) -> pa.Table:
 
 
 def check_runnable(task: ChunkTask) -> None:
-    """Run the first set of a study for a few steps, so a spec the batch refuses (Coulomb
-    friction, a second controller) fails before any worker starts; raises BatchError."""
+    """Run the chunk's first valid set for a few steps, so a spec the batch refuses (Coulomb
+    friction, a second controller) fails before any worker starts; raises BatchError. A set
+    whose values are invalid is not the spec's fault: it becomes its row's error, as any other
+    set's would (a chunk with no valid set has nothing to try)."""
     base = base_experiment(task.experiment, task.overrides)
-    values = {k: float(v[0]) for k, v in task.values.items()}
-    exp = set_experiment(base, task.params, values)
+    for j in range(task.size):
+        values = {k: float(v[j]) for k, v in task.values.items()}
+        try:
+            exp = set_experiment(base, task.params, values)
+        except (GainError, PlantError, ValueError, TypeError):
+            continue
+        break
+    else:
+        return
     short = min(exp.duration, 5 * exp.plant_settings.period)
     simulate_batch([variant(exp, plant={"duration": short})] * 2)
 
