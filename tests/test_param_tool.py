@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 
 import pytest
@@ -84,10 +85,13 @@ def test_unknown_parameter_is_a_user_error(smc_node, capsys):
 def test_wrong_node_is_a_user_error(capsys, ros_domain_id):
     code, out, err = invoke(capsys, "get", "no_such_node", "c", "--timeout", "0.5")
     assert (code, out) == (2, "")
-    assert err == (
-        f"servo-sim param: no node 'no_such_node' answered on domain {ros_domain_id} within 0.5 s"
-        " (no node seen)\n"
-    )
+    # What discovery saw may still hold a node an earlier test stopped; never the asked one.
+    assert re.fullmatch(
+        f"servo-sim param: no node 'no_such_node' answered on domain {ros_domain_id} within "
+        r"0\.5 s \((no node seen|nodes seen: [^\n]+)\)\n",
+        err,
+    ), err
+    assert "no_such_node" not in err.split("(", 1)[1]
 
 
 def test_bad_value_and_options_are_user_errors(capsys):
