@@ -20,7 +20,7 @@ from study_probe import blas_threads_variable, modules_after_a_chunk
 from servo_sim import blas_threads, cli, paths
 from servo_sim.analysis.export import CONTROLLER_SIGNALS
 from servo_sim.analysis.loaded_run import load_run, run_metrics
-from servo_sim.study import executors, store
+from servo_sim.study import executors, runner, store
 from servo_sim.study.chunks import ChunkTask, base_experiment
 from servo_sim.study.loopback import loopback_cluster
 from servo_sim.study.runner import StudyRequest, run_study
@@ -217,6 +217,27 @@ def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, 
     assert record["status"] == "complete"
     assert record["runs"][-1]["computed_chunks"] == n_chunks - len(kept), "kept chunks recomputed"
     assert (cut / store.RESULTS).read_bytes() == uninterrupted.read_bytes()
+
+
+def test_ctrl_c_in_the_study_loop_is_a_flag_never_an_exception():
+    """A KeyboardInterrupt raised inside concurrent.futures.wait() can leave a future's lock
+    held and the pool's result thread blocked on it (a sweep waited for ever after Ctrl-C in a
+    loaded suite run): the study loop takes SIGINT as a flag; SIGINT ignored stays ignored."""
+    with runner._ctrl_c_presses() as presses:
+        os.kill(os.getpid(), signal.SIGINT)
+        deadline = time.monotonic() + 10.0
+        while not presses and time.monotonic() < deadline:
+            time.sleep(0.01)  # the handler runs in the main thread at its next instruction
+    assert len(presses) == 1
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with runner._ctrl_c_presses() as presses:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.1)
+        assert presses == [] and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _closed_port() -> int:

@@ -8,9 +8,13 @@ finish, records the study as interrupted and returns; ``--resume`` then runs onl
 from __future__ import annotations
 
 import resource
+import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -229,6 +233,33 @@ def run_study(req: StudyRequest) -> StudyResult:
     return StudyResult(out, spec.samples, len(tasks), computed, wall, interrupted, passed)
 
 
+#: s between two looks at Ctrl-C while the study loop waits for chunks.
+POLL_PERIOD = 0.1
+
+
+@contextmanager
+def _ctrl_c_presses() -> Iterator[list[float]]:
+    """Ctrl-C as entries in a list the study loop polls, instead of a KeyboardInterrupt.
+
+    An exception raised asynchronously inside concurrent.futures.wait() (between the condition
+    locks it takes one by one) leaves a future's lock held; the pool's result thread then
+    blocks on it, and the sweep waited forever for chunks whose results were computed. Off the
+    main thread, or with SIGINT ignored (nohup), nothing changes.
+    """
+    presses: list[float] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield presses
+        return
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        yield presses
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: presses.append(time.monotonic()))
+    try:
+        yield presses
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _collect(out: Path, pool, tasks, todo, workers, bar, done_at) -> tuple[int, bool]:
     """Submit the missing chunks and keep each as it finishes; (chunks kept, interrupted).
 
@@ -239,23 +270,25 @@ def _collect(out: Path, pool, tasks, todo, workers, bar, done_at) -> tuple[int, 
     pending = set(futures)
     computed = 0
     t0 = time.perf_counter()
-    try:
-        while pending:
-            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in finished:
-                computed += _keep(out, f, futures[f], workers)
-                bar.update(tasks[futures[f]].size)
-                done_at.append((time.perf_counter() - t0, tasks[futures[f]].size))
-    except KeyboardInterrupt:
-        running = [f for f in pending if not f.cancel()]
-        try:
-            for f in running:
-                if not f.cancelled():
-                    computed += _keep(out, f, futures[f], workers)
-        except KeyboardInterrupt:
-            pass
-        return computed, True
-    return computed, False
+
+    def keep(finished: set[Future]) -> None:
+        nonlocal computed
+        for f in finished:
+            computed += _keep(out, f, futures[f], workers)
+            bar.update(tasks[futures[f]].size)
+            done_at.append((time.perf_counter() - t0, tasks[futures[f]].size))
+
+    with _ctrl_c_presses() as presses:
+        while pending and not presses:
+            finished, pending = wait(pending, timeout=POLL_PERIOD, return_when=FIRST_COMPLETED)
+            keep(finished)
+        if not presses:
+            return computed, False
+        running = {f for f in pending if not f.cancel()}
+        while running and len(presses) < 2:
+            finished, running = wait(running, timeout=POLL_PERIOD)
+            keep(finished)
+    return computed, True
 
 
 def _keep(out: Path, future: Future, index: int, workers: dict[str, float]) -> int:
