@@ -21,12 +21,16 @@ from servo_sim import cli
 from servo_sim.paths import config_dir
 
 EXPERIMENT = config_dir() / "experiments" / "arsmc_motor_1khz.yaml"  # 1 kHz: a realtime rate
+#: s simulated: in 0.5 s a controller starved on a loaded machine (a SCHED_FIFO plant spinning
+#: on one core, a hog and the suite on the other) once answered no state at all.
+DURATION = 1.5
+STEPS = 1500
 
 
 def _realtime_experiment(directory: Path, **plant: object) -> Path:
     data = yaml.safe_load(EXPERIMENT.read_text())
     data["parameters"] = str((EXPERIMENT.parent / data["parameters"]).resolve())
-    data["duration"] = 0.5
+    data["duration"] = DURATION
     data["plant"] = {**data["plant"], "timing_mode": "realtime", **plant}
     path = directory / "realtime.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
@@ -66,7 +70,7 @@ def test_realtime_run_records_every_published_message(realtime_run) -> None:
     assert all(e["finished_work"] for e in info["stopped_after_finish"]), info
     assert {n for n, code in info["exit_codes"].items() if code != 0} <= stopped, info
     finished = _plant_finished(realtime_run)
-    assert finished["steps"] == 500  # the whole duration was stepped
+    assert finished["steps"] == STEPS  # the whole duration was stepped
     # the watchdog starts with the first step: no safe state while the loop comes up
     assert finished["command_timeouts"] == 0
     # late steps are counted among the steps taken (how many depends on the machine's load)
@@ -76,8 +80,9 @@ def test_realtime_run_records_every_published_message(realtime_run) -> None:
     with AnyReader([realtime_run / "bag"]) as reader:
         for connection, _, _ in reader.messages():
             counts[connection.topic] += 1
-    assert counts["/joint_states"] == 501
-    assert info["message_counts"] == dict(counts)
+    assert counts["/joint_states"] == STEPS + 1
+    # every message the nodes published is in the bag (a topic with none has no entry there)
+    assert {t: n for t, n in info["message_counts"].items() if n} == dict(counts)
 
 
 def test_realtime_commands_answer_published_states_once(realtime_run) -> None:

@@ -394,6 +394,6 @@ def test_report_round_trip_and_validation():
 
 
 def test_private_context_is_isolated(rclpy_context, ros_domain_id):
-    assert 110 <= ros_domain_id <= 230
+    assert 215 <= ros_domain_id <= 231  # conftest's DOMAIN_IDS
     assert rclpy.ok(context=rclpy_context)
     assert rclpy_context.get_domain_id() == ros_domain_id
