@@ -11,6 +11,7 @@ with the node's reason, the old value staying).
 
 from __future__ import annotations
 
+import itertools
 import sys
 import threading
 import time
@@ -35,6 +36,9 @@ DISCOVERY_PERIOD = 0.5
 DRAIN_QUIET = 0.5
 DRAIN_STALL = 5.0
 DRAIN_TIMEOUT = 30.0
+#: Messages taken per subscription in one round of the spin loop: a lagging bridge catches up
+#: in bursts, and the executor still answers parameter calls and timers between them.
+TAKE_BATCH = 100
 #: Topics not forwarded: ROS's own logging and parameter traffic.
 IGNORED_TOPICS = ("/rosout", "/parameter_events")
 LAYOUT_DIR = "foxglove"
@@ -158,6 +162,8 @@ class FoxgloveBridge:
             for args in pending:
                 if args is not None:
                     self._subscribe(*args)
+            for node in self.parameter_nodes:  # made before the executor spins, never while
+                self._client(node)
             if self.report_nodes:
                 self._subscribe_reports()
             self.node.create_timer(DISCOVERY_PERIOD, self._discover)
@@ -247,8 +253,9 @@ class FoxgloveBridge:
         return f"ws://{self.host}:{self.port}"
 
     def _spin(self) -> None:
-        """One executor round (parameters, discovery, a message), then every subscription's
-        queue taken dry: one wake-up per burst keeps a bridge on a loaded machine in step."""
+        """One executor round (parameters, discovery, a message), then up to TAKE_BATCH queued
+        messages of every subscription: one wake-up per burst keeps a bridge on a loaded
+        machine in step."""
         from rclpy.executors import ExternalShutdownException
 
         from motor_sim.ros.rclpy_compat import queued
@@ -257,7 +264,7 @@ class FoxgloveBridge:
             while not self._stopping.is_set() and self.context.ok():
                 self.executor.spin_once(timeout_sec=0.05)
                 for subscription, on_message in self._data_subscriptions:
-                    for data in queued(subscription):
+                    for data in itertools.islice(queued(subscription), TAKE_BATCH):
                         on_message(data)
         except ExternalShutdownException:
             pass
