@@ -29,7 +29,13 @@ from motor_sim import model_cache
 from servo_sim.sim.batch import run_plan
 from servo_sim.study import fast_sets, store
 from servo_sim.study.batch_metrics import batch_metrics
-from servo_sim.study.chunks import ChunkTask, _run_chunk_per_set, base_experiment, run_chunk
+from servo_sim.study.chunks import (
+    ChunkTask,
+    _run_chunk_per_set,
+    base_experiment,
+    default_chunk_size,
+    run_chunk,
+)
 from servo_sim.study.loopback import loopback_cluster
 from servo_sim.study.runner import StudyRequest, run_study
 from servo_sim.study.spec import draw_values, parse_spec
@@ -37,11 +43,13 @@ from servo_sim.study.spec import draw_values, parse_spec
 EXPERIMENT = EXPERIMENTS / "arsmc_motor.yaml"
 DURATION = 0.1
 MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=uniform(30,70)")
-CHUNK = 250
+#: The chunk size servo-sim sweep takes by default for these sets (0.1 s at 10 kHz: 1000 steps),
+#: so the rates are those of the command users run.
+CHUNK = default_chunk_size(1000)
 SIZES_VARIABLE = "SERVO_SIM_BENCH_STUDY_SIZES"
 CONFIGS = ("w1", "w2", "dask")
 #: Bumped when what a set costs changes (entries of other versions are not merged).
-VERSION = 2
+VERSION = 3
 
 
 def _request(out: Path, n: int, **kw) -> StudyRequest:
