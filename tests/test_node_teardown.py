@@ -67,3 +67,26 @@ def test_a_signal_during_the_teardown_ends_the_node_at_once(ros_env, sig) -> Non
     _wait_for_line(proc, "teardown_node: in teardown", 60.0)
     proc.send_signal(sig)
     assert _exit_code(proc, 5.0, f"after {sig.name} in its teardown") == -sig
+
+
+
+def test_a_native_crash_of_the_recorder_leaves_its_python_stacks(ros_env, tmp_path) -> None:
+    """A segfault in the middleware (seen once in the recorder at SIGINT on a loaded machine)
+    prints every thread's Python stack to the recorder's stderr, its log in a run."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "servo_sim.recording.recorder_node", "--ros-args",
+         "-p", f"output:={tmp_path / 'bag'}", "-p", "topics:=[/joint_states]"],
+        env=ros_env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert proc.stderr is not None
+    deadline = time.monotonic() + 60.0
+    for line in proc.stderr:
+        if "] [recorder]: recording " in line:
+            break
+        assert time.monotonic() < deadline, "the recorder did not start within 60 s"
+    proc.send_signal(signal.SIGSEGV)
+    assert _exit_code(proc, 30.0, "after SIGSEGV") == -signal.SIGSEGV
+    err = proc.stderr.read()
+    assert "Fatal Python error: Segmentation fault" in err, err
+    assert "recorder_node.py" in err, err  # the stack shows where the main thread was

@@ -36,9 +36,14 @@ _begun = False
 
 
 def final_process() -> None:
-    """This process ends when its node is torn down (``run_node`` calls it after init)."""
+    """This process ends when its node is torn down (``run_node`` calls it after init).
+
+    A crash in native code (a segfault in the middleware) prints every thread's Python stack
+    to the node's stderr, its log in a run, instead of leaving only an exit code.
+    """
     global _final
     _final = True
+    faulthandler.enable(all_threads=True)
 
 
 def begin() -> None:
