@@ -315,3 +315,14 @@ def test_reset_forgets_state() -> None:
     assert math.isnan(pid.last_command)
     assert pid.update(0.0, Measurement(omega=0.0), Reference(omega=1.0)) == pytest.approx(1.0)
     assert set(pid.signals) == set(Pid.SIGNALS)
+
+
+def test_a_tiny_kd_gives_a_positive_tracking_time_constant():
+    """Ti Td underflows to 0 for kd = 5e-324 (hypothesis found it): Tt stays sqrt(Ti) sqrt(Td)
+    and the back-calculation steps without dividing by zero."""
+    g = PidGains(kp=1.0, ki=2.0, kd=5e-324, antiwindup="back_calculation", u_max=1.0, u_min=-1.0)
+    assert g.effective_tracking_time_constant == math.sqrt(0.5) * math.sqrt(5e-324) > 0.0
+    pid = Pid(g)
+    for k in range(3):
+        u = pid.update(0.0625 * k, Measurement(0.0, 0.0, 0.0), Reference(1.0, 1.0, 0.0))
+        assert math.isfinite(u)

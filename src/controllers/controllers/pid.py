@@ -108,7 +108,11 @@ class PidGains(Gains):
             return math.inf
         ti = self.kp / self.ki
         td = self.kd / self.kp
-        return math.sqrt(ti * td) if td > 0.0 else ti
+        if td == 0.0:
+            return ti
+        # Ti Td underflows to 0 for a tiny kd, and a zero Tt divides by zero in the
+        # back-calculation (found by tests/test_fuzz_laws): then sqrt(Ti) sqrt(Td).
+        return math.sqrt(ti * td) or math.sqrt(ti) * math.sqrt(td)
 
 
 class Pid(ControlLaw[PidGains]):
