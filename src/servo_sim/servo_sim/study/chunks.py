@@ -148,24 +148,25 @@ def _table(task, errors, by_set, metrics, batch) -> pa.Table:
     return pa.table(rows, schema=schema(list(task.values)))
 
 
+def _set_or_error(
+    task: ChunkTask, base: Experiment, j: int
+) -> tuple[Experiment | None, str | None]:
+    """Set ``j``'s Experiment, or None and why its values are invalid (that set's row error)."""
+    values = {k: float(v[j]) for k, v in task.values.items()}
+    try:
+        return set_experiment(base, task.params, values), None
+    except (GainError, PlantError, ValueError, TypeError) as err:
+        return None, str(err)
+
+
 def _run_chunk_per_set(task: ChunkTask, base: Experiment) -> pa.Table:
     """The chunk with one Experiment per set (the path for what fast_sets does not cover)."""
-    n = task.size
-    exps: list[Experiment | None] = []
-    errors: list[str | None] = []
-    for j in range(n):
-        values = {k: float(v[j]) for k, v in task.values.items()}
-        try:
-            exps.append(set_experiment(base, task.params, values))
-            errors.append(None)
-        except (GainError, PlantError, ValueError, TypeError) as err:
-            exps.append(None)
-            errors.append(str(err))
-    valid = [j for j in range(n) if exps[j] is not None]
+    exps, errors = zip(*(_set_or_error(task, base, j) for j in range(task.size)), strict=True)
+    valid = [j for j, exp in enumerate(exps) if exp is not None]
     run = [exps[j] for j in valid]
     batch = simulate_batch(run if len(run) != 1 else run * 2) if run else None
     metrics = [set_metrics(batch, b, exps[j]) for b, j in enumerate(valid)]
-    return _table(task, errors, {j: b for b, j in enumerate(valid)}, metrics, batch)
+    return _table(task, list(errors), {j: b for b, j in enumerate(valid)}, metrics, batch)
 
 
 def check_runnable(task: ChunkTask) -> None:
@@ -175,12 +176,9 @@ def check_runnable(task: ChunkTask) -> None:
     set's would (a chunk with no valid set has nothing to try)."""
     base = base_experiment(task.experiment, task.overrides)
     for j in range(task.size):
-        values = {k: float(v[j]) for k, v in task.values.items()}
-        try:
-            exp = set_experiment(base, task.params, values)
-        except (GainError, PlantError, ValueError, TypeError):
-            continue
-        break
+        exp, _ = _set_or_error(task, base, j)
+        if exp is not None:
+            break
     else:
         return
     short = min(exp.duration, 5 * exp.plant_settings.period)

@@ -247,10 +247,8 @@ def _ctrl_c_presses() -> Iterator[list[float]]:
     main thread, or with SIGINT ignored (nohup), nothing changes.
     """
     presses: list[float] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield presses
-        return
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    off_main = threading.current_thread() is not threading.main_thread()
+    if off_main or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
         yield presses
         return
     previous = signal.signal(signal.SIGINT, lambda *_: presses.append(time.monotonic()))
