@@ -69,7 +69,6 @@ def test_a_signal_during_the_teardown_ends_the_node_at_once(ros_env, sig) -> Non
     assert _exit_code(proc, 5.0, f"after {sig.name} in its teardown") == -sig
 
 
-
 def test_a_native_crash_of_the_recorder_leaves_its_python_stacks(ros_env, tmp_path) -> None:
     """A segfault in the middleware (seen once in the recorder at SIGINT on a loaded machine)
     prints every thread's Python stack to the recorder's stderr, its log in a run."""

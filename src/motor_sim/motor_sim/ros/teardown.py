@@ -35,15 +35,19 @@ _final = False
 _begun = False
 
 
-def final_process() -> None:
-    """This process ends when its node is torn down (``run_node`` calls it after init).
+def show_crash_stacks() -> None:
+    """A crash in native code (a segfault in the middleware) prints every thread's Python stack
+    to the node's stderr, its log in a run, instead of leaving only an exit code (rclpy's
+    EventsExecutor turns this on; nodes on the SingleThreadedExecutor need it too)."""
+    faulthandler.enable(all_threads=True)
 
-    A crash in native code (a segfault in the middleware) prints every thread's Python stack
-    to the node's stderr, its log in a run, instead of leaving only an exit code.
-    """
+
+def final_process() -> None:
+    """This process ends when its node is torn down (``run_node`` calls it after init); its
+    crashes show their stacks (:func:`show_crash_stacks`)."""
     global _final
     _final = True
-    faulthandler.enable(all_threads=True)
+    show_crash_stacks()
 
 
 def begin() -> None:

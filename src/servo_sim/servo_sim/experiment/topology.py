@@ -40,8 +40,9 @@ def published_signals(spec: ControllerSpec) -> dict[str, str]:
     return default_signals(spec.kind, spec.gains)
 
 
-def recorder_waits_for(exp: Experiment) -> list[str]:
-    """The nodes whose publication reports end a run of ``exp`` (the plant and its drivers)."""
+def plant_and_drivers(exp: Experiment) -> list[str]:
+    """The nodes of a run of ``exp`` that publish, report and take parameters: the plant and
+    its drivers (the recorder waits for their publication reports)."""
     return [nodes.PLANT, *exp.driver_nodes]
 
 
@@ -114,7 +115,7 @@ def node_parameters(
     params_of[RECORDER_NODE] = {
         "output": str(bag),
         "topics": list(recorded),
-        "wait_for": recorder_waits_for(exp),
+        "wait_for": plant_and_drivers(exp),
         "finish_timeout": RECORDER_FINISH_TIMEOUT,
     }
     if extra:

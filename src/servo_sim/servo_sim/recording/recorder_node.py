@@ -26,7 +26,6 @@ much; :func:`servo_sim.recording.bag_reader.read_bag` recovers the complete chun
 
 from __future__ import annotations
 
-import faulthandler
 import importlib
 import json
 import struct
@@ -375,9 +374,9 @@ def main(args: list[str] | None = None) -> int:
     # ALL: rclpy's handlers turn SIGINT and SIGTERM into a context shutdown, which ends the spin
     # with ExternalShutdownException; the finally block then closes the bag.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
-    # A native crash prints every thread's stack (a SIGSEGV at SIGINT, once, on a loaded machine);
-    # not teardown.final_process(), whose signal defaults would cut the bag's closing short.
-    faulthandler.enable(all_threads=True)
+    # A native crash shows its stacks (a SIGSEGV at SIGINT, once, on a loaded machine); not
+    # teardown.final_process(), whose signal defaults would cut the bag's closing short.
+    teardown.show_crash_stacks()
     recorder: Recorder | None = None
     reason = "signal"
     summary: dict[str, Any] | None = None

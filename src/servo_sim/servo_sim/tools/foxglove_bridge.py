@@ -498,7 +498,7 @@ def announce(bridge: FoxgloveBridge) -> None:
 
 def bridge_observer(exp: Any, port: int, host: str = LOOPBACK) -> Any:
     """``run_experiment``'s observer: a bridge on the run's domain with its topics and nodes."""
-    from servo_sim.experiment.topology import recorded_topics, recorder_waits_for
+    from servo_sim.experiment.topology import plant_and_drivers, recorded_topics
     from servo_sim.results import rundir as run_files
 
     def observer(domain_id: int) -> FoxgloveBridge:
@@ -506,9 +506,9 @@ def bridge_observer(exp: Any, port: int, host: str = LOOPBACK) -> Any:
             port,
             host,
             topics=recorded_topics(exp, run_files.plant_outputs(exp)),
-            parameter_nodes=["motor_sim", *exp.driver_nodes],
+            parameter_nodes=plant_and_drivers(exp),
             domain_id=domain_id,
-            report_nodes=recorder_waits_for(exp),
+            report_nodes=plant_and_drivers(exp),
         )
         return bridge
 
