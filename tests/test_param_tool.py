@@ -58,7 +58,7 @@ def test_list_and_get(smc_node, capsys):
 def test_set_accepted_then_rejected_keeps_old_value(smc_node, capsys):
     # "2" is a YAML int; c is a double parameter, so it is sent as 2.0.
     assert invoke(capsys, "set", NODE, "c", "2") == (0, f"set {NODE} c = 2.0\n", "")
-    assert invoke(capsys, "get", NODE, "c")[1] == "2.0\n"
+    assert invoke(capsys, "get", NODE, "c") == (0, "2.0\n", "")
 
     # Outside the declared range: rclpy's own check rejects it.
     code, out, err = invoke(capsys, "set", NODE, "c", "-1.0")
@@ -68,10 +68,10 @@ def test_set_accepted_then_rejected_keeps_old_value(smc_node, capsys):
     # Inside the range but invalid for the law: the node's callback gives the reason.
     code, _, err = invoke(capsys, "set", NODE, "c", "0.0")
     assert (code, err) == (1, f"{NODE} rejected c = 0.0: SmcGains.c = 0.0: must be > 0\n")
-    assert invoke(capsys, "get", NODE, "c")[1] == "2.0\n"
+    assert invoke(capsys, "get", NODE, "c") == (0, "2.0\n", "")
 
-    assert invoke(capsys, "set", NODE, "u_max", ".inf")[:2] == (0, f"set {NODE} u_max = .inf\n")
-    assert invoke(capsys, "get", NODE, "u_max")[1] == ".inf\n"
+    assert invoke(capsys, "set", NODE, "u_max", ".inf") == (0, f"set {NODE} u_max = .inf\n", "")
+    assert invoke(capsys, "get", NODE, "u_max") == (0, ".inf\n", "")
 
 
 def test_unknown_parameter_is_a_user_error(smc_node, capsys):

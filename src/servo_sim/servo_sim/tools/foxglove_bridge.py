@@ -379,12 +379,21 @@ class FoxgloveBridge:
                 self._clients[node] = AsyncParameterClient(self.node, f"/{node}")
             return self._clients[node]
 
-    def _call(self, future: Any) -> Any:
-        done = threading.Event()
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(PARAMETER_TIMEOUT):
-            return None
-        return future.result()
+    def _call(self, request: Callable[[], Any]) -> Any:
+        """The answer to ``request()`` (sent again while unanswered), or None after the timeout."""
+        from motor_sim.ros.service_calls import call_resending
+
+        answered = threading.Event()
+
+        def send() -> Any:
+            future = request()
+            future.add_done_callback(lambda _: answered.set())
+            return future
+
+        def wait(futures: list[Any], until: float) -> None:
+            answered.wait(max(until - time.monotonic(), 0.0))
+
+        return call_resending(send, wait, PARAMETER_TIMEOUT)
 
     def _get(self, node: str, names: list[str] | None) -> list[Any]:
         """Current values of ``names`` (all when None) of ``node`` as Foxglove parameters."""
@@ -394,11 +403,11 @@ class FoxgloveBridge:
         if not client.services_are_ready():
             return []
         if names is None:
-            listed = self._call(client.list_parameters())
+            listed = self._call(client.list_parameters)
             if listed is None:
                 return []
             names = sorted(n for n in listed.result.names if n != "use_sim_time")
-        answer = self._call(client.get_parameters(names))
+        answer = self._call(lambda: client.get_parameters(names))
         if answer is None:
             return []
         return [
@@ -415,7 +424,7 @@ class FoxgloveBridge:
         from servo_sim.tools.param import format_value
 
         client = self._client(node)
-        current = self._call(client.get_parameters([name]))
+        current = self._call(lambda: client.get_parameters([name]))
         if current is None or not current.values or current.values[0].type == 0:
             return f"{node} has no parameter {name!r}"
         if current.values[0].type == ParameterType.PARAMETER_DOUBLE and isinstance(value, int):
@@ -424,7 +433,7 @@ class FoxgloveBridge:
             param = Parameter(name, value=value)
         except (TypeError, ValueError) as err:
             return f"value {value!r} cannot be a parameter value ({err})"
-        result = self._call(client.set_parameters([param]))
+        result = self._call(lambda: client.set_parameters([param]))
         if result is None:
             return f"{node} did not answer within {PARAMETER_TIMEOUT:g} s"
         if result.results[0].successful:

@@ -219,16 +219,21 @@ class _Session:
         return f"nodes seen: {', '.join(seen)}" if seen else "no node seen"
 
     def call(self, request: Callable[[], Any]) -> Any:
-        """Send one request and wait for its response (within the session's timeout)."""
-        future = request()
+        """Send a request, again while it goes unanswered, until the session's timeout."""
+        from motor_sim.ros.service_calls import call_resending
+
         remaining = max(self._deadline - time.monotonic(), 0.0) + 1.0
-        self.executor.spin_until_future_complete(future, timeout_sec=remaining)
-        if not future.done():
-            raise self._no_answer()
-        result = future.result()
+        result = call_resending(request, self._spin_until, remaining)
         if result is None:
             raise self._no_answer()
         return result
+
+    def _spin_until(self, futures: list[Any], until: float) -> None:
+        while not any(f.done() for f in futures):
+            left = until - time.monotonic()
+            if left <= 0:
+                return
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
 
     def names(self) -> list[str]:
         if self._names is None:
