@@ -243,6 +243,12 @@ def test_finish_timeout_reports_missing_and_exits_3(
     assert summary["reason"] == "timeout"
     assert summary["missing"] == {"/joint_states": 3}
     assert summary["counts"]["/joint_states"] == 5
+    # The run's failure reason (the log's last line) names what is missing.
+    last = [line for line in err.splitlines() if line.strip()][-1]
+    assert last.endswith(
+        "bag incomplete 0.5 s after the last report (/joint_states: 3 missing), "
+        f"of {sum(summary['counts'].values())} messages recorded"
+    ), err
     with AnyReader([bag], default_typestore=TYPESTORE) as reader:  # closed cleanly
         assert sum(c.msgcount for c in reader.connections) == 4 * 5 + 1
     pub.node.destroy_node()

@@ -17,7 +17,14 @@ from motor_sim.ros.rclpy_compat import RCLError
 RETRY_PAUSE = 0.001
 RETRY_LIMIT = 60.0
 
-__all__ = ["ACK_TIMEOUT", "RETRY_LIMIT", "RETRY_PAUSE", "publish", "wait_for_acks"]
+__all__ = [
+    "ACK_TIMEOUT",
+    "RETRY_LIMIT",
+    "RETRY_PAUSE",
+    "publish",
+    "wait_for_acks",
+    "warn_unacknowledged",
+]
 
 
 def publish(publisher: Any, msg: Any) -> None:
@@ -39,13 +46,25 @@ def publish(publisher: Any, msg: Any) -> None:
 
 
 
-def wait_for_acks(publishers: list[Any], timeout: float) -> bool:
-    """Wait until every publisher's samples are acknowledged, ``timeout`` s in all."""
+def wait_for_acks(publishers: list[Any], timeout: float) -> list[str]:
+    """Wait until every publisher's samples are acknowledged, ``timeout`` s in all; the topics
+    still unacknowledged at the end (empty: all were)."""
     from rclpy.duration import Duration
 
     deadline = time.monotonic() + timeout
+    late = []
     for pub in publishers:
-        remaining = deadline - time.monotonic()
-        if remaining <= 0.0 or not pub.wait_for_all_acked(Duration(seconds=remaining)):
-            return False
-    return True
+        remaining = max(deadline - time.monotonic(), 0.0)
+        if not pub.wait_for_all_acked(Duration(seconds=remaining)):
+            late.append(pub.topic_name)
+    return late
+
+
+def warn_unacknowledged(logger: Any, late: list[str], timeout: float) -> None:
+    """Say in the node's log which topics a subscriber had not acknowledged when it left:
+    their unacknowledged samples go with the node (a recorder then misses them)."""
+    if late:
+        logger.warning(
+            f"samples on {', '.join(late)} not acknowledged by every subscriber within "
+            f"{timeout:g} s; leaving anyway"
+        )

@@ -24,7 +24,7 @@ from rclpy.node import Node
 from motor_sim import nodes, topics
 from motor_sim.events import Schedule, from_parameter
 from motor_sim.ros import backpressure, messages, qos
-from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
+from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks, warn_unacknowledged
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.parameters import apply_event
 from motor_sim.ros.rclpy_compat import queued
@@ -207,7 +207,8 @@ class LockstepNode(Node):
             return
         self.finished = True
         self._pub_report.publish(make_report(self.get_name(), self.counts))
-        wait_for_acks([*self._publishers_by_topic.values(), self._pub_report], ACK_TIMEOUT)
+        late = wait_for_acks([*self._publishers_by_topic.values(), self._pub_report], ACK_TIMEOUT)
+        warn_unacknowledged(self.get_logger(), late, ACK_TIMEOUT)
 
     def spin_until_finished(self) -> None:
         """Spin until the plant's final report arrived."""

@@ -31,7 +31,7 @@ from motor_sim.plant_settings import (
 )
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos, wire
-from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks
+from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks, warn_unacknowledged
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.node_main import run_node
 from motor_sim.ros.parameters import (
@@ -449,7 +449,7 @@ class MotorSimNode(Node):
             )
             if p is not None
         ]
-        wait_for_acks(publishers, ACK_TIMEOUT)
+        warn_unacknowledged(self.get_logger(), wait_for_acks(publishers, ACK_TIMEOUT), ACK_TIMEOUT)
 
 
 def _spin(node: MotorSimNode) -> None:

@@ -364,6 +364,17 @@ class Recorder(Node):
         }
 
 
+def incomplete_line(summary: dict[str, Any], timeout: float) -> str:
+    """What a bag closed on the finish timeout lacks, in one line (the run's failure reason)."""
+    parts = [f"{topic}: {n} missing" for topic, n in summary["missing"].items()]
+    if summary["missing_reports"]:
+        parts.append(f"no report from {', '.join(summary['missing_reports'])}")
+    return (
+        f"bag incomplete {timeout:g} s after the last report ({'; '.join(parts)}), of "
+        f"{sum(summary['counts'].values())} messages recorded"
+    )
+
+
 def _describe(text: str) -> ParameterDescriptor:
     return ParameterDescriptor(description=text)
 
@@ -410,6 +421,8 @@ def main(args: list[str] | None = None) -> int:
             summary = recorder.close(reason)
             # The bag is closed: say so before the node is torn down.
             print(json.dumps(summary), flush=True)
+            if reason == "timeout":
+                recorder.get_logger().error(incomplete_line(summary, recorder.finish_timeout))
             recorder.destroy_node()
         rclpy.try_shutdown()
     # The bag is closed and the node torn down: end now, as every node does, without the
