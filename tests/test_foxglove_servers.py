@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from foxglove_client import FoxgloveClient
+from listening import tcp_listening
 from process_guard import descendants
 from test_foxglove_bridge import _bag_samples, _joint
 
@@ -89,6 +90,7 @@ def test_a_replay_through_the_bridge_decodes_equal_to_the_bag(speed_bag, start_p
         [*CLI, "replay", str(speed_bag), "--topics", "joint_states", "--loop", "--foxglove", "0"]
     )
     url = _bridge_url(proc)
+    assert tcp_listening(proc.pid) == {("127.0.0.1", _port(url))}  # loopback unless asked
     with FoxgloveClient(url, timeout=60.0) as client:
         assert client.ws.subprotocol == "foxglove.sdk.v1"
         client.subscribe("/joint_states")

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from listening import tcp_listening
 
 from servo_sim.lab.catalog import check_gain
 from servo_sim.paths import config_dir
@@ -56,12 +57,10 @@ def _children(pid: int) -> list[int]:
     return out
 
 
-@pytest.fixture(scope="module")
-def lab(tmp_path_factory) -> Iterator[tuple[str, subprocess.Popen]]:
-    """A running ``servo-sim lab --port 0``: its URL and process."""
-    out = tmp_path_factory.mktemp("lab")
+def _start_lab(out: Path, *extra: str) -> tuple[str, subprocess.Popen]:
+    """``servo-sim lab --port 0 --out OUT EXTRA``: its URL (once printed) and process."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "servo_sim.cli", "lab", "--port", "0", "--out", str(out)],
+        [sys.executable, "-m", "servo_sim.cli", "lab", "--port", "0", "--out", str(out), *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -72,13 +71,37 @@ def lab(tmp_path_factory) -> Iterator[tuple[str, subprocess.Popen]]:
         assert proc.poll() is None, f"servo-sim lab exited: {proc.stderr.read()}"
         assert time.monotonic() < deadline, "servo-sim lab printed no URL in time"
         line = proc.stdout.readline()
-    url = line.split()[3]
+    return line.split()[3], proc
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory) -> Iterator[tuple[str, subprocess.Popen]]:
+    """A running ``servo-sim lab --port 0``: its URL and process."""
+    url, proc = _start_lab(tmp_path_factory.mktemp("lab"))
     try:
         yield url, proc
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
             proc.wait(timeout=30)
+
+
+def test_the_lab_listens_on_loopback_only(lab) -> None:
+    url, proc = lab
+    port = int(url.rstrip("/").rsplit(":", 1)[1])
+    assert tcp_listening(proc.pid) == {("127.0.0.1", port)}
+
+
+def test_host_exposes_the_lab_with_a_warning(tmp_path) -> None:
+    """``--host 0.0.0.0`` listens on every interface, as asked, and says so on stderr."""
+    url, proc = _start_lab(tmp_path / "runs", "--host", "0.0.0.0")
+    try:
+        port = int(url.rstrip("/").rsplit(":", 1)[1])
+        assert tcp_listening(proc.pid) == {("0.0.0.0", port)}
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    assert "warning: the lab listens on 0.0.0.0" in err, err
 
 
 @pytest.fixture(scope="module")

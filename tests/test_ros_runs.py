@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import yaml
 from rosbags.highlevel import AnyReader
+from run_data import assert_same_run_data, bulk_topics, read_message_by_message
 
 from servo_sim import cli
 from servo_sim.analysis.export import build_table
@@ -91,6 +92,15 @@ def test_ros_lockstep_equals_in_process_sample_for_sample(run_pair) -> None:
         # the loop was really closed: the command moved and the law's signals were recorded
         assert np.ptp(ros["voltage_command"]) > 0.1
         assert "error" in ros
+
+
+def test_bags_read_the_same_in_bulk(run_pair) -> None:
+    """What the nodes and the in-process writer record is read as numpy columns, equal to
+    rosbags' reading message by message (the faster path must really be taken)."""
+    for mode in ("ros", "local"):
+        bag = run_pair[mode] / "bag"
+        assert_same_run_data(read_bag(bag), read_message_by_message(bag))
+        assert {"/clock", "/joint_states"} <= bulk_topics(bag), mode
 
 
 def _rosbags_counts(bag: Path) -> tuple[Counter, dict[str, list[int]]]:

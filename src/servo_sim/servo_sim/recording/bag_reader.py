@@ -21,6 +21,7 @@ import numpy as np
 from motor_sim.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_report
 from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT
 from servo_sim.errors import ServoSimError
+from servo_sim.recording import bulk_decode
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -170,15 +171,20 @@ def read_bag(path: str | Path, typestore: Typestore | None = None) -> RunData:
         typestore = jazzy_typestore()
     storage_file = _storage_file(path)
     truncated = False
-    try:
-        connections, messages = _read_with_rosbags(path, storage_file, typestore)
-    except Exception as err:  # rosbags raises several unrelated types for damaged files
-        if storage_file.suffix != ".mcap":
-            raise BagError(f"{storage_file}: not a readable bag ({_one_line(err)})") from err
-        connections, messages = _scan_mcap(storage_file)
-        truncated = True
-    else:
+    closed = _closed_mcap(storage_file)
+    if closed is not None:
+        connections, messages = closed
         truncated = path.is_dir() and not (path / "metadata.yaml").exists()
+    else:
+        try:
+            connections, messages = _read_with_rosbags(path, storage_file, typestore)
+        except Exception as err:  # rosbags raises several unrelated types for damaged files
+            if storage_file.suffix != ".mcap":
+                raise BagError(f"{storage_file}: not a readable bag ({_one_line(err)})") from err
+            connections, messages, _ = _scan_mcap(storage_file)
+            truncated = True
+        else:
+            truncated = path.is_dir() and not (path / "metadata.yaml").exists()
 
     topic_types = {topic: msgtype for topic, msgtype in connections}
     wanted = {t: m for t, m in topic_types.items() if m in SUPPORTED_TYPES}
@@ -229,20 +235,40 @@ def _read_with_rosbags(
     return connections, messages
 
 
-def _scan_mcap(file: Path) -> tuple[list[tuple[str, str]], _Messages]:
-    """Read the complete records of an MCAP file that has no usable summary or footer."""
+def _closed_mcap(file: Path) -> tuple[list[tuple[str, str]], _Messages] | None:
+    """An MCAP file read to its footer in one pass, when it has one and each topic's log times
+    never decrease (then file order is rosbags' time order, 3x sooner); else None."""
+    if file.suffix != ".mcap":
+        return None
+    try:
+        connections, messages, footer = _scan_mcap(file)
+    except BagError:
+        return None
+    last: dict[str, int] = {}
+    for topic, log_time, _ in messages:
+        if log_time < last.get(topic, log_time):
+            return None
+        last[topic] = log_time
+    return (connections, messages) if footer else None
+
+
+def _scan_mcap(file: Path) -> tuple[list[tuple[str, str]], _Messages, bool]:
+    """Read the complete records of an MCAP file, also one that has no usable summary or
+    footer; whether its footer was reached comes third."""
     data = file.read_bytes()
     if data[:8] != _MCAP_MAGIC:
         raise BagError(f"{file}: not an MCAP file (bad magic)")
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
     messages: _Messages = []
+    footer = False
     try:
         for opcode, body in _records(data, 8):
             if opcode == 0x06:  # chunk: its records are schemas, channels and messages
                 for inner_op, inner in _records(_chunk_payload(body), 0, strict=True):
                     _take(inner_op, inner, schemas, channels, messages)
-            elif opcode in (0x0F, 0x02):  # data end, footer
+            elif opcode in (0x0F, 0x02):  # data end (the summary follows), footer
+                footer = _has_footer(data)
                 break
             else:
                 _take(opcode, body, schemas, channels, messages)
@@ -250,7 +276,18 @@ def _scan_mcap(file: Path) -> tuple[list[tuple[str, str]], _Messages]:
         raise BagError(f"{file}: corrupt MCAP ({_one_line(err)})") from err
     if not messages:
         raise BagError(f"{file}: truncated or corrupt: no complete message could be recovered")
-    return list(channels.values()), messages
+    return list(channels.values()), messages, footer
+
+
+def _has_footer(data: bytes) -> bool:
+    """A footer record (opcode 0x02, a 20-byte body) then the magic end the file."""
+    tail = data[-37:]
+    return (
+        len(data) >= 8 + 37
+        and tail[0] == 0x02
+        and tail[1:9] == (20).to_bytes(8, "little")
+        and tail[29:] == _MCAP_MAGIC
+    )
 
 
 def _records(data: bytes, pos: int, *, strict: bool = False) -> Iterator[tuple[int, bytes]]:
@@ -325,31 +362,76 @@ def _collect(
     truncated: bool,
     typestore: Typestore,
 ) -> RunData:
-    per_topic: dict[str, list[tuple[int, Any]]] = {t: [] for t in wanted}
+    raw: dict[str, list[tuple[int, bytes]]] = {t: [] for t in wanted}
     for topic, log_time, data in messages:
-        if topic in per_topic:
-            per_topic[topic].append((log_time, typestore.deserialize_cdr(data, wanted[topic])))
+        if topic in raw:
+            raw[topic].append((log_time, data))
 
     series: dict[str, Series] = {}
     reports: dict[str, dict[str, int]] = {}
     for topic, msgtype in wanted.items():
-        items = per_topic[topic]
         if msgtype == REPORT_TYPE:
             if topic != REPORT_TOPIC:
                 continue  # a DiagnosticStatus elsewhere is no publication report
-            for _, msg in items:
+            for _, data in raw[topic]:
                 try:
-                    name, counts = parse_report(msg)
+                    name, counts = parse_report(typestore.deserialize_cdr(data, msgtype))
                 except ReportError:
                     continue
                 reports[name] = counts
             continue
+        bulk = _bulk_series(topic, msgtype, raw[topic], typestore)
+        if bulk is not None:
+            series.update(bulk)
+            continue
+        items = [(t, typestore.deserialize_cdr(data, msgtype)) for t, data in raw[topic]]
         series[topic] = _series(topic, msgtype, items)
         if msgtype == JOINT_STATE and topic.endswith(SIGNALS_SUFFIX):
             series.update(_signal_series(topic, items))
     return RunData(
         path=path, series=series, reports=reports, topic_types=topic_types, truncated=truncated
     )
+
+
+def _bulk_series(
+    topic: str, msgtype: str, raw: list[tuple[int, bytes]], typestore: Typestore
+) -> dict[str, Series] | None:
+    """The Series of ``topic`` (and its signals) from :mod:`bulk_decode`, equal to what
+    :func:`_series` gives; None when its messages do not share one layout."""
+    if not raw:
+        return None
+    first = typestore.deserialize_cdr(raw[0][1], msgtype)
+    layout = bulk_decode.layout_of(msgtype, first)
+    cols = None if layout is None else bulk_decode.columns(layout, [d for _, d in raw])
+    if cols is None:
+        return None
+    n = len(raw)
+    log_time = np.array([t for t, _ in raw], dtype=np.int64)
+    stamps = bulk_decode.stamp_ns(cols)
+    fields: dict[str, np.ndarray] = {}
+    if msgtype == VECTOR3_STAMPED:
+        fields["value"] = cols["x"]
+    elif msgtype == WRENCH_STAMPED:
+        fields["torque_z"] = cols["torque.z"]
+    elif msgtype == JOINT_STATE:
+        names = list(first.name)
+        index = names.index(OUTPUT_JOINT) if OUTPUT_JOINT in names else None
+        for name in SERIES_FIELDS[JOINT_STATE]:
+            fields[name] = cols.get(f"{name}.{index}", np.full(n, np.nan))
+    elif msgtype == JOINT_TRAJECTORY:
+        for name in SERIES_FIELDS[JOINT_TRAJECTORY]:
+            fields[name] = cols.get(f"points.0.{name}.0", np.full(n, np.nan))
+    frame_ids = () if msgtype == CLOCK_TYPE else (first.header.frame_id,) * n
+    out = {topic: Series(topic, msgtype, stamps, log_time, fields, frame_ids)}
+    if msgtype == JOINT_STATE and topic.endswith(SIGNALS_SUFFIX):
+        if len(set(first.name)) != len(first.name):
+            return None  # a name twice: _signal_series joins its samples
+        base = topic[: -len(SIGNALS_SUFFIX)]
+        for i, name in enumerate(first.name[: len(first.position)]):
+            out[f"{base}/{name}"] = Series(
+                f"{base}/{name}", JOINT_STATE, stamps, log_time, {"value": cols[f"position.{i}"]}
+            )
+    return out
 
 
 def _series(topic: str, msgtype: str, items: list[tuple[int, Any]]) -> Series:
