@@ -8,6 +8,7 @@ in-process. Both kinds of run now give the same outcome and the same samples.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -34,11 +35,13 @@ from servo_sim.sim.in_process import run_in_process
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "config/models/inertia.yaml"
+# command_timeout: a step starved for 1 s on a loaded machine would put the drive in its safe
+# state (the watchdog's job, tested in test_faults) and part the ROS run from the in-process one.
 OPEN_LOOP = f"""
 name: open_loop_events
 model: {MODEL}
 duration: 0.2
-plant: {{period: 0.001, model: {{inertia: 10.0}}}}
+plant: {{period: 0.001, command_timeout: 30.0, model: {{inertia: 10.0}}}}
 source: {{voltage: {{type: constant, value: 1.0}}}}
 events:
   - {{t: 0.05, kind: parameter, node: voltage_source, name: profile,
@@ -51,7 +54,7 @@ CLOSED_LOOP = f"""
 name: closed_loop_events
 model: {MODEL}
 duration: 0.2
-plant: {{period: 0.001, model: {{inertia: 10.0}}}}
+plant: {{period: 0.001, command_timeout: 30.0, model: {{inertia: 10.0}}}}
 reference: {{quantity: theta, profile: {{type: constant, value: 0.5}}}}
 controllers:
   - type: smc
@@ -133,6 +136,7 @@ def test_the_same_events_through_ros_give_the_same_run(in_process, tmp_path) -> 
         check=False,
     )
     assert done.returncode == 0, done.stderr
+    assert json.loads((out / "run.json").read_text())["command_timeouts"] == 0
     assert _events_in_bag(out / "bag") == EXPECTED[name]
     a, b = build_table(read_bag(out / "bag")), build_table(read_bag(result.bag))
     assert sorted(a) == sorted(b)

@@ -52,15 +52,26 @@ def _listening(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
+def _catches_sigint(pid: int) -> bool:
+    """Whether process ``pid`` has a handler for SIGINT (its SigCgt mask in /proc)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+    return False
+
+
 def _stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
-    """Ctrl-C, as a terminal sends it; the exit code and the rest of stderr."""
+    """Ctrl-C, as a terminal sends it; the exit code and what the process said after it (the
+    rest of stderr, then stdout, and whether it still caught SIGINT when it was sent)."""
+    assert proc.poll() is None, f"exited {proc.returncode} before Ctrl-C"
+    caught = _catches_sigint(proc.pid)
     proc.send_signal(signal.SIGINT)
     try:
-        _, err = proc.communicate(timeout=STOP_TIMEOUT)
+        out, err = proc.communicate(timeout=STOP_TIMEOUT)
     except subprocess.TimeoutExpired:
         proc.kill()
         pytest.fail(f"still running {STOP_TIMEOUT:g} s after Ctrl-C")
-    return proc.returncode, err
+    return proc.returncode, f"{err}\nstdout: {out}\nSIGINT caught when sent: {caught}"
 
 
 def _long_run(tmp: Path) -> Path:

@@ -38,6 +38,9 @@ def trimmed_experiment(name: str, directory: Path, duration: float, **changes: A
         if key in data:
             data[key] = str((source.parent / data[key]).resolve())
     data["duration"] = duration
+    # A step starved for the default 1 s on a loaded machine would put the drive in its safe
+    # state (the watchdog, tested in test_faults) and part lockstep from the in-process run.
+    data.setdefault("plant", {})["command_timeout"] = 30.0
     for key, value in changes.items():
         if value is None:
             data.pop(key, None)
