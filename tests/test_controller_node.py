@@ -104,7 +104,9 @@ def test_one_step_command_and_signals(start_process, rclpy_context, separate, wa
             executor.spin_once(timeout_sec=0.05)
             return wanted <= got.keys()
 
-        wait_until(arrived, 20.0, f"{sorted(wanted)}")
+        # The node answers once it has matched our subscriptions from its side too: discovery
+        # that this side already saw can take many seconds more there on a loaded machine.
+        wait_until(arrived, 60.0, f"{sorted(wanted)}")
     finally:
         release(executor, node)
         node.destroy_node()

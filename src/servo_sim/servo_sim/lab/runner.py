@@ -8,8 +8,6 @@ best-effort to the plotted topics (a slow page never slows the loop), and a slid
 
 from __future__ import annotations
 
-import contextlib
-import io
 import itertools
 import math
 import shutil
@@ -48,6 +46,17 @@ class LabRun:
     changes: list[dict[str, Any]] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
     stop: threading.Event = field(default_factory=threading.Event, repr=False)
+    #: the ``servo-sim param`` session of a ROS run's slider changes, opened by the first one:
+    #: one DDS participant discovered once, not one per change (each took seconds under load)
+    param_session: Any = field(default=None, repr=False)
+    param_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def close_param_session(self) -> None:
+        """Leave the run's parameter session (its participant), if one was opened."""
+        with self.param_lock:
+            session, self.param_session = self.param_session, None
+            if session is not None:
+                session.__exit__()
 
     @property
     def node(self) -> str | None:
@@ -139,7 +148,10 @@ class Runner:
         from servo_sim.orchestration.ros_run import RunError
 
         try:
-            target(run)
+            try:
+                target(run)
+            finally:
+                run.close_param_session()
             self._finish(run)
         except RunError as err:
             run.status, run.message = ("stopped" if err.exit_code == 130 else "failed"), str(err)
@@ -219,19 +231,26 @@ class Runner:
             return {"ok": reason is None, "message": reason or f"{name} = {value}"}
         from servo_sim.tools import param as param_tool
 
-        args = _param_args(run.node, name, param_tool.format_value(value), run.domain_id)
-        out, err = io.StringIO(), io.StringIO()
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            code = param_tool.run(args)
-        line = (out.getvalue() + err.getvalue()).strip()
+        with run.param_lock:
+            try:
+                session = run.param_session
+                if session is None:
+                    session = param_tool.Session(run.node, PARAM_TIMEOUT, run.domain_id)
+                    run.param_session = session.__enter__()
+                else:
+                    session.renew()
+                text = param_tool.format_value(value)
+                code, line = param_tool.set_value(session, name, param_tool.parse_value(text))
+            except param_tool.ParamToolError as err:
+                code, line = param_tool.USER_ERROR, f"servo-sim param: {err}"
         ok = code == 0
         if ok:
             run.changes.append({"name": name, "value": value, "t": _latest_t(run)})
         return {"ok": ok, "message": line}
 
 
-#: s a slider change waits for the node: each change is a new DDS participant, and on a loaded
-#: machine its discovery alone took over 5 s (`servo-sim param`'s default).
+#: s a slider change waits for the node: the run's first change opens a new DDS participant,
+#: and on a loaded machine its discovery alone took over 5 s (`servo-sim param`'s default).
 PARAM_TIMEOUT = 20.0
 
 
@@ -240,15 +259,3 @@ def _latest_t(run: LabRun) -> float | None:
         return run.rows[-1][0] if run.rows else None
 
 
-def _param_args(node: str | None, name: str, value: str, domain_id: int) -> Any:
-    import argparse
-
-    return argparse.Namespace(
-        param_action="set",
-        node=node,
-        name=name,
-        value=value,
-        timeout=PARAM_TIMEOUT,
-        domain_id=domain_id,
-        describe=False,
-    )

@@ -98,7 +98,11 @@ def create_app(out_dir: Path) -> Any:
         body = await request.json()
         run = runner.runs.get(int(body["run_id"])) if body.get("run_id") else None
         gains = _numbers(body.get("gains"))
-        answer = runner.set_gain(run, body["kind"], gains, body["name"], _number(body["value"]))
+        # In a worker thread: a change during a ROS run waits for the node (seconds under load),
+        # which must not hold up the live plots' requests.
+        answer = await run_in_threadpool(
+            runner.set_gain, run, body["kind"], gains, body["name"], _number(body["value"])
+        )
         return JSONResponse(answer)
 
     async def api_start(request: Request) -> Response:

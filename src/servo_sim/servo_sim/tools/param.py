@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
             raise ParamToolError(f"--domain-id must be in 0..{MAX_DOMAIN_ID}, got {args.domain_id}")
         value = parse_value(args.value) if args.param_action == "set" else None
-        with _Session(args.node, args.timeout, args.domain_id) as session:
+        with Session(args.node, args.timeout, args.domain_id) as session:
             if args.param_action == "list":
                 return _list(session, args.describe)
             if args.param_action == "get":
@@ -152,8 +152,12 @@ def _float(value: float) -> str:
     return repr(value)
 
 
-class _Session:
-    """A private rclpy context with one node and a parameter client of the remote node."""
+class Session:
+    """A private rclpy context with one node and a parameter client of the remote node.
+
+    Discovery and the calls share one ``timeout``; :meth:`renew` gives a session kept open
+    for many calls (the lab's, one per ROS run) a fresh one.
+    """
 
     def __init__(self, node_name: str, timeout: float, domain_id: int | None) -> None:
         self.node_name = node_name
@@ -161,7 +165,7 @@ class _Session:
         self.domain_id = domain_id
         self._names: list[str] | None = None
 
-    def __enter__(self) -> _Session:
+    def __enter__(self) -> Session:
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
@@ -202,6 +206,10 @@ class _Session:
             release(self.executor, node)
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)
+
+    def renew(self) -> None:
+        """Start the timeout afresh (for the next call of a long-lived session)."""
+        self._deadline = time.monotonic() + self.timeout
 
     def _no_answer(self) -> ParamToolError:
         domain = self.context.get_domain_id()
@@ -273,7 +281,7 @@ class _Session:
         return self.call(lambda: self.client.set_parameters([param])).results[0]
 
 
-def _list(session: _Session, describe: bool) -> int:
+def _list(session: Session, describe: bool) -> int:
     names = session.names()
     if not describe:
         for name in names:
@@ -314,7 +322,15 @@ def describe_line(d: Any) -> str:
     return " ".join(parts)
 
 
-def _set(session: _Session, name: str, value: Any) -> int:
+def _set(session: Session, name: str, value: Any) -> int:
+    code, line = set_value(session, name, value)
+    print(line, file=sys.stdout if code == 0 else sys.stderr)
+    return code
+
+
+def set_value(session: Session, name: str, value: Any) -> tuple[int, str]:
+    """Set ``name`` to ``value`` (a parsed VALUE) as ``servo-sim param set`` does: the exit
+    code (0 set, 1 rejected) and its line; a :class:`ParamToolError` for a user error."""
     from rcl_interfaces.msg import ParameterType
 
     current = session.get_msg(name)
@@ -332,7 +348,5 @@ def _set(session: _Session, name: str, value: Any) -> int:
     result = session.set(name, value, type_code)
     shown = format_value(value)
     if result.successful:
-        print(f"set {session.node_name} {name} = {shown}")
-        return 0
-    print(f"{session.node_name} rejected {name} = {shown}: {result.reason}", file=sys.stderr)
-    return REJECTED
+        return 0, f"set {session.node_name} {name} = {shown}"
+    return REJECTED, f"{session.node_name} rejected {name} = {shown}: {result.reason}"
