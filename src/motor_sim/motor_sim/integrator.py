@@ -53,6 +53,24 @@ def zoh_matrices(
     return E[:n, :n], E[:n, n:]
 
 
+class _Modes(dict):
+    """Per Coulomb element its mode (+1/-1 slipping that way, 0 stuck), with the modes of all
+    elements as one tuple kept until a mode changes: a quiet period then reads it, not the
+    dict, once per step."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.key: tuple[int, ...] | None = None
+
+    def __setitem__(self, index: int, mode: int) -> None:
+        super().__setitem__(index, mode)
+        self.key = None
+
+    def clear(self) -> None:
+        super().clear()
+        self.key = None
+
+
 @dataclass
 class _Coulomb:
     index: int
@@ -121,7 +139,7 @@ class ExactStepper:
                 eqs.A, eqs.B, self.period, cache=True
             )
         # Per Coulomb element: +1 or -1 while slipping in that direction, 0 while stuck.
-        self.mode: dict[int, int] = {}
+        self.mode = _Modes()
         self.events = 0
         self._skip_quiet = skip_quiet and bool(self._coulomb) and not self._other
         self._quiet: dict[frozenset[int], tuple] = {}
@@ -301,12 +319,13 @@ class ExactStepper:
         """State after one period from ``x`` with the input vector ``u`` held over the period."""
         if self._linear:
             return self._phi_period @ x + self._gamma_period @ u
-        if len(self.mode) < len(self._coulomb):
+        key = self.mode.key
+        if key is None and len(self.mode) < len(self._coulomb):
             for c in self._coulomb:
                 if c.index not in self.mode:
                     flow = self._flow(c, x, u)
                     self.mode[c.index] = int(np.sign(flow)) if flow != 0.0 else 0
-        if 0 in self.mode.values():
+        if 0 in (key if key is not None else self.mode.values()):
             for c in self._coulomb:
                 if self.mode[c.index] == 0 and self._flow(c, x, u) == 0.0:
                     self.mode[c.index] = self._settle(c, x, u)
@@ -337,13 +356,15 @@ class ExactStepper:
         <= upper`` at every substep end, and the step ``Phi x + Gamma_u u + g``: the held
         efforts of the mode are folded into the constants.
         """
-        key = tuple(map(self.mode.__getitem__, self._coulomb_indices))
+        key = self.mode.key
+        if key is None:
+            key = self.mode.key = tuple(map(self.mode.__getitem__, self._coulomb_indices))
         maps = self._period_maps.get(key)
         if maps is None:
             maps = self._period_maps[key] = self._build_period_maps(key)
         stacked, offset, n_checks, hold = maps
         out = stacked @ np.concatenate((x, u)) + offset
-        if min(out[:n_checks].tolist()) < 0.0:
+        if min(out.tolist()[:n_checks]) < 0.0:
             return None
         x = out[n_checks:]
         for gain, flow_x, flow_u in hold:
