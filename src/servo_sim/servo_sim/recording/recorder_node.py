@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import signal
 import struct
 import sys
 import time
@@ -39,7 +40,6 @@ from typing import Any
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -52,7 +52,7 @@ from rosbags.typesys.store import Typestore
 from motor_sim import nodes, run_events
 from motor_sim.ros import qos, teardown
 from motor_sim.ros.executors import spinning
-from motor_sim.ros.rclpy_compat import RCLError, queued
+from motor_sim.ros.rclpy_compat import queued
 from motor_sim.ros.reports import (
     REPORT_QOS,
     REPORT_TOPIC,
@@ -364,6 +364,18 @@ class Recorder(Node):
         }
 
 
+class _StopRequest:
+    """SIGINT and SIGTERM set :attr:`requested`, which the recorder's loop polls."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.requested = True
+
+
 def incomplete_line(summary: dict[str, Any], timeout: float) -> str:
     """What a bag closed on the finish timeout lacks, in one line (the run's failure reason)."""
     parts = [f"{topic}: {n} missing" for topic, n in summary["missing"].items()]
@@ -382,11 +394,12 @@ def _describe(text: str) -> ParameterDescriptor:
 def main(args: list[str] | None = None) -> int:
     """Run the recorder; ends the process with its exit code (see the module docstring) once the
     bag is closed (a bad parameter returns 2)."""
-    # ALL: rclpy's handlers turn SIGINT and SIGTERM into a context shutdown, which ends the spin
-    # with ExternalShutdownException; the finally block then closes the bag.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
-    # A native crash shows its stacks (a SIGSEGV at SIGINT, once, on a loaded machine); not
-    # teardown.final_process(), whose signal defaults would cut the bag's closing short.
+    # SIGINT and SIGTERM only ask the loop to stop (it looks every 0.1 s): the bag is closed
+    # and the node destroyed while the context still lives. rclpy's own handlers shut the
+    # context down at once, under the live node; a Fast DDS thread then crashed (SIGSEGV) while
+    # the bag was being closed, once in about ten loaded suite runs.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _StopRequest()
     teardown.show_crash_stacks()
     recorder: Recorder | None = None
     reason = "signal"
@@ -399,23 +412,16 @@ def main(args: list[str] | None = None) -> int:
             return EXIT_BAD_PARAMETERS
         # The EventsExecutor stops delivering raw keep-all samples here once about 5000 are
         # queued (seen at lockstep rates), so the recorder keeps the SingleThreadedExecutor.
-        try:
-            with spinning(recorder, "single") as executor:
-                # spin_once in a loop rather than spin_until_future_complete, whose per-call
-                # bookkeeping grew the recorder's memory with every message (the 1e6 soak).
-                while rclpy.ok(context=recorder.context) and not recorder.done.done():
-                    executor.spin_once(timeout_sec=0.1)
-                    if recorder.drain():
-                        time.sleep(BATCH_PAUSE)
-                recorder.drain()  # what arrived during the last pause goes into the bag too
-            if recorder.done.done():
-                reason = recorder.done.result()
-        except (KeyboardInterrupt, ExternalShutdownException):
-            reason = "signal"
-        except RCLError:
-            if rclpy.ok(context=recorder.context):
-                raise  # a real failure, not a signal that shut the context down mid-call
-            reason = "signal"  # SIGTERM/SIGINT landed between rclpy.ok() and spin_once
+        with spinning(recorder, "single") as executor:
+            # spin_once in a loop rather than spin_until_future_complete, whose per-call
+            # bookkeeping grew the recorder's memory with every message (the 1e6 soak).
+            while not (stop.requested or recorder.done.done()):
+                executor.spin_once(timeout_sec=0.1)
+                if recorder.drain():
+                    time.sleep(BATCH_PAUSE)
+            recorder.drain()  # what arrived during the last pause goes into the bag too
+        if recorder.done.done():
+            reason = recorder.done.result()
     finally:
         if recorder is not None:
             summary = recorder.close(reason)
