@@ -22,6 +22,13 @@ from motor_sim.reports import REPORT_TOPIC, REPORT_TYPE, ReportError, parse_repo
 from motor_sim.topics import CLOCK, JOINT_STATES, OUTPUT_JOINT
 from servo_sim.errors import ServoSimError
 from servo_sim.recording import bulk_decode
+from servo_sim.recording.bulk_decode import (  # the message types, named once
+    CLOCK_TYPE,
+    JOINT_STATE,
+    JOINT_TRAJECTORY,
+    VECTOR3_STAMPED,
+    WRENCH_STAMPED,
+)
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -44,11 +51,6 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-VECTOR3_STAMPED = "geometry_msgs/msg/Vector3Stamped"
-JOINT_STATE = "sensor_msgs/msg/JointState"
-WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-JOINT_TRAJECTORY = "trajectory_msgs/msg/JointTrajectory"
 
 # Message type -> names of the per-message values a Series of that type holds (besides stamp).
 SERIES_FIELDS: Mapping[str, tuple[str, ...]] = {

@@ -418,21 +418,16 @@ class FoxgloveBridge:
 
     def set_parameter(self, node: str, name: str, value: Any) -> str | None:
         """Set one parameter as ``servo-sim param set`` does; None, or the refusal line."""
-        from rcl_interfaces.msg import ParameterType
-        from rclpy.parameter import Parameter
-
-        from servo_sim.tools.param import format_value
+        from servo_sim.tools.param import ParamToolError, coerced_parameter, format_value
 
         client = self._client(node)
         current = self._call(lambda: client.get_parameters([name]))
         if current is None or not current.values or current.values[0].type == 0:
             return f"{node} has no parameter {name!r}"
-        if current.values[0].type == ParameterType.PARAMETER_DOUBLE and isinstance(value, int):
-            value = float(value)
         try:
-            param = Parameter(name, value=value)
-        except (TypeError, ValueError) as err:
-            return f"value {value!r} cannot be a parameter value ({err})"
+            param, value = coerced_parameter(name, value, current.values[0].type)
+        except ParamToolError as err:
+            return str(err)
         result = self._call(lambda: client.set_parameters([param]))
         if result is None:
             return f"{node} did not answer within {PARAMETER_TIMEOUT:g} s"

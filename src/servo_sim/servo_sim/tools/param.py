@@ -270,14 +270,8 @@ class Session:
     def describe(self, names: list[str]) -> list[Any]:
         return list(self.call(lambda: self.client.describe_parameters(names)).descriptors)
 
-    def set(self, name: str, value: Any, type_code: int | None = None) -> Any:
-        from rclpy.parameter import Parameter
-
-        try:
-            kind = None if type_code is None else Parameter.Type(type_code)
-            param = Parameter(name, kind, value)
-        except (TypeError, ValueError) as err:
-            raise ParamToolError(f"value {value!r} cannot be a parameter value ({err})") from err
+    def set(self, param: Any) -> Any:
+        """Send one Parameter (:func:`coerced_parameter`); the node's SetParametersResult."""
         return self.call(lambda: self.client.set_parameters([param])).results[0]
 
 
@@ -331,22 +325,34 @@ def _set(session: Session, name: str, value: Any) -> int:
 def set_value(session: Session, name: str, value: Any) -> tuple[int, str]:
     """Set ``name`` to ``value`` (a parsed VALUE) as ``servo-sim param set`` does: the exit
     code (0 set, 1 rejected) and its line; a :class:`ParamToolError` for a user error."""
-    from rcl_interfaces.msg import ParameterType
-
-    current = session.get_msg(name)
-    if current.type == ParameterType.PARAMETER_DOUBLE and _kind(value) == "int":
-        value = float(value)
-    elif (
-        current.type == ParameterType.PARAMETER_DOUBLE_ARRAY
-        and isinstance(value, list)
-        and all(_kind(v) in ("int", "float") for v in value)
-    ):
-        value = [float(v) for v in value]
-    type_code = None
-    if isinstance(value, list) and not value and current.type >= ParameterType.PARAMETER_BYTE_ARRAY:
-        type_code = current.type  # an empty YAML list has no item type: keep the parameter's
-    result = session.set(name, value, type_code)
+    param, value = coerced_parameter(name, value, session.get_msg(name).type)
+    result = session.set(param)
     shown = format_value(value)
     if result.successful:
         return 0, f"set {session.node_name} {name} = {shown}"
     return REJECTED, f"{session.node_name} rejected {name} = {shown}: {result.reason}"
+
+
+def coerced_parameter(name: str, value: Any, current_type: int) -> tuple[Any, Any]:
+    """The rclpy Parameter ``servo-sim param set`` sends for ``value`` to a parameter whose
+    current type is ``current_type``, and the value it holds: an int (int list) for a double
+    (double array) becomes a float (float list), an empty list keeps the parameter's array
+    type. :class:`ParamToolError` when ``value`` cannot be a parameter value."""
+    from rcl_interfaces.msg import ParameterType
+    from rclpy.parameter import Parameter
+
+    if current_type == ParameterType.PARAMETER_DOUBLE and _kind(value) == "int":
+        value = float(value)
+    elif (
+        current_type == ParameterType.PARAMETER_DOUBLE_ARRAY
+        and isinstance(value, list)
+        and all(_kind(v) in ("int", "float") for v in value)
+    ):
+        value = [float(v) for v in value]
+    kind = None
+    if isinstance(value, list) and not value and current_type >= ParameterType.PARAMETER_BYTE_ARRAY:
+        kind = Parameter.Type(current_type)  # an empty list has no item type: keep the parameter's
+    try:
+        return Parameter(name, kind, value), value
+    except (TypeError, ValueError) as err:
+        raise ParamToolError(f"value {value!r} cannot be a parameter value ({err})") from err
