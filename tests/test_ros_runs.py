@@ -144,7 +144,11 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     assert info["recording_complete"] is True
     assert info["command_timeouts"] == 0
     assert info["published_counts"] == reports["motor_sim"]
-    assert set(info["exit_codes"].values()) == {0}
+    assert set(info["exit_codes"].values()) == {0}, (
+        info["exit_codes"],
+        info["stopped_after_finish"],
+        info["exit_after_finish_s"],
+    )
     assert info["ros_domain_id"] in DOMAIN_RANGE  # the run's own, apart from the tests' 215..231
 
     steps = info["steps"]

@@ -14,8 +14,8 @@ set by ``run_node``):
 - once torn down (node destroyed, context shut down and destroyed: its DDS participant is gone),
   ends with ``os._exit`` (:func:`end`), skipping the interpreter's finalization.
 
-The recorder, which closes its bag after leaving its executor, only uses :func:`end` (once the
-bag is closed); the CLI, the lab and the tools are unaffected.
+The recorder, which closes its bag after leaving its executor, enters this phase (final_process,
+begin, end) once the bag is closed; the CLI, the lab and the tools are unaffected.
 """
 
 from __future__ import annotations

@@ -394,10 +394,10 @@ def _describe(text: str) -> ParameterDescriptor:
 def main(args: list[str] | None = None) -> int:
     """Run the recorder; ends the process with its exit code (see the module docstring) once the
     bag is closed (a bad parameter returns 2)."""
-    # SIGINT and SIGTERM only ask the loop to stop (it looks every 0.1 s): the bag is closed
-    # and the node destroyed while the context still lives. rclpy's own handlers shut the
-    # context down at once, under the live node; a Fast DDS thread then crashed (SIGSEGV) while
-    # the bag was being closed, once in about ten loaded suite runs.
+    # Until the bag is closed, SIGINT and SIGTERM only ask the loop to stop (it looks every
+    # 0.1 s), so the bag is closed while the context still lives. rclpy's own handlers shut
+    # the context down at once, under the live node; a Fast DDS thread then crashed (SIGSEGV)
+    # while the bag was being closed, once in about ten loaded suite runs.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = _StopRequest()
     teardown.show_crash_stacks()
@@ -425,8 +425,12 @@ def main(args: list[str] | None = None) -> int:
     finally:
         if recorder is not None:
             summary = recorder.close(reason)
-            # The bag is closed: say so before the node is torn down.
+            # The bag is closed: say so before the node is torn down, and from now on end at a
+            # signal and show a slow teardown's stacks, as every node does (motor_sim.ros.
+            # teardown); the stop flag alone would leave SIGKILL as the only way out of a hang.
             print(json.dumps(summary), flush=True)
+            teardown.final_process()
+            teardown.begin()
             if reason == "timeout":
                 recorder.get_logger().error(incomplete_line(summary, recorder.finish_timeout))
             recorder.destroy_node()
