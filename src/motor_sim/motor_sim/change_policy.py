@@ -22,7 +22,13 @@ from motor_sim.profiles import parse_profile_text
 
 APPLIED = "applied"
 #: Parameters every stepping node (controllers, reference, voltage source) has, fixed for a run.
-STEPPING_NODE_FIXED = ("plant_node", "wait_for_subscribers", "skip_stale_steps", "events")
+STEPPING_NODE_FIXED = (
+    "plant_node",
+    "wait_for_subscribers",
+    "wait_for_observers",
+    "skip_stale_steps",
+    "events",
+)
 
 
 def rejected(reason: str) -> str:

@@ -130,7 +130,8 @@ SETTINGS: tuple[Setting, ...] = (
         "wait_for_subscribers",
         0,
         "Before step 0, wait until /joint_states has this many "
-        "matched subscribers (and every other topic one, the recorder).",
+        "matched subscribers (and every other topic one, the recorder, plus "
+        "wait_for_observers).",
         0,
         1000,
     ),
@@ -147,6 +148,14 @@ SETTINGS: tuple[Setting, ...] = (
         0,
         "Before step 0, wait until /motor/tach_voltage has this many matched subscribers "
         "(the recorder and the controllers fed back on it); 0 takes 1.",
+        0,
+        1000,
+    ),
+    Setting(
+        "wait_for_observers",
+        0,
+        "Subscribers besides the recorder that every output also waits for (a live view or a "
+        "Foxglove bridge), so an observer matched early cannot stand in for the recorder.",
         0,
         1000,
     ),

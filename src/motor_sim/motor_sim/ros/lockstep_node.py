@@ -58,6 +58,17 @@ class LockstepNode(Node):
             ),
         )
         self.declare_parameter(
+            "wait_for_observers",
+            0,
+            ParameterDescriptor(
+                description="Subscribers besides the recorder that every output also waits for "
+                "(a live view or a Foxglove bridge), so an observer matched early cannot stand "
+                "in for the recorder.",
+                read_only=True,
+                integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)],
+            ),
+        )
+        self.declare_parameter(
             "skip_stale_steps",
             False,
             ParameterDescriptor(
@@ -78,6 +89,7 @@ class LockstepNode(Node):
         self._schedule = Schedule(from_parameter(self.get_parameter("events").value))
         self._plant_node = self.get_parameter("plant_node").value
         self._wanted = self.get_parameter("wait_for_subscribers").value
+        self._observers = self.get_parameter("wait_for_observers").value
         self._skip_stale = self.get_parameter("skip_stale_steps").value
         #: s to sleep after taking every queued input (0: answer each input as it arrives). A
         #: node off the critical path (the reference generator, answering ahead) sets it, so a
@@ -144,12 +156,13 @@ class LockstepNode(Node):
         """A reliable publisher on ``topic``, counted for the report.
 
         Answers wait until the ``primary`` output has ``wait_for_subscribers`` matched
-        subscribers and every other output one (the recorder).
+        subscribers and every other output the recorder and ``wait_for_observers`` more.
         """
         pub = self.create_publisher(msg_type, topic, qos.LOCKSTEP)
         self.counts[topic] = 0
         self._publishers_by_topic[topic] = pub
-        self._gated.append((pub, self._wanted if primary else min(self._wanted, 1)))
+        recorded = 1 + self._observers if self._wanted else 0
+        self._gated.append((pub, self._wanted if primary else recorded))
         return pub
 
     def publish(self, topic: str, msg: Any) -> None:

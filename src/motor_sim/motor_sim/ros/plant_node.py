@@ -217,11 +217,14 @@ class MotorSimNode(Node):
     def _peer_gate(self) -> PeerGate:
         """What must be matched before step 0: with ``wait_for_subscribers`` set, the wanted
         /joint_states, /clock and tach subscribers, one subscriber (the recorder) on every
-        other output, and in lockstep the command publisher."""
+        other output, each plus ``wait_for_observers``, and in lockstep the command publisher."""
         gate = PeerGate()
         wanted = self.settings.wait_for_subscribers
         if wanted == 0:
             return gate
+        # The recorder and every observer: an observer subscribed before the recorder (a
+        # bridge made ahead of the nodes) must not open the gate while the recorder is unmatched.
+        recorded = 1 + self.settings.wait_for_observers
         gate.need(
             f"{topics.JOINT_STATES} subscribers ({wanted})",
             self._pub_joint.get_subscription_count,
@@ -245,18 +248,22 @@ class MotorSimNode(Node):
             (topics.CURRENT, self._pub_current),
         ):
             if pub is not None:
-                gate.need(f"{topic} subscriber", pub.get_subscription_count, 1)
+                gate.need(f"{topic} subscribers ({recorded})", pub.get_subscription_count, recorded)
         if self.settings.timing_mode == "lockstep":
             gate.need(
                 f"{topics.VOLTAGE_COMMAND} publisher", self._sub_command.get_publisher_count, 1
             )
-        gate.need(f"{topics.DIAGNOSTICS} subscriber", self._pub_diag.get_subscription_count, 1)
+        gate.need(
+            f"{topics.DIAGNOSTICS} subscribers ({recorded})",
+            self._pub_diag.get_subscription_count,
+            recorded,
+        )
         for topic, pub in (
             (topics.EVENTS, self._pub_events),
             (topics.APPLIED_LOAD_TORQUE, self._pub_load),
         ):
             if pub is not None:
-                gate.need(f"{topic} subscriber", pub.get_subscription_count, 1)
+                gate.need(f"{topic} subscribers ({recorded})", pub.get_subscription_count, recorded)
         return gate
 
     def wait_for_peers(self, executor) -> None:

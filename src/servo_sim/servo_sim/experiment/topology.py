@@ -106,6 +106,8 @@ def node_parameters(
         }
     realtime = exp.plant_settings.timing_mode == "realtime"
     for node, params in params_of.items():
+        if observers:  # every output waits for them beside the recorder, not instead of it
+            params["wait_for_observers"] = observers
         if realtime and node != nodes.PLANT:
             params["skip_stale_steps"] = True
         if exp.events_for(node) and node != nodes.PLANT:

@@ -93,16 +93,20 @@ class Monitor:
                 keep("signals", lambda m: dict(zip(m.name, m.position, strict=False))),
                 qos,
             )
-        # The nodes wait for one more subscriber of everything (run_experiment's observer):
-        # the topics not plotted are subscribed too, their messages dropped.
-        from rosgraph_msgs.msg import Clock
+        # The nodes wait for one more subscriber of every output (run_experiment's observer):
+        # the topics not plotted are subscribed too, their messages dropped unread.
+        from motor_sim.ros.reports import REPORT_TOPIC
+        from servo_sim.experiment.topology import recorded_topics
+        from servo_sim.results import rundir as run_files
+        from servo_sim.tools.replay import message_class
 
-        for msg_type, topic in (
-            (Clock, topics.CLOCK),
-            (Vector3Stamped, topics.TACH_VOLTAGE),
-            (Vector3Stamped, topics.VOLTAGE_COMMAND),
-        ):
-            self.node.create_subscription(msg_type, topic, lambda _: None, qos)
+        plotted = {s.topic_name for s in self.node.subscriptions}
+        exp = self.run.exp
+        for topic, msgtype in recorded_topics(exp, run_files.plant_outputs(exp)).items():
+            if topic not in plotted and topic != REPORT_TOPIC:
+                self.node.create_subscription(
+                    message_class(msgtype, topic), topic, lambda _: None, qos, raw=True
+                )
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, name="lab-monitor", daemon=True)

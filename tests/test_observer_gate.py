@@ -1,0 +1,133 @@
+"""An observer (the Foxglove bridge, the lab's monitor) subscribed before the recorder must not
+open a node's start-up gate: every output waits for the recorder *and* the observers, so no
+sample goes out while the recorder is unmatched (the bridge test's recorder once missed the
+first ``/motor/current`` sample, another time the first ``/pid_controller/signals`` one).
+
+Real nodes and subscriptions in one private rclpy context; the gates are read, never stepped.
+"""
+
+from __future__ import annotations
+
+import importlib
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from motor_sim import topics
+from motor_sim.ros.qos import LOCKSTEP
+from servo_sim.paths import config_dir
+
+DC_MOTOR = str(config_dir() / "models" / "dc_motor.yaml")
+ROS_OWN = ("/rosout", "/parameter_events")
+
+
+def _message_class(msgtype: str) -> type:
+    package, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)
+
+
+def _subscribe(node: Node, of: Node, only: tuple[str, ...] = ()) -> None:
+    """Subscribe ``node`` to the topics ``of`` publishes (``only`` those, if given)."""
+    for pub in of.publishers:
+        if pub.topic_name in ROS_OWN or (only and pub.topic_name not in only):
+            continue
+        node.create_subscription(pub.msg_type, pub.topic_name, lambda _: None, LOCKSTEP, raw=True)
+
+
+def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what: str) -> None:
+    deadline = time.monotonic() + 30.0
+    while not done():
+        assert time.monotonic() < deadline, f"not within 30 s: {what}"
+        executor.spin_once(timeout_sec=0.01)
+
+
+def _all_matched(node: Node) -> Callable[[], bool]:
+    """Whether every output of ``node`` (but rclpy's own) has a matched subscriber."""
+    outputs = [p for p in node.publishers if p.topic_name not in ROS_OWN]
+    return lambda: all(p.get_subscription_count() >= 1 for p in outputs)
+
+
+@contextmanager
+def _spinning(context: Any, *nodes: Node) -> Iterator[SingleThreadedExecutor]:
+    executor = SingleThreadedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        yield executor
+    finally:
+        for node in nodes:
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown()
+
+
+def test_the_plant_waits_for_the_recorder_beside_an_observer(rclpy_context) -> None:
+    """Observer and controller matched: the gate still names the recorder-only outputs
+    (/motor/current, /diagnostics) as missing; once a recorder subscribes it opens."""
+    from motor_sim.ros.plant_node import MotorSimNode
+
+    plant = MotorSimNode(
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("model_file", value=DC_MOTOR),
+            Parameter("wait_for_subscribers", value=3),  # recorder, controller, observer
+            Parameter("wait_for_clock_subscribers", value=2),  # recorder, observer
+            Parameter("wait_for_tach_subscribers", value=2),
+            Parameter("wait_for_observers", value=1),
+        ],
+    )
+    watcher, controller, recorder = (
+        Node(name, context=rclpy_context) for name in ("observer", "controller", "recorder")
+    )
+    with _spinning(rclpy_context, plant, watcher, controller, recorder) as executor:
+        _subscribe(watcher, plant)
+        _subscribe(controller, plant, only=(topics.JOINT_STATES,))
+        controller.create_publisher(
+            _message_class(topics.MESSAGE_TYPES[topics.VOLTAGE_COMMAND]),
+            topics.VOLTAGE_COMMAND,
+            LOCKSTEP,
+        )
+        joint = next(p for p in plant.publishers if p.topic_name == topics.JOINT_STATES)
+        _spin_until(executor, _all_matched(plant), "the observer matched every plant output")
+        _spin_until(executor, lambda: joint.get_subscription_count() >= 2, "the controller")
+        _spin_until(executor, lambda: plant._sub_command.get_publisher_count() >= 1, "command")
+        missing = plant.peers.missing()
+        assert f"{topics.CURRENT} subscribers (2)" in missing, missing
+        assert f"{topics.DIAGNOSTICS} subscribers (2)" in missing, missing
+        _subscribe(recorder, plant)
+        _spin_until(executor, lambda: not plant.peers.missing(), "the gate opened")
+
+
+def test_a_controller_waits_for_the_recorder_of_its_signals_beside_an_observer(
+    rclpy_context,
+) -> None:
+    """The command has its plant and observer, the signals only the observer: no answer may go
+    out until a recorder subscribes to the signals too."""
+    from controllers.ros.controller_node import ControllerNode
+
+    pid = ControllerNode(
+        "pid",
+        context=rclpy_context,
+        parameter_overrides=[
+            Parameter("wait_for_subscribers", value=2),  # plant and observer (no recorder here)
+            Parameter("wait_for_observers", value=1),
+        ],
+    )
+    signals = topics.controller_signals(pid.get_name())
+    watcher, plant, recorder = (
+        Node(name, context=rclpy_context) for name in ("observer", "plant", "recorder")
+    )
+    with _spinning(rclpy_context, pid, watcher, plant, recorder) as executor:
+        _subscribe(watcher, pid)
+        _subscribe(plant, pid, only=(topics.VOLTAGE_COMMAND,))
+        command = next(p for p in pid.publishers if p.topic_name == topics.VOLTAGE_COMMAND)
+        _spin_until(executor, _all_matched(pid), "the observer matched every output")
+        _spin_until(executor, lambda: command.get_subscription_count() >= 2, "the plant")
+        assert not pid.ready(), f"ready with only the observer on {signals}"
+        _subscribe(recorder, pid, only=(signals,))
+        _spin_until(executor, pid.ready, "the controller became ready")
