@@ -170,6 +170,11 @@ class ControlLaw(ABC, Generic[G]):
         """Internal signals at the last update (a copy; NaN before the first update)."""
         return dict(self._signals)
 
+    def signal_values(self) -> tuple[float, ...]:
+        """The signals at the last update in :attr:`SIGNALS` order, without copying a dict
+        (what a loop recording every step stores)."""
+        return tuple(map(self._signals.__getitem__, self.SIGNALS))
+
     @property
     def last_command(self) -> float:
         """The last finite command returned (NaN before the first update)."""
@@ -196,7 +201,7 @@ class ControlLaw(ABC, Generic[G]):
                 raise ValueError(f"t = {t!r} is before the previous update at {self._t_prev!r}")
             if dt == 0.0:
                 return self._u_last
-        if not all(math.isfinite(v) for v in self._inputs(measurement, reference)):
+        if not all(map(math.isfinite, self._inputs(measurement, reference))):
             self._signals = dict.fromkeys(self.SIGNALS, NAN)
             return NAN
         snapshot = self._snapshot()

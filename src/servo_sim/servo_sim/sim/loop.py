@@ -75,63 +75,71 @@ def simulate(
     schedules = {node: Schedule(exp.events_for(node)) for node in (nodes.PLANT, *exp.driver_nodes)}
     tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
     active = plant_changes.command_source or nodes.VOLTAGE_SOURCE
+    # Each group of columns is one Fortran-order block: a step stores one row, and every
+    # column stays a contiguous array (a view) that a live view sees filled as it goes.
+    plant_block = np.empty((n, len(PLANT_FIELDS)), order="F")
     trace = Trace(
         stamp_ns=np.arange(n, dtype=np.int64) * plant.period_ns,
-        plant={f: np.empty(n) for f in PLANT_FIELDS},
+        plant={f: plant_block[:, i] for i, f in enumerate(PLANT_FIELDS)},
         source=[""] * n,
         load_torque=np.empty(steps) if load_profile is not None else None,
     )
     if reference is not None:
-        trace.reference = {q: np.empty(n) for q in ("theta", "omega", "accel")}
+        ref_block = np.empty((n, 3), order="F")
+        trace.reference = {q: ref_block[:, i] for i, q in enumerate(("theta", "omega", "accel"))}
+    answering = []
     for node, law in laws:
-        trace.commands[node] = np.empty(n)
-        trace.signals[node] = {s: np.empty(n) for s in law.SIGNALS}
+        command = trace.commands[node] = np.empty(n)
+        block = np.empty((n, len(law.SIGNALS)), order="F")
+        trace.signals[node] = {name: block[:, i] for i, name in enumerate(law.SIGNALS)}
+        answering.append((law, command, block, tach_fed[node]))
     if reference is None:
-        trace.commands[nodes.VOLTAGE_SOURCE] = np.empty(n)
+        voltage_column = trace.commands[nodes.VOLTAGE_SOURCE] = np.empty(n)
     source = ""
-    drivers = exp.driver_nodes
-    plant_columns = [trace.plant[f] for f in PLANT_FIELDS]
+    drivers = [(node, schedules[node]) for node in exp.driver_nodes]
+    plant_schedule = schedules[nodes.PLANT]
     plant_values = operator.attrgetter(*PLANT_FIELDS)
+    period_ns = plant.period_ns
+    active_column = trace.commands.get(active)
     for k in range(n):
         s = plant.sample()
         t = s.t
-        ns = int(trace.stamp_ns[k])
-        for column, value in zip(plant_columns, plant_values(s), strict=True):
-            column[k] = value
+        ns = k * period_ns
+        plant_block[k] = plant_values(s)
         trace.source[k] = source
         # The drivers apply their events before answering step k, the plant before stepping.
-        for node in drivers:
-            for event in schedules[node].due(ns):
+        for node, schedule in drivers:
+            for event in schedule.due(ns):
                 trace.events.append((ns, node, event, apply_event(changes[node], event)))
         if reference is None:
-            trace.commands[nodes.VOLTAGE_SOURCE][k] = voltage.profile(t).value
+            voltage_column[k] = voltage.profile(t).value
         else:
             ref = references.generator(t)
-            trace.reference["theta"][k] = ref.theta
-            trace.reference["omega"][k] = ref.omega
-            trace.reference["accel"][k] = ref.accel
-            for node, law in laws:
-                tach = s.tach_voltage if tach_fed[node] else math.nan
-                trace.commands[node][k] = law.update(t, Measurement(s.theta, s.omega, tach), ref)
-                values = law.signals
-                for name, column in trace.signals[node].items():
-                    column[k] = values[name]
+            ref_block[k] = ref.theta, ref.omega, ref.accel
+            for law, command, block, fed in answering:
+                tach = s.tach_voltage if fed else math.nan
+                command[k] = law.update(t, Measurement(s.theta, s.omega, tach), ref)
+                block[k] = law.signal_values()
         if on_step is not None:
             on_step(k, t)
         if observe is not None:
             observe(k, trace)
         if k == steps:
             break
-        for event in schedules[nodes.PLANT].due(ns):
-            trace.events.append((ns, nodes.PLANT, event, apply_event(plant_changes, event)))
-        plant = plant_changes.rebuild(plant)
-        active = plant_changes.command_source or active
+        due = plant_schedule.due(ns)
+        if due:
+            for event in due:
+                trace.events.append((ns, nodes.PLANT, event, apply_event(plant_changes, event)))
+            # Only an applied event changes the plant's settings (rebuild, command source).
+            plant = plant_changes.rebuild(plant)
+            active = plant_changes.command_source or active
+            active_column = trace.commands[active]
         load = 0.0
         if load_profile is not None:
             load = load_profile(t).value
             trace.load_torque[k] = load
         source = active
-        plant.step(trace.commands[active][k], load)
+        plant.step(active_column[k], load)
     trace.rejected_commands = plant.rejected_commands
     trace.clamped_commands = plant.clamped_commands
     return trace
