@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,9 +34,10 @@ def period_to_ns(period: float) -> int:
     return ns
 
 
-@dataclass(frozen=True)
-class PlantSample:
-    """Outputs at one step (SI): stamp in ns, angle rad, speed rad/s, current A, voltages V."""
+class PlantSample(NamedTuple):
+    """Outputs at one step (SI): stamp in ns, angle rad, speed rad/s, current A, voltages V.
+
+    Immutable; a named tuple because every step makes one (a frozen dataclass took 2 us)."""
 
     step: int
     stamp_ns: int
@@ -128,6 +129,8 @@ class Plant:
         )
         gain = eqs.output_nonlinear_gain
         self._linear_outputs = not eqs.nonlinear or gain is None or not np.any(gain)
+        # Most models have no feedthrough: their outputs are C x alone, one product a step.
+        self._feedthrough = bool(np.any(eqs.D))
         self.step_index = 0
         self.rejected_commands = 0
         self.clamped_commands = 0
@@ -201,21 +204,24 @@ class Plant:
 
     def sample(self) -> PlantSample:
         """Outputs at the current step, with the inputs applied over the previous period."""
-        if self._linear_outputs:
+        if not self._linear_outputs:
+            values = self.eqs.outputs(self.x, self._u).tolist()
+        elif self._feedthrough:
             values = (self.eqs.C @ self.x + self.eqs.D @ self._u).tolist()
         else:
-            values = self.eqs.outputs(self.x, self._u).tolist()
+            values = (self.eqs.C @ self.x).tolist()
         values.append(math.nan)  # index -1: the quantities this model does not have
         theta, omega, current, tach, torque = self._sample_rows
+        k = self.step_index
         return PlantSample(
-            step=self.step_index,
-            stamp_ns=self.stamp_ns,
-            theta=values[theta],
-            omega=values[omega],
-            current=values[current],
-            tach_voltage=values[tach],
-            torque=values[torque],
-            voltage=float(self._u[self._i_voltage]),
+            k,
+            k * self.period_ns,
+            values[theta],
+            values[omega],
+            values[current],
+            values[tach],
+            values[torque],
+            float(self._u[self._i_voltage]),
         )
 
     def step(self, voltage_command: float, load_torque: float = 0.0) -> float:
