@@ -52,6 +52,16 @@ def _error(tmp_path: Path, text: str) -> ModelFileError:
     return err
 
 
+@pytest.mark.parametrize("stem", sorted(p.stem for p in MODELS.glob("*.yaml")))
+def test_every_model_keeps_the_name_its_file_gives(stem: str) -> None:
+    """The ``name:`` of the file, also for models with signal inputs (a loop over the inputs
+    once took the last input's name for the model's: 'accel_d' for the ARSMC of Fig 16)."""
+    import yaml
+
+    declared = yaml.safe_load((MODELS / f"{stem}.yaml").read_text())["name"]
+    assert load_model(MODELS / f"{stem}.yaml").name == declared
+
+
 def test_dc_motor_parameters() -> None:
     model = load_model(MODELS / "dc_motor.yaml")
     assert model.name == "dc_motor"

@@ -3,6 +3,7 @@ derived again when either changes."""
 
 from __future__ import annotations
 
+import importlib
 import shutil
 from pathlib import Path
 
@@ -50,6 +51,7 @@ def test_unchanged_model_is_read_from_the_cache(model: Path, monkeypatch) -> Non
     assert sorted(p.name.split("-")[0] for p in (model.parent / "cache").iterdir()) == [
         "equations",
         "summary",
+        "symbolic",
     ]
     calls = _derivations(monkeypatch)
     again, _ = _fresh(model)
@@ -84,3 +86,48 @@ def test_cache_off_stores_nothing(model: Path, monkeypatch) -> None:
     monkeypatch.setenv(model_cache.CACHE_ENV, "off")
     _fresh(model)
     assert not (model.parent / "cache").exists()
+
+
+def _symbolic_derivations(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Count the sympy derivations behind derive_symbolic (what a cache hit skips)."""
+    derive = importlib.import_module(
+        "motor_sim.bondgraph.derive"
+    )  # the package's derive: a function
+    calls: list[str] = []
+    real = derive._derive_symbolic
+
+    def counting(model):
+        calls.append(model.name)
+        return real(model)
+
+    monkeypatch.setattr(derive, "_derive_symbolic", counting)
+    derive.derive_symbolic.cache_clear()
+    return calls
+
+
+def test_symbolic_equations_come_from_the_cache_until_the_model_changes(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """A bond-graph controller's symbolic equations: derived once, then read from the disk
+    (equal to the derivation), derived again once the model file's content changes."""
+    from motor_sim.bondgraph import load_model
+
+    derive = importlib.import_module("motor_sim.bondgraph.derive")
+    monkeypatch.setenv(model_cache.CACHE_ENV, str(tmp_path / "cache"))
+    path = tmp_path / "arsmc_controller.yaml"
+    shutil.copy(INERTIA.parent / "arsmc_controller.yaml", path)
+    calls = _symbolic_derivations(monkeypatch)
+    first = derive.derive_symbolic(load_model(path))
+    assert calls == ["arsmc_controller"]
+    derive.derive_symbolic.cache_clear()
+    again = derive.derive_symbolic(load_model(path))
+    assert calls == ["arsmc_controller"], "derived again although the model did not change"
+    assert again.states == first.states and again.inputs == first.inputs
+    assert [str(e) for e in again.rhs] == [str(e) for e in first.rhs]
+    text = path.read_text()
+    edited = text.replace("k_s: {value: 50.0,", "k_s: {value: 40.0,", 1)
+    assert edited != text
+    path.write_text(edited)
+    derive.derive_symbolic.cache_clear()
+    derive.derive_symbolic(load_model(path))
+    assert calls == ["arsmc_controller", "arsmc_controller"], "a changed model was not derived"

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from motor_sim import model_cache
 from motor_sim.bondgraph.causality import CausalAssignment, assign_causality
 from motor_sim.bondgraph.elements import (
     Bond,
@@ -153,7 +154,9 @@ def _ports(model: BondGraphModel, element: str) -> tuple[Bond, Bond]:
 
 @functools.lru_cache(maxsize=32)
 def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
-    """Symbolic state equations of ``model`` (cached per model object).
+    """Symbolic state equations of ``model`` (cached per model object, and on disk by the
+    model's content: :mod:`motor_sim.model_cache`; a bond-graph controller's start-up spent
+    most of its second deriving these with sympy's linsolve).
 
     Raises
     ------
@@ -162,6 +165,19 @@ def derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
     BondGraphError
         If a nonlinear R's flow or an output is not linear in states and inputs.
     """
+    text = repr(model)
+    if " at 0x" in text:  # an object without a stable repr: no content key, derive here
+        return _derive_symbolic(model)
+    sym = model_cache.cached(
+        "symbolic", model_cache.key(text), functools.partial(_derive_symbolic, model)
+    )
+    # A stored entry holds its own copy of the model; give it this one (models compare and
+    # hash by identity, and the caches keyed on them must see the caller's).
+    return sym if sym.model is model else dataclasses.replace(sym, model=model)
+
+
+def _derive_symbolic(model: BondGraphModel) -> SymbolicEquations:
+    """The derivation itself (sympy), behind the caches of :func:`derive_symbolic`."""
     causality = assign_causality(model)
     params = model.symbols()
     e = {b.name: _sym(f"e_{b.name}") for b in model.bonds}

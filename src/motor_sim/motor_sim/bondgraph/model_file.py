@@ -206,12 +206,12 @@ def _parse_model(r: _Reader, root: yaml.Node) -> BondGraphModel:
     signal_node = top["signals"][1] if "signals" in top else None
     signal_inputs = _parse_inputs(r, top["inputs"][1], symbols) if "inputs" in top else {}
     extra = _signal_symbols(r, top["elements"][1], signal_node, symbols)
-    for name in signal_inputs:
-        if name in extra:
+    for signal in signal_inputs:  # not ``name``: that is the model's
+        if signal in extra:
             raise r.error(
-                top["inputs"][1], f"inputs.{name}", f"'{name}' is already a signal or input"
+                top["inputs"][1], f"inputs.{signal}", f"'{signal}' is already a signal or input"
             )
-        extra[name] = sp.Symbol(name, real=True)
+        extra[signal] = sp.Symbol(signal, real=True)
     elements = _parse_elements(r, top["elements"][1], symbols, extra)
     bonds = _parse_bonds(r, top["bonds"][1], elements)
     _check_ports(r, top["elements"][1], elements, bonds)
@@ -224,8 +224,8 @@ def _parse_model(r: _Reader, root: yaml.Node) -> BondGraphModel:
     outputs = _parse_outputs(r, top["outputs"][1], elements, bonds, {**symbols, **extra})
     clash = {o.name for o in outputs} & {s.name for s in signals}
     if clash:
-        name = sorted(clash)[0]
-        raise r.error(top["outputs"][1], f"outputs.{name}", f"'{name}' is also a signal name")
+        both = sorted(clash)[0]
+        raise r.error(top["outputs"][1], f"outputs.{both}", f"'{both}' is also a signal name")
     initial = _parse_initial(r, top["initial"][1], elements, symbols) if "initial" in top else {}
     layout = _parse_layout(r, top["layout"][1], elements) if "layout" in top else {}
     return BondGraphModel(
