@@ -30,6 +30,9 @@ class LoadedRun:
     table: dict[str, np.ndarray]
     info: dict[str, Any]
     truncated: bool
+    #: The metrics when computed with the run (a worker process returns them with it), so a
+    #: caller elsewhere need not compute them again: :func:`run_metrics` takes them.
+    metrics: dict[str, Any] | None = None
 
     @property
     def name(self) -> str:
@@ -62,7 +65,10 @@ def load_run(path: str | Path, data: RunData | None = None) -> LoadedRun:
 
 
 def run_metrics(run: LoadedRun) -> dict[str, Any]:
-    """The run's metrics (see :mod:`servo_sim.analysis.metrics`)."""
+    """The run's metrics (see :mod:`servo_sim.analysis.metrics`): those it carries, else
+    computed from its table."""
+    if run.metrics is not None:
+        return run.metrics
     return compute_metrics(run.table, run.info)
 
 

@@ -8,6 +8,7 @@ the paper next to what was measured, judged true or false with the numbers.
 
 from __future__ import annotations
 
+import dataclasses
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any
 from servo_sim import paths
 from servo_sim.analysis import claims, plots
 from servo_sim.analysis.claims import Claim
-from servo_sim.analysis.loaded_run import LoadedRun, load_run, write_summary
+from servo_sim.analysis.loaded_run import LoadedRun, load_run, run_metrics, write_summary
 from servo_sim.analysis.metrics import compute_metrics, format_table
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.progress import Progress
@@ -105,7 +106,8 @@ def _run_one(exp: Experiment, target: Path, in_process: bool, on_progress=None) 
 
         result = run_experiment(exp, target, progress=False, on_progress=on_progress)
     run = load_run(result.out, data=result.data)
-    write_summary(run, compute_metrics(run.table, run.info))
+    run = dataclasses.replace(run, metrics=compute_metrics(run.table, run.info))
+    write_summary(run, run.metrics)
     return run
 
 
@@ -159,7 +161,7 @@ def _ki(run: LoadedRun) -> float:
 
 
 def _overshoot(run: LoadedRun) -> float:
-    return compute_metrics(run.table, run.info)["overshoot"] or 0.0
+    return run_metrics(run)["overshoot"] or 0.0
 
 
 def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None) -> list[Claim]:
@@ -380,7 +382,7 @@ def write_report(rep: Reproduction) -> Path:
         if note:
             lines += [note, ""]
         lines += [f"![{f}]({f})" for f in files if f in rep.figures]
-        table = {r.name: compute_metrics(r.table, r.info) for r in rep.runs[scenario]}
+        table = {r.name: run_metrics(r) for r in rep.runs[scenario]}
         lines += ["", "```", format_table(table), "```"]
         if scenario == "pid_speed_ki_sweep":
             lines += _pid_start_section(rep)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from servo_sim import paths
-from servo_sim.analysis.metrics import compute_metrics
+from servo_sim.analysis.loaded_run import run_metrics
 from servo_sim.experiment import Experiment, load_experiments
 
 #: Scenario -> experiment file; the block-form runs they are compared with come from reproduce.
@@ -243,8 +243,7 @@ def extend(rep, runs: dict[str, list], pool: Executor) -> None:
         errors = bg.table["omega_ref"] - bg.table["tach_voltage"]
         sampled = float(np.max(np.abs(bg.table["voltage_command"] - _zoh_block_pid(ki, errors))))
         worst_cont, worst_sampled = max(worst_cont, cont), max(worst_sampled, sampled)
-        m_bg = compute_metrics(bg.table, bg.info)
-        m_bl = compute_metrics(bl.table, bl.info)
+        m_bg, m_bl = run_metrics(bg), run_metrics(bl)
         dw = float(np.max(np.abs(bg.table["omega"] - bl.table["omega"])))
         rows.append(
             f"| {ki:g} | {cont:.1e} rad/s | {over:.1f} % | {sampled:.1e} V | "
@@ -293,7 +292,7 @@ def extend(rep, runs: dict[str, list], pool: Executor) -> None:
         "",
         *rows,
     ]
-    table = {r.name: compute_metrics(r.table, r.info) for r in runs["arsmc_motor_bond_graph"]}
+    table = {r.name: run_metrics(r) for r in runs["arsmc_motor_bond_graph"]}
     from servo_sim.analysis.metrics import format_table
 
     lines += [
