@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import yaml
 
@@ -20,9 +20,8 @@ class ProfileError(MotorSimError, ValueError):
     """A profile specification is malformed; the message names the offending key."""
 
 
-@dataclass(frozen=True)
-class Sample:
-    """Value and its first two time derivatives at one instant."""
+class Sample(NamedTuple):
+    """Value and its first two time derivatives at one instant (a named tuple: one a step)."""
 
     value: float
     rate: float

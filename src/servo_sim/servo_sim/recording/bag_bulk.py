@@ -56,8 +56,9 @@ class RecordStream:
             return
         stream, cid, ts, starts, ends = self._layout()
         self._write_chunks(storage, stream, cid, ts, starts, ends)
-        for c in np.unique(cid).tolist():
-            count = int(np.count_nonzero(cid == c))
+        per_channel = np.bincount(cid)  # channel ids are small ints (np.unique: numpy.ma too)
+        for c in np.flatnonzero(per_channel).tolist():
+            count = int(per_channel[c])
             storage.channel_stats[c] += count
             writer.counts[c] += count
         t_min, t_max = int(ts.min()), int(ts.max())
