@@ -29,7 +29,7 @@ def test_the_command_pins_it_before_numpy_loads() -> None:
         "import sys\n"
         "from servo_sim import cli\n"
         "seen = {}\n"
-        "def parser():\n"
+        "def parser(*_):\n"
         "    import os\n"
         "    seen['numpy'] = 'numpy' in sys.modules\n"
         "    seen['env'] = os.environ.get('OPENBLAS_NUM_THREADS')\n"

@@ -48,3 +48,28 @@ def test_cached_friction_run_imports_no_heavy_library(tmp_path: Path) -> None:
     modules = _loaded(run)
     assert _heavy(modules, HEAVY) == []
     assert _heavy(modules, ("tqdm",)) == []  # --no-progress: no bar, no tqdm
+
+
+def test_a_run_imports_no_other_subcommand_and_help_lists_them_all(tmp_path: Path) -> None:
+    """`servo-sim run` parses without loading the modules of the other subcommands (the lab,
+    the Foxglove bridge, the param tool, replay, the study), while `--help` lists every one."""
+    from servo_sim import cli
+
+    exp = tmp_path / "open_loop_step.yaml"
+    exp.write_text(
+        (EXPERIMENTS / "open_loop_step.yaml")
+        .read_text()
+        .replace("../", str(EXPERIMENTS.parent) + "/")
+    )
+    modules = _loaded(
+        "from servo_sim.cli import main\n"
+        f"assert main(['run', {str(exp)!r}, '--in-process', '--out', {str(tmp_path / 'r')!r}, "
+        "'--no-progress']) == 0\n"
+    )
+    assert _heavy(modules, tuple(dict.fromkeys(cli.MODULE_COMMANDS.values()))) == []
+    assert "servo_sim.tools.foxglove_bridge" not in modules
+    listed = cli.build_parser()._subparsers._group_actions[0].choices
+    assert set(cli.MODULE_COMMANDS) <= set(listed)
+    for command in cli.MODULE_COMMANDS:  # each alone is there with its own options
+        parser = cli.build_parser(command)
+        assert command in parser._subparsers._group_actions[0].choices

@@ -29,7 +29,6 @@ def _run_all(
     """Run every variant of an experiment file; a sweep writes one run directory per value."""
     from servo_sim.experiment import load_experiments
     from servo_sim.sim.in_process import run_in_process
-    from servo_sim.tools.foxglove_bridge import bridge_observer
 
     exps = load_experiments(experiment)
     if len(exps) > 1:
@@ -43,6 +42,7 @@ def _run_all(
             from servo_sim.orchestration.ros_run import (
                 run_experiment,  # rclpy: only for runs through ROS
             )
+            from servo_sim.tools.foxglove_bridge import bridge_observer
 
             results.append(
                 run_experiment(
@@ -173,9 +173,26 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return code
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``servo-sim``."""
-    from servo_sim.tools import foxglove_bridge
+#: Subcommands their own modules define, in ``--help`` order: a module is imported only when
+#: its command runs (or for the full ``--help``), so a run does not load the lab, the bridge,
+#: the param tool or the study (~50 ms of its start-up).
+MODULE_COMMANDS = {
+    "tf": "servo_sim.tools.tf",
+    "param": "servo_sim.tools.param",
+    "lab": "servo_sim.lab.server",
+    "replay": "servo_sim.tools.replay",
+    "bench": "servo_sim.tools.bench",
+    "sweep": "servo_sim.study.cli",
+    "study-plot": "servo_sim.study.cli",
+}
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of ``servo-sim``; with ``command`` (the first argument) the
+    subcommands of other modules are left out unless it is one of them."""
+    import importlib
+
+    from servo_sim.tools import foxglove_options
 
     parser = argparse.ArgumentParser(prog="servo-sim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -200,7 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="ROS domain of the run (default: a free one, reserved for the run)",
     )
-    foxglove_bridge.add_argument(run)
+    foxglove_options.add_argument(run)
     run.set_defaults(func=_cmd_run)
 
     export = sub.add_parser("export", help="export a bag to CSV, one row per plant step")
@@ -245,19 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
         cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
         cmd.set_defaults(func=func)
 
-    from servo_sim.lab import server as lab_server
-    from servo_sim.study import cli as study_cli
-    from servo_sim.tools import bench as bench_cli
-    from servo_sim.tools import param as param_tool
-    from servo_sim.tools import replay
-    from servo_sim.tools import tf as tf_cli
-
-    tf_cli.add_subparser(sub)
-    param_tool.add_subparser(sub)
-    lab_server.add_subparser(sub)
-    replay.add_subparser(sub)
-    bench_cli.add_subparser(sub)
-    study_cli.add_subparsers(sub)
+    if command in sub.choices:
+        return parser
+    wanted = [MODULE_COMMANDS[command]] if command in MODULE_COMMANDS else MODULE_COMMANDS.values()
+    for name in dict.fromkeys(wanted):  # each module once, in order
+        module = importlib.import_module(name)
+        (getattr(module, "add_subparser", None) or module.add_subparsers)(sub)
     return parser
 
 
@@ -273,7 +283,8 @@ def main(argv: list[str] | None = None) -> int:
     blas_threads.pin()  # before anything imports numpy; the nodes and workers inherit it
     from servo_sim.results.run_result import RunError
 
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return args.func(args)
     except RunError as err:

@@ -21,9 +21,9 @@ from typing import Any
 
 from servo_sim.errors import ServoSimError
 from servo_sim.paths import config_dir
+from servo_sim.tools.foxglove_options import DEFAULT_PORT, LOOPBACK
+from servo_sim.tools.foxglove_options import add_argument as add_argument  # its former home
 
-DEFAULT_PORT = 8765
-LOOPBACK = "127.0.0.1"
 #: Seconds a parameter request waits for the node's answer.
 PARAMETER_TIMEOUT = 10.0
 #: Seconds between two looks at the graph for topics not yet forwarded.
@@ -473,25 +473,6 @@ def _layout_asset(uri: str) -> bytes | None:
         if uri.rstrip("/").endswith(f"layouts/{path.name}"):
             return path.read_bytes()
     return None
-
-
-def add_argument(parser: Any) -> None:
-    """``--foxglove [PORT]`` and ``--foxglove-host`` on a subcommand."""
-    parser.add_argument(
-        "--foxglove",
-        nargs="?",
-        type=int,
-        const=DEFAULT_PORT,
-        default=None,
-        metavar="PORT",
-        help=f"serve the run to Foxglove/Lichtblick on ws://{LOOPBACK}:PORT "
-        f"(default port {DEFAULT_PORT})",
-    )
-    parser.add_argument(
-        "--foxglove-host",
-        default=LOOPBACK,
-        help=f"address the Foxglove bridge binds to (default {LOOPBACK}; others warn)",
-    )
 
 
 def announce(bridge: FoxgloveBridge) -> None:

@@ -135,9 +135,9 @@ def add_subparser(subparsers: Any) -> None:
         default=None,
         help="ROS domain id (default: ROS_DOMAIN_ID of the environment, else 0)",
     )
-    from servo_sim.tools import foxglove_bridge
+    from servo_sim.tools import foxglove_options
 
-    foxglove_bridge.add_argument(p)
+    foxglove_options.add_argument(p)
     p.set_defaults(func=run)
 
 
