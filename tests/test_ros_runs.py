@@ -144,11 +144,13 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     assert info["recording_complete"] is True
     assert info["command_timeouts"] == 0
     assert info["published_counts"] == reports["motor_sim"]
-    assert set(info["exit_codes"].values()) == {0}, (
-        info["exit_codes"],
-        info["stopped_after_finish"],
-        info["exit_after_finish_s"],
-    )
+    # A node exits 0 by itself, or (the documented contract, as test_realtime checks) is
+    # stopped once it had finished its work: beside a CPU hog a controller once spent over the
+    # 6 s grace in rclpy's destroy_node. A crash, or a stop before the work was done, fails.
+    stopped = {entry["node"]: entry for entry in info["stopped_after_finish"]}
+    failed = {node: code for node, code in info["exit_codes"].items() if code != 0}
+    assert set(failed) <= set(stopped), (failed, stopped, info["exit_after_finish_s"])
+    assert all(entry["finished_work"] for entry in stopped.values()), stopped
     assert info["ros_domain_id"] in DOMAIN_RANGE  # the run's own, apart from the tests' 215..231
 
     steps = info["steps"]
