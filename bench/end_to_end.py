@@ -102,15 +102,6 @@ def _command(args: list[str], env: dict[str, str]) -> float:
     return wall
 
 
-def _timed(args: list[str], env: dict[str, str], repeats: int) -> tuple[float, float, list[float]]:
-    """Median wall and median CPU time of ``repeats`` runs of ``servo-sim ARGS``, and the walls."""
-    walls, cpus = [], []
-    for _ in range(repeats):
-        walls.append(_command(args, env))
-        cpus.append(LAST_CPU[0])
-    return float(np.median(walls)), float(np.median(cpus)), walls
-
-
 def _load() -> float:
     """The 1-minute load average now (the machine is shared: it explains wall over CPU)."""
     return os.getloadavg()[0]
@@ -166,26 +157,37 @@ def run(quick: bool) -> Section:
                     "--no-progress"]  # fmt: skip
             _command(args, env)  # warm the model cache, as a user's second run finds it
             load = _load()
-            t_in, cpu_in, walls = _timed(args, env, repeats)
-            t0, c0 = time.perf_counter(), time.process_time()
-            naive = [naive_loop(e) for e in exps]
-            t_naive, cpu_naive = time.perf_counter() - t0, time.process_time() - c0
+            # Interleaved pairs (the command, then the naive loop): the host's speed drifts
+            # over minutes here, and a pair's ratio sees both at the same moment.
+            walls, cpus, naive_walls, naive_cpus, ratios = [], [], [], [], []
+            for _ in range(repeats):
+                walls.append(_command(args, env))
+                cpus.append(LAST_CPU[0])
+                t0, c0 = time.perf_counter(), time.process_time()
+                naive = [naive_loop(e) for e in exps]
+                naive_walls.append(time.perf_counter() - t0)
+                naive_cpus.append(time.process_time() - c0)
+                ratios.append(naive_walls[-1] / walls[-1])
+            t_in, cpu_in = float(np.median(walls)), float(np.median(cpus))
+            t_naive, cpu_naive = float(np.median(naive_walls)), float(np.median(naive_cpus))
+            ratio = float(np.median(ratios))
             err = _theta_error(out, exps, naive)
             ros_out = tmp / f"{name}_ros"
             t_ros = _command(["run", str(path), "--out", str(ros_out), "--no-progress"], env)
-            ratio = t_naive / t_in
             label = f"{name} ({len(exps)} runs, " if len(exps) > 1 else f"{name} ("
             sec.rows.append(Row(
                 f"{label}{sim:g} s simulated)",
                 f"in-process {fmt_time(t_in)} (CPU {fmt_time(cpu_in)}, RTF {sim / t_in:.1f}); "
                 f"through ROS {fmt_time(t_ros)} (RTF {sim / t_ros:.2f})",
                 f"naive loop {fmt_time(t_naive)} (CPU {fmt_time(cpu_naive)})",
-                f"in-process {ratio:.1f}x faster than naive (CPU {cpu_naive / cpu_in:.1f}x); "
+                f"in-process {ratio:.1f}x faster than naive (median of {repeats} interleaved "
+                f"pairs: {', '.join(f'{r:.1f}' for r in ratios)}; CPU {cpu_naive / cpu_in:.1f}x); "
                 f"ROS {t_naive / t_ros:.2f}x",
                 f"max|Δθ| vs naive {err:.1e} rad; load {load:.1f}",
             ))  # fmt: skip
             raw[name] = {"in_process_s": t_in, "in_process_all_s": walls,
                          "in_process_cpu_s": cpu_in, "ros_s": t_ros, "naive_s": t_naive,
+                         "naive_all_s": naive_walls, "pair_ratios": ratios, "ratio": ratio,
                          "naive_cpu_s": cpu_naive, "sim_s": sim, "max_dtheta": err,
                          "load_1min": load}  # fmt: skip
         if not quick:
@@ -236,8 +238,9 @@ def run(quick: bool) -> Section:
         shutil.rmtree(tmp, ignore_errors=True)
     sec.notes.append(
         "Wall times of the full commands in child processes (median of the repeats for "
-        "in-process, one ROS run each), the naive loop timed once in the suite's process on the "
-        "same experiments; all in one run on the shared 2-core VM, so compare the ratios; CPU "
+        "in-process, one ROS run each), each in-process run followed at once by the naive loop "
+        "in the suite's process on the same experiments, the ratio the median of those pairs' "
+        "ratios; all in one run on the shared 2-core VM, so compare the ratios; CPU "
         "is user + sys of the command and its worker processes (reproduce spreads its runs and "
         "figures over the cores), which load on the machine does not inflate as it does wall "
         "time; load = the 1-minute load average before the timed runs. The model cache "

@@ -24,7 +24,8 @@ def _end_to_end(sections: list[Section]) -> list[str]:
             out.append(
                 f"End to end, `servo-sim run {name}.yaml`: in-process {r['in_process_s']:.2f} s "
                 f"(CPU {r.get('in_process_cpu_s', math.nan):.2f} s) "
-                f"= {r['naive_s'] / r['in_process_s']:.1f}x faster than the naive solve_ivp loop "
+                f"= {r.get('ratio', r['naive_s'] / r['in_process_s']):.1f}x faster than the "
+                "naive solve_ivp loop (median of the interleaved pairs) "
                 f"({r['naive_s']:.2f} s, no recording, start-up not counted; by CPU time "
                 f"{r.get('naive_cpu_s', math.nan) / r.get('in_process_cpu_s', math.nan):.1f}x, "
                 f"load {r.get('load_1min', math.nan):.1f}); through ROS "
