@@ -25,6 +25,10 @@ CASES = [
     (lambda x: math.atan(1e6 * (x - 0.3)), -1.0, 1.0),
     (lambda x: x**9 - 1e-9, 0.0, 1.0),
     (lambda x: 1.5 - abs(40.0 * math.sin(3e3 * x) + 10 * x), 1e-12, 4e-4),
+    # Tiny values: the extrapolation's denominator underflows to 0 (scipy's C gets inf and
+    # bisects; a Coulomb level of 5e-195 N m once raised ZeroDivisionError here).
+    (lambda x: 1e-170 * (x**3 - 0.2), 0.0, 1.0),
+    (lambda x: 1e-300 * (math.cos(x) - x), 0.0, 1.0),
 ]
 
 

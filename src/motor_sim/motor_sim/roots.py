@@ -54,14 +54,21 @@ def brentq(
         if fx == 0.0 or abs(half) < tol:
             return x
         if abs(step_old) > tol and abs(fx) < abs(f_prev):
-            if x_prev == x_blk:
-                trial = -fx * (x - x_prev) / (fx - f_prev)  # secant
-            else:
-                d_prev = (f_prev - fx) / (x_prev - x)
-                d_blk = (f_blk - fx) / (x_blk - x)
-                trial = (
-                    -fx * (f_blk * d_blk - f_prev * d_prev) / (d_blk * d_prev * (f_blk - f_prev))
-                )
+            try:
+                if x_prev == x_blk:
+                    trial = -fx * (x - x_prev) / (fx - f_prev)  # secant
+                else:
+                    d_prev = (f_prev - fx) / (x_prev - x)
+                    d_blk = (f_blk - fx) / (x_blk - x)
+                    trial = (
+                        -fx
+                        * (f_blk * d_blk - f_prev * d_prev)
+                        / (d_blk * d_prev * (f_blk - f_prev))
+                    )
+            except ZeroDivisionError:
+                # A denominator underflowed to 0 (tiny f values: a Coulomb level of 1e-195 N m).
+                # C gives inf or NaN there, which fails the test below: bisect, as scipy does.
+                trial = math.inf
             if 2 * abs(trial) < min(abs(step_old), 3 * abs(half) - tol):
                 step_old, step = step, trial
             else:
