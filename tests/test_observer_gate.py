@@ -8,7 +8,6 @@ Real nodes and subscriptions in one private rclpy context; the gates are read, n
 
 from __future__ import annotations
 
-import importlib
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -21,14 +20,10 @@ from rclpy.parameter import Parameter
 from motor_sim import topics
 from motor_sim.ros.qos import LOCKSTEP
 from servo_sim.paths import config_dir
+from servo_sim.tools.replay import message_class
 
 DC_MOTOR = str(config_dir() / "models" / "dc_motor.yaml")
 ROS_OWN = ("/rosout", "/parameter_events")
-
-
-def _message_class(msgtype: str) -> type:
-    package, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{package}.{kind}"), name)
 
 
 def _subscribe(node: Node, of: Node, only: tuple[str, ...] = ()) -> None:
@@ -88,7 +83,7 @@ def test_the_plant_waits_for_the_recorder_beside_an_observer(rclpy_context) -> N
         _subscribe(watcher, plant)
         _subscribe(controller, plant, only=(topics.JOINT_STATES,))
         controller.create_publisher(
-            _message_class(topics.MESSAGE_TYPES[topics.VOLTAGE_COMMAND]),
+            message_class(topics.MESSAGE_TYPES[topics.VOLTAGE_COMMAND]),
             topics.VOLTAGE_COMMAND,
             LOCKSTEP,
         )

@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import time
 from collections import deque
+from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
@@ -225,45 +226,24 @@ class MotorSimNode(Node):
         # The recorder and every observer: an observer subscribed before the recorder (a
         # bridge made ahead of the nodes) must not open the gate while the recorder is unmatched.
         recorded = 1 + self.settings.wait_for_observers
-        gate.need(
-            f"{topics.JOINT_STATES} subscribers ({wanted})",
-            self._pub_joint.get_subscription_count,
-            wanted,
-        )
-        clock_wanted = self.settings.wait_for_clock_subscribers or 1
-        gate.need(
-            f"{topics.CLOCK} subscribers ({clock_wanted})",
-            self._pub_clock.get_subscription_count,
-            clock_wanted,
-        )
-        if self._pub_tach is not None:
-            tach_wanted = self.settings.wait_for_tach_subscribers or 1
-            gate.need(
-                f"{topics.TACH_VOLTAGE} subscribers ({tach_wanted})",
-                self._pub_tach.get_subscription_count,
-                tach_wanted,
-            )
-        for topic, pub in (
-            (topics.VOLTAGE, self._pub_voltage),
-            (topics.CURRENT, self._pub_current),
-        ):
-            if pub is not None:
-                gate.need(f"{topic} subscribers ({recorded})", pub.get_subscription_count, recorded)
+
+        def subscribers(topic: str, pub: Any, count: int) -> None:
+            if pub is not None:  # an output this model has
+                gate.need(f"{topic} subscribers ({count})", pub.get_subscription_count, count)
+
+        subscribers(topics.JOINT_STATES, self._pub_joint, wanted)
+        subscribers(topics.CLOCK, self._pub_clock, self.settings.wait_for_clock_subscribers or 1)
+        tach_wanted = self.settings.wait_for_tach_subscribers or 1
+        subscribers(topics.TACH_VOLTAGE, self._pub_tach, tach_wanted)
+        subscribers(topics.VOLTAGE, self._pub_voltage, recorded)
+        subscribers(topics.CURRENT, self._pub_current, recorded)
         if self.settings.timing_mode == "lockstep":
             gate.need(
                 f"{topics.VOLTAGE_COMMAND} publisher", self._sub_command.get_publisher_count, 1
             )
-        gate.need(
-            f"{topics.DIAGNOSTICS} subscribers ({recorded})",
-            self._pub_diag.get_subscription_count,
-            recorded,
-        )
-        for topic, pub in (
-            (topics.EVENTS, self._pub_events),
-            (topics.APPLIED_LOAD_TORQUE, self._pub_load),
-        ):
-            if pub is not None:
-                gate.need(f"{topic} subscribers ({recorded})", pub.get_subscription_count, recorded)
+        subscribers(topics.DIAGNOSTICS, self._pub_diag, recorded)
+        subscribers(topics.EVENTS, self._pub_events, recorded)
+        subscribers(topics.APPLIED_LOAD_TORQUE, self._pub_load, recorded)
         return gate
 
     def wait_for_peers(self, executor) -> None:
