@@ -197,8 +197,8 @@ def _poisoned(row: tuple, field: str, bad: float) -> tuple[Measurement, Referenc
     m, r = _inputs(row)
     side, name = field.split(".")
     if side == "m":
-        return dataclasses.replace(m, **{name: bad}), r
-    return m, dataclasses.replace(r, **{name: bad})
+        return m._replace(**{name: bad}), r
+    return m, r._replace(**{name: bad})
 
 
 @settings(max_examples=100, deadline=None)

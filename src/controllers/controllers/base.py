@@ -12,7 +12,7 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, Generic, Self, TypeVar
+from typing import Any, ClassVar, Generic, NamedTuple, Self, TypeVar
 
 from controllers.errors import ControllersError
 
@@ -23,18 +23,20 @@ class GainError(ControllersError, ValueError):
     """Gains are invalid; the message names the parameter, its value and the allowed range."""
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """What the drive measures: angle (rad), speed (rad/s), tachogenerator voltage (V)."""
+class Measurement(NamedTuple):
+    """What the drive measures: angle (rad), speed (rad/s), tachogenerator voltage (V).
+
+    Immutable; a named tuple because every step of a loop makes one (``_replace`` for a copy)."""
 
     theta: float = NAN
     omega: float = NAN
     tach_voltage: float = NAN
 
 
-@dataclass(frozen=True)
-class Reference:
-    """Desired angle theta_d (rad) and its derivatives theta_d' (rad/s), theta_d'' (rad/s^2)."""
+class Reference(NamedTuple):
+    """Desired angle theta_d (rad) and its derivatives theta_d' (rad/s), theta_d'' (rad/s^2).
+
+    Immutable; a named tuple like :class:`Measurement`."""
 
     theta: float = NAN
     omega: float = NAN

@@ -35,8 +35,8 @@ class ReferenceGenerator:
         """The reference at time ``t`` (s)."""
         sample = self._profile(t)
         if self.quantity == "theta":
-            return Reference(theta=sample.value, omega=sample.rate, accel=sample.accel)
-        return Reference(theta=NAN, omega=sample.value, accel=sample.rate)
+            return Reference(sample.value, sample.rate, sample.accel)
+        return Reference(NAN, sample.value, sample.rate)
 
 
 __all__ = ["QUANTITIES", "ProfileError", "ReferenceGenerator"]

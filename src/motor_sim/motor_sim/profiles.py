@@ -84,9 +84,8 @@ class Sine:
         w = 2.0 * math.pi * self.frequency
         arg = w * t + self.phase
         a = self.amplitude
-        return Sample(
-            a * math.sin(arg) + self.offset, a * w * math.cos(arg), -a * w * w * math.sin(arg)
-        )
+        sin = math.sin(arg)
+        return Sample(a * sin + self.offset, a * w * math.cos(arg), -a * w * w * sin)
 
 
 @dataclass(frozen=True)
