@@ -152,3 +152,16 @@ def test_motor_part_energy_balance_of_the_arsmc_loop() -> None:
         load_model(LOOP), MOTOR_PART, [("drive", "j_elec")], [("j_load", "T_L")]
     )
     assert scale > 1e-3 and worst <= 1e-12 * scale
+
+
+def test_one_call_outputs_and_derivative_equal_the_two_numpy_calls(loop) -> None:
+    """The float form the euler law steps with gives, bit for bit, the outputs and x' of the
+    numpy methods (the modulations evaluated once instead of twice)."""
+    _, eqs, _ = loop
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        x = rng.normal(size=eqs.n_states) * 3.0
+        u = rng.normal(size=len(eqs.input_names)) * 3.0
+        both = np.array(eqs.outputs_and_derivative(x.tolist(), u.tolist()), dtype=float)
+        y, dx = eqs.outputs(x, u), eqs.derivative(x, u)
+        assert both.tobytes() == np.concatenate([y, dx]).tobytes()

@@ -132,6 +132,8 @@ class _Program:
     derivative: Callable[[np.ndarray, np.ndarray], np.ndarray]
     output_fn: Callable[[np.ndarray, np.ndarray], np.ndarray]
     limits: tuple[tuple[int, float, float], ...]
+    #: A nonlinear model's ``[*y, *x']`` on floats in one call (None for a linear one).
+    outputs_and_derivative: Callable[[list[float], list[float]], list[float]] | None = None
 
 
 def _program(g: BondGraphGains) -> _Program:
@@ -201,6 +203,7 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
             raise _ProgramError("state_limits", f"{name}: {err}") from None
         clip.append((states.index(name), bounds[0], bounds[1]))
     linear = None
+    both = None
     if sym.is_linear_form and not sym.resistors:
         eqs = derive(model, resolved)
         linear = (eqs.A, eqs.B, eqs.C, eqs.D)
@@ -215,6 +218,7 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
         gen = derive_general(model, resolved)
         x0 = gen.initial_state
         derivative, output_fn = gen.derivative, gen.outputs
+        both = gen.outputs_and_derivative
     return _Program(
         outputs=outputs,
         command_index=outputs.index(command),
@@ -225,6 +229,7 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
         derivative=derivative,
         output_fn=output_fn,
         limits=tuple(clip),
+        outputs_and_derivative=both,
     )
 
 
@@ -282,6 +287,8 @@ class BondGraphLaw(ControlLaw[BondGraphGains]):
         self, dt: float, measurement: Measurement, reference: Reference
     ) -> tuple[float, dict[str, float]]:
         g, p = self._gains, self._program
+        if g.discretization == "euler" and p.outputs_and_derivative is not None:
+            return self._euler_floats(dt, self._read(measurement, reference))
         u = np.array(self._read(measurement, reference), dtype=float)
         if g.discretization == "zoh" and dt > 0.0 and self._u_prev is not None:
             self._x = self._advance(self._x, self._u_prev, dt)
@@ -294,6 +301,23 @@ class BondGraphLaw(ControlLaw[BondGraphGains]):
         self._u_prev = u
         command = clamp(float(y[p.command_index]), g.u_min, g.u_max)
         return command, dict(zip(p.outputs, (float(v) for v in y), strict=True))
+
+    def _euler_floats(self, dt: float, u: list[float]) -> tuple[float, dict[str, float]]:
+        """The ``euler`` update of a nonlinear model on Python floats: the same operations in
+        the same order as the numpy form, without a numpy call per term."""
+        p, g = self._program, self._gains
+        x = self._x.tolist()
+        values = p.outputs_and_derivative(x, u)
+        n = len(p.outputs)
+        y = [float(v) for v in values[:n]]
+        if dt > 0.0:
+            x = [xi + dt * float(di) for xi, di in zip(x, values[n:], strict=True)]
+            for i, low, high in p.limits:
+                x[i] = clamp(x[i], low, high)
+            self._x = np.array(x)
+        self._u_prev = np.array(u, dtype=float)
+        command = clamp(y[p.command_index], g.u_min, g.u_max)
+        return command, dict(zip(p.outputs, y, strict=True))
 
     def _advance(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         p = self._program

@@ -9,7 +9,7 @@ evaluation order) is compiled once with ``lambdify``; step it with
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,6 +44,7 @@ class GeneralEquations:
     _out: Callable[..., object] = field(repr=False)
     _sig: Callable[..., object] = field(repr=False)
     input_defaults: dict[str, float] = field(default_factory=dict)
+    _both: Callable[..., list[float]] | None = field(default=None, repr=False)
 
     @property
     def n_states(self) -> int:
@@ -57,6 +58,11 @@ class GeneralEquations:
     def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Output vector at state ``x`` and input ``u``."""
         return np.asarray(self._out(*x, *u), dtype=float).reshape(-1)
+
+    def outputs_and_derivative(self, x: Sequence[float], u: Sequence[float]) -> list[float]:
+        """``[*y, *x']`` at ``x`` and ``u`` from one evaluation of the modulations, on floats
+        (what a sampled explicit-Euler law needs each update, at a third of two numpy calls)."""
+        return self._both(*x, *u)
 
     def signals(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Signal vector (the activated bonds) at state ``x`` and input ``u``."""
@@ -104,4 +110,5 @@ def derive_general(
         _out=compile_(list(sym.outputs.values())),
         _sig=compile_(list(sym.signals.values())),
         input_defaults=model.input_defaults(),
+        _both=compile_([*sym.outputs.values(), *sym.rhs]),
     )
