@@ -266,3 +266,45 @@ def test_plot_all_writes_what_applies_and_skips_the_rest(full: tuple, tmp_path: 
     assert sorted(p.name for p in (tmp_path / "pid").iterdir()) == sorted(
         r.path.name for r in results
     )
+
+
+def _pixels(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The RGB pixels of one line drawn on a bare panel of plots' size and resolution."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=plots.PANEL_SIZE, dpi=plots.DPI)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.08, 0.1, 0.9, 0.85))
+    ax.plot(x, y, color="C0", linewidth=1.0)
+    ax.set_xlim(x[0], x[-1])
+    ax.set_ylim(-14.0, 14.0)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def test_envelope_draws_the_same_picture_as_every_point() -> None:
+    """A 10 kHz control signal (100k points) with single-sample spikes and a chattering part:
+    its min-max envelope (~8k points) leaves all but a few antialiased edge pixels as the whole
+    line draws them; keeping every 25th point instead loses spikes, which shows the check can
+    tell. A pixel counts as changed when a channel moves by more than a quarter of its range."""
+    t = np.arange(100_001) * 1e-4
+    rng = np.random.default_rng(3)
+    u = 6.0 * np.sin(t) + np.where(rng.random(t.size) < 0.5, 4.0, -4.0) * (t > 6.0)
+    u[rng.choice(np.arange(1_000, 55_000), 30, replace=False)] = 12.0
+    x, y = plots.envelope(t, u)
+    assert len(x) <= 2 * plots.ENVELOPE_BUCKETS + 1
+    whole = _pixels(t, u).astype(int)
+
+    def changed(drawn: np.ndarray) -> float:
+        return float((np.abs(drawn - whole).max(axis=-1) > 64).mean())
+
+    kept, strided = changed(_pixels(x, y)), changed(_pixels(t[::25], u[::25]))
+    assert kept < 0.001
+    assert strided > 0.01 and strided > 20 * kept
+    # Every bucket's extremes are kept; a NaN gap or a phase portrait is left whole.
+    assert y.max() == u.max() and y.min() == u.min()
+    gap = u.copy()
+    gap[500] = np.nan
+    assert len(plots.envelope(t, gap)[0]) == t.size
+    assert len(plots.envelope(u, t)[0]) == t.size

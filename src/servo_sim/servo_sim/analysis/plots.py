@@ -3,10 +3,10 @@
 Every plot function takes ``runs``, a list of ``(label, table, run_info)``: the legend label, the
 exported table (``servo_sim.analysis.export.build_table``: column -> array, SI units) and the
 ``run.json`` dict (may be empty). It writes one PNG and returns a :class:`PlotResult` whose
-``axes_data`` holds exactly the arrays given to matplotlib, per axis and line, so tests can
-check what was drawn and not only that a file exists. Runs lacking a column are left out of
-that line; a function whose columns no run has raises :class:`PlotError`, and
-:func:`plot_all` skips it.
+``axes_data`` holds the arrays of each line, per axis, so tests can check what was drawn and not
+only that a file exists (a long line is handed to matplotlib as its :func:`envelope`). Runs
+lacking a column are left out of that line; a function whose columns no run has raises
+:class:`PlotError`, and :func:`plot_all` skips it.
 """
 
 from __future__ import annotations
@@ -31,6 +31,10 @@ DPI = 120
 PANEL_SIZE = (8.0, 4.5)  # inches per panel
 EVENT_STYLE = {"color": "0.35", "linestyle": ":", "linewidth": 1.0}
 LIMIT_STYLE = {"color": "tab:red", "linestyle": "--", "linewidth": 1.0}
+#: A time line longer than twice this is drawn as its min-max envelope over this many buckets,
+#: each narrower than a pixel of the 960-pixel panel: the same picture from ~8k points instead of
+#: 100k (the 10 kHz runs), which matplotlib's legend placement otherwise scans point by point.
+ENVELOPE_BUCKETS = 4000
 
 
 class PlotError(ServoSimError, ValueError):
@@ -229,6 +233,31 @@ def _color(index: int) -> str:
     return f"C{index % 10}"
 
 
+def envelope(
+    x: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(x, y)`` cut to the first and last points and each bucket's minimum and maximum, in
+    order, when longer than ``2 * buckets`` with ``x`` increasing and ``y`` finite (a NaN gap
+    or a phase portrait is drawn whole)."""
+    n = len(y)
+    if n <= 2 * buckets or not np.isfinite(y).all() or not (np.diff(x) > 0).all():
+        return x, y
+    size = n // buckets
+    whole = y[: size * buckets].reshape(buckets, size)
+    start = np.arange(buckets) * size
+    keep = np.concatenate(
+        (
+            [0],
+            start + whole.argmin(axis=1),
+            start + whole.argmax(axis=1),
+            np.arange(size * buckets, n),
+            [n - 1],
+        )
+    )
+    keep = np.unique(keep)
+    return x[keep], y[keep]
+
+
 def _plot(
     result: PlotResult,
     ax: Axes,
@@ -239,7 +268,7 @@ def _plot(
     label: str,
     **style: Any,
 ) -> None:
-    ax.plot(x, y, label=label, **style)
+    ax.plot(*envelope(x, y), label=label, **style)
     result.axes_data.setdefault(axis, {})[key] = Line(x, y, label)
 
 

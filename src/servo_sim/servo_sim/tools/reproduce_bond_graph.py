@@ -158,6 +158,8 @@ def _plots(out: Path, runs: dict[str, list], block: dict[str, list]) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from servo_sim.analysis.plots import envelope
+
     fig = Figure(figsize=(8, 5), dpi=120)
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -189,13 +191,14 @@ def _plots(out: Path, runs: dict[str, list], block: dict[str, list]) -> None:
     FigureCanvasAgg(fig)
     top, bottom = fig.subplots(2, 1, sharex=True)
     bg, bl = runs["arsmc_motor_bond_graph"][0], block["arsmc_motor"][0]
-    top.plot(bg.table["t"], bg.table["theta_ref"], color="k", lw=1, label="theta_d")
-    top.plot(bg.table["t"], bg.table["theta"], color="C0", label="bond-graph ARSMC")
-    top.plot(bl.table["t"], bl.table["theta"], color="C1", ls="--", label="arsmc_controller")
+    bg_t, bl_t = bg.table["t"], bl.table["t"]
+    top.plot(*envelope(bg_t, bg.table["theta_ref"]), color="k", lw=1, label="theta_d")
+    top.plot(*envelope(bg_t, bg.table["theta"]), color="C0", label="bond-graph ARSMC")
+    top.plot(*envelope(bl_t, bl.table["theta"]), color="C1", ls="--", label="arsmc_controller")
     top.set_ylabel("theta (rad)")
     top.legend(fontsize=7)
-    bottom.plot(bg.table["t"], bg.table["voltage"], color="C0", label="bond-graph ARSMC")
-    bottom.plot(bl.table["t"], bl.table["voltage"], color="C1", ls="--", lw=0.8, label="block")
+    bottom.plot(*envelope(bg_t, bg.table["voltage"]), color="C0", label="bond-graph ARSMC")
+    bottom.plot(*envelope(bl_t, bl.table["voltage"]), color="C1", ls="--", lw=0.8, label="block")
     bottom.set_ylabel("voltage (V)")
     bottom.set_xlabel("t (s)")
     bottom.legend(fontsize=7)
