@@ -140,6 +140,44 @@ def test_chattering_prediction_is_false_with_a_wrong_inertia() -> None:
     assert not claims.bound_predicts_chattering(runs, wrong, study.k, study.v_max).holds
 
 
+def test_a_study_sharing_the_scenario_run_equals_the_study_that_runs_it(tmp_path) -> None:
+    """reproduce hands the study its Figs 17/18 run (recorded, read back) for the 10 kHz sat
+    case instead of running it again: the same samples bit for bit, and the same metrics up to
+    the round-off of t (the bag's sec + nanosec against the loop's ns * 1e-9)."""
+    from servo_sim.analysis.loaded_run import load_run, run_metrics
+    from servo_sim.sim.in_process import run_in_process
+    from servo_sim.tools.digital_study import submit_study
+    from servo_sim.tools.parallel import InlineExecutor
+
+    path, rates = EXPERIMENTS / "arsmc_motor.yaml", (1000.0, 10000.0)
+    exp = load_experiments(path, {"duration": 0.5})[0]
+    result = run_in_process(exp, tmp_path / "run", progress=False)
+    loaded = load_run(result.out, data=result.data)
+    shared = (loaded.table, loaded.info, run_metrics(loaded))
+    assemble = submit_study(InlineExecutor(), path, 0.5, rates, shared=exp)
+    with pytest.raises(ValueError, match="shares a run"):
+        assemble()
+    reused = assemble(shared=shared)
+    whole = run_study(path, duration=0.5, rates=rates)
+    assert [(r.rate_hz, r.boundary_layer) for r in reused.runs] == [
+        (r.rate_hz, r.boundary_layer) for r in whole.runs
+    ]
+    for a, b in zip(reused.runs, whole.runs, strict=True):
+        assert a.metrics.keys() == b.metrics.keys()
+        for key, value in b.metrics.items():
+            if isinstance(value, float):
+                assert a.metrics[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+            else:
+                assert a.metrics[key] == value, key
+        np.testing.assert_allclose(a.table["t"], b.table["t"], rtol=1e-15, atol=0.0)
+        for column in set(a.table) & set(b.table) - {"t"}:
+            assert a.table[column].tobytes() == b.table[column].tobytes(), column
+    assert reused.bounds == whole.bounds and (reused.k, reused.v_max) == (whole.k, whole.v_max)
+    # Another experiment shares nothing: every case runs.
+    other = load_experiments(path, {"duration": 0.5, "controllers.0.gains.k": 15.0})[0]
+    assert len(submit_study(InlineExecutor(), path, 0.5, rates, shared=other)().runs) == 4
+
+
 def _with(gains, layer: str):
     import dataclasses
 

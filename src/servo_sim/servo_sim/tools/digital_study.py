@@ -97,40 +97,75 @@ def run_info(exp: Experiment) -> dict[str, Any]:
     }
 
 
-def run_case(
+def case_experiment(
     experiment: Path, layer: str, rate: float, duration: float | None = None
-) -> tuple[StudyRun, SamplingReport, float, float]:
-    """One run of the study (``experiment`` at ``rate`` Hz with switching ``layer``), the
-    sampled-data bound of its law at that rate, its switching gain k and its voltage limit."""
+) -> Experiment:
+    """The run of the study at ``rate`` Hz with switching ``layer``: ``experiment`` with them."""
     overrides: dict[str, Any] = {
         "plant.period": 1.0 / rate,
         "controllers.0.gains.boundary_layer": layer,
     }
     if duration is not None:
         overrides["duration"] = duration
-    exp = load_experiments(experiment, overrides)[0]
+    return load_experiments(experiment, overrides)[0]
+
+
+def _case_result(
+    exp: Experiment, run: StudyRun
+) -> tuple[StudyRun, SamplingReport, float, float]:
+    """``run`` with the sampled-data bound of its law at its rate, its switching gain k and
+    its voltage limit."""
     spec = exp.controllers[0]
-    table = trace_table(simulate(exp), spec.node)
-    info = run_info(exp)
-    run = StudyRun(rate, layer, table, info, compute_metrics(table, info))
     model = voltage_referred_model(exp.plant_settings.model_values)
     gains = gains_from_parameters(spec.kind, spec.gains)
-    bound = sampling_report(gains, model.inertia, model.damping, 1.0 / rate)
+    bound = sampling_report(gains, model.inertia, model.damping, 1.0 / run.rate_hz)
     return run, bound, float(gains.k), float(exp.plant_params.get("voltage_max", np.inf))
 
 
-def submit_study(
-    pool: Executor, experiment: Path, duration: float | None = None,
-    rates: Sequence[float] = RATES_HZ,
-) -> Callable[[], Study]:  # fmt: skip
-    """Submit every run of the study to ``pool``; returns the function that waits for them and
-    assembles the :class:`Study` (the highest rates first: they take longest)."""
-    cases = [(layer, rate) for layer in LAYERS for rate in rates]
-    order = sorted(range(len(cases)), key=lambda i: -cases[i][1])
-    futures = {i: pool.submit(run_case, experiment, *cases[i], duration) for i in order}
+def run_case(
+    experiment: Path, layer: str, rate: float, duration: float | None = None
+) -> tuple[StudyRun, SamplingReport, float, float]:
+    """One run of the study (``experiment`` at ``rate`` Hz with switching ``layer``), the
+    sampled-data bound of its law at that rate, its switching gain k and its voltage limit."""
+    exp = case_experiment(experiment, layer, rate, duration)
+    table = trace_table(simulate(exp), exp.controllers[0].node)
+    info = run_info(exp)
+    return _case_result(exp, StudyRun(rate, layer, table, info, compute_metrics(table, info)))
 
-    def assemble() -> Study:
-        results = [futures[i].result() for i in range(len(cases))]
+
+def submit_study(
+    pool: Executor,
+    experiment: Path,
+    duration: float | None = None,
+    rates: Sequence[float] = RATES_HZ,
+    shared: Experiment | None = None,
+) -> Callable[..., Study]:
+    """Submit every run of the study to ``pool``; returns the function that waits for them and
+    assembles the :class:`Study` (the highest rates first: they take longest).
+
+    A case whose experiment equals ``shared`` (a run the caller makes anyway, as ``reproduce``
+    makes Figs 17/18) is not run again: the assembling function takes that run's table, info
+    and metrics (``assemble(shared=(table, info, metrics))``), which are the same numbers.
+    """
+    cases = [(layer, rate) for layer in LAYERS for rate in rates]
+    exps = {case: case_experiment(experiment, *case, duration) for case in cases}
+    reused = {case for case in cases if shared is not None and exps[case] == shared}
+    order = sorted(range(len(cases)), key=lambda i: -cases[i][1])
+    futures = {
+        i: pool.submit(run_case, experiment, *cases[i], duration)
+        for i in order
+        if cases[i] not in reused
+    }
+
+    def assemble(shared: tuple[dict, dict, dict] | None = None) -> Study:
+        if reused and shared is None:
+            raise ValueError("the study shares a run: pass its (table, info, metrics)")
+        results = []
+        for i, case in enumerate(cases):
+            if case in reused:
+                results.append(_case_result(exps[case], StudyRun(case[1], case[0], *shared)))
+            else:
+                results.append(futures[i].result())
         bounds: dict[str, SamplingReport] = {}
         k = v_max = float("nan")
         for run, bound, k_run, v_run in results:

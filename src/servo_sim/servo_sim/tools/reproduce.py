@@ -421,10 +421,12 @@ def reproduce(
             pool,
             paths.config_dir() / "experiments" / "arsmc_motor.yaml",
             duration=QUICK_STUDY_DURATION if quick else None,
+            shared=exps["arsmc_motor"][0],  # its 10 kHz sat case is the Figs 17/18 run
         )
         runs = runs or _run_all(every, out, True, progress, pool, forced)
         rep.runs = {name: runs[name] for name in exps}
-        rep.study = study()
+        motor = rep.runs["arsmc_motor"][0]
+        rep.study = study(shared=(motor.table, motor.info, run_metrics(motor)))
         rep.figures = draw_figures(rep.runs, out, rep.study, pool)
         rep.claims = evaluate_claims(rep.runs, rep.study)
         rep.report = write_report(rep)
