@@ -20,7 +20,7 @@ from typing import Any
 
 import yaml
 
-from motor_sim import nodes
+from motor_sim import fast_yaml, nodes
 from motor_sim.errors import MotorSimError
 
 KINDS = ("parameter", "reference", "swap", "load_torque")
@@ -152,7 +152,7 @@ def from_parameter(text: str) -> list[Event]:
     if not text.strip():
         return []
     try:
-        items = yaml.safe_load(text)
+        items = fast_yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise EventError(f"events: not valid YAML ({err})") from err
     if not isinstance(items, list):

@@ -13,6 +13,7 @@ from typing import Any, NamedTuple
 
 import yaml
 
+from motor_sim import fast_yaml
 from motor_sim.errors import MotorSimError
 
 
@@ -150,7 +151,7 @@ def parse_profile(spec: Any, where: str = "profile") -> Any:
 def load_spec_text(name: str, text: str) -> Any:
     """The profile spec in a YAML string (a ROS parameter); errors name the parameter."""
     try:
-        return yaml.safe_load(text)
+        return fast_yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise ProfileError(f"{name}: not valid YAML ({err})") from err
 

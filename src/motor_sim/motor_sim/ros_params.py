@@ -12,6 +12,7 @@ from typing import Any
 
 import yaml
 
+from motor_sim import fast_yaml
 from motor_sim.errors import MotorSimError
 
 
@@ -32,7 +33,7 @@ def load_node_parameters(path: str | Path, node_name: str) -> dict[str, Any]:
     """Parameters for ``node_name`` in a ROS 2 parameter file, flattened to dotted names."""
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = fast_yaml.safe_load(path.read_text())
     except OSError as err:
         raise ParameterFileError(f"{path}: cannot read parameter file ({err.strerror})") from err
     except yaml.YAMLError as err:

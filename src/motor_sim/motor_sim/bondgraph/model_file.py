@@ -12,6 +12,7 @@ from typing import Any
 import sympy as sp
 import yaml
 
+from motor_sim import fast_yaml
 from motor_sim.bondgraph.elements import (
     Bond,
     BondGraphModel,
@@ -115,8 +116,9 @@ class _Reader:
     def number(self, node: yaml.Node, key: str) -> float:
         """A finite real number."""
         value = self.scalar(node, key)
-        if isinstance(value, str) and node.style is None:
+        if isinstance(value, str) and not node.style:
             # YAML 1.1 reads plain ``1.0e6`` (no exponent sign) as a string; accept it as a number.
+            # (A plain scalar's style is None from PyYAML's parser, "" from libyaml's.)
             with contextlib.suppress(ValueError):
                 value = float(value)
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -184,7 +186,7 @@ def load_model(path: str | os.PathLike[str]) -> BondGraphModel:
     except OSError as err:
         raise ModelFileError(shown, "", None, f"cannot read model file: {err}") from err
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = fast_yaml.compose(text)
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark
         line = mark.line + 1 if mark is not None else None

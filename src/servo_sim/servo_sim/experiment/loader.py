@@ -21,7 +21,7 @@ from controllers.base import GainError
 from controllers.motor_design import MotorParameterError, voltage_referred_model
 from controllers.reference import QUANTITIES, ReferenceGenerator
 from controllers.registry import LAWS, default_gains, gains_from_parameters
-from motor_sim import nodes
+from motor_sim import fast_yaml, nodes
 from motor_sim.events import Event, EventError, load_profile_terms, parse_events, to_parameter
 from motor_sim.plant import PlantError
 from motor_sim.plant_settings import PlantSettings, resolve_settings
@@ -267,7 +267,7 @@ def _events(doc: LocatedYaml, data: dict, params: dict[str, Any]) -> list[Event]
     terms = load_profile_terms(events)
     if terms:
         text = params.get("load_torque_profile")
-        base = [yaml.safe_load(text)] if text else []
+        base = [fast_yaml.safe_load(text)] if text else []
         params["load_torque_profile"] = yaml_text(base + terms)
     plant_events = [e for e in events if e.node == PLANT_NODE]
     if plant_events:

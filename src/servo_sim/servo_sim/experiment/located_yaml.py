@@ -7,6 +7,7 @@ from typing import Any
 
 import yaml
 
+from motor_sim import fast_yaml
 from servo_sim.errors import ServoSimError
 
 
@@ -31,8 +32,8 @@ class LocatedYaml:
         except OSError as err:
             raise ConfigError(path, "", f"cannot read file ({err.strerror})") from err
         try:
-            node = yaml.compose(text, Loader=yaml.SafeLoader)
-            self.data = yaml.safe_load(text)
+            node = fast_yaml.compose(text)
+            self.data = fast_yaml.safe_load(text)
         except yaml.YAMLError as err:
             mark = getattr(err, "problem_mark", None)
             line = mark.line + 1 if mark is not None else None

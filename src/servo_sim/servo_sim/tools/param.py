@@ -21,6 +21,7 @@ from typing import Any
 
 import yaml
 
+from motor_sim import fast_yaml
 from servo_sim.errors import ServoSimError
 
 USER_ERROR = 2
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
 def parse_value(text: str) -> Any:
     """Parse a command-line VALUE as YAML (``1.0`` float, ``5`` int, ``true``, ``[a, b]``, .inf)."""
     try:
-        value = yaml.safe_load(text)
+        value = fast_yaml.safe_load(text)
     except yaml.YAMLError as err:
         problem = " ".join(str(err).split())
         raise ParamToolError(f"value {text!r} is not valid YAML ({problem})") from err
