@@ -110,9 +110,7 @@ def case_experiment(
     return load_experiments(experiment, overrides)[0]
 
 
-def _case_result(
-    exp: Experiment, run: StudyRun
-) -> tuple[StudyRun, SamplingReport, float, float]:
+def _case_result(exp: Experiment, run: StudyRun) -> tuple[StudyRun, SamplingReport, float, float]:
     """``run`` with the sampled-data bound of its law at its rate, its switching gain k and
     its voltage limit."""
     spec = exp.controllers[0]

@@ -9,6 +9,8 @@ the paper next to what was measured, judged true or false with the numbers.
 from __future__ import annotations
 
 import dataclasses
+import functools
+from collections.abc import Callable
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -118,10 +120,14 @@ def _run_all(
     progress: bool,
     pool: Executor | None = None,
     forced: frozenset[str] = IN_PROCESS,
+    on_scenario: Callable[[str, list[LoadedRun]], None] | None = None,
+    then: Callable[[], None] | None = None,
 ) -> dict[str, list[LoadedRun]]:
     """Every run of ``exps``: those through ROS here one after the other, first (nothing else
     takes the cores from their lockstep), then the in-process ones (``in_process``, or a
-    scenario in ``forced``) in ``pool``, longest first."""
+    scenario in ``forced``) in ``pool``, longest first. ``then()`` is called once those are
+    submitted (to queue other work behind them), ``on_scenario(name, runs)`` as soon as every
+    run of a scenario is done (to submit its figures while the rest run)."""
     pool = pool or InlineExecutor()
     total = sum(e.duration for group in exps.values() for e in group)
     bar = Progress(total, enabled=progress, label="reproduce (simulated time)")
@@ -129,22 +135,32 @@ def _run_all(
     local = [job for job in jobs if in_process or job[0] in forced]
     futures: dict[Future, tuple[str, int, Experiment]] = {}
     done: dict[tuple[str, int], LoadedRun] = {}
+    left = {name: len(group) for name, group in exps.items()}
     finished = 0.0
+
+    def record(name: str, i: int, run: LoadedRun) -> None:
+        done[name, i] = run
+        left[name] -= 1
+        if not left[name] and on_scenario is not None:
+            on_scenario(name, [done[name, j] for j in range(len(exps[name]))])
+
     for name, i, exp in (job for job in jobs if job not in local):
         target = out / "runs" / name / (exp.variant or "run")
 
         def on_progress(t: float, base=finished) -> None:
             return bar.update(base + t)
 
-        done[name, i] = _run_one(exp, target, False, on_progress)
+        record(name, i, _run_one(exp, target, False, on_progress))
         finished += exp.duration
         bar.update(finished)
     for name, i, exp in sorted(local, key=lambda job: -job[2].steps):
         target = out / "runs" / name / (exp.variant or "run")
         futures[pool.submit(_run_one, exp, target, True)] = (name, i, exp)
+    if then is not None:
+        then()
     for future in as_completed(futures):
         name, i, exp = futures[future]
-        done[name, i] = future.result()
+        record(name, i, future.result())
         finished += exp.duration
         bar.update(finished)
     bar.close()
@@ -200,6 +216,86 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
     return found
 
 
+#: A figure: its file, the scenarios it draws (``"study"``: the digital study) and
+#: ``make(runs, study) -> (function, *arguments)``, its drawing task.
+FigureSpec = tuple[str, tuple[str, ...], Callable[..., tuple]]
+
+
+def _figure_specs(out: Path) -> list[FigureSpec]:
+    """The figures of the reproduction, in the order of :data:`FIGURES`."""
+    specs: list[FigureSpec] = []
+
+    def of_runs(file: str, name: str, function: Callable[..., plots.PlotResult]) -> None:
+        def make(runs: dict[str, list[LoadedRun]], study: Study | None) -> tuple:
+            return function, _labelled(runs[name]), out / file
+
+        specs.append((file, (name,), make))
+
+    of_runs("fig10_pid_ki_sweep.png", "pid_speed_ki_sweep", plots.plot_time_response)
+    of_runs("fig11_pid_phase.png", "pid_speed_ki_sweep", plots.plot_phase_portrait)
+    for name, tracking, control in (
+        ("smc_general", "fig13_smc_tracking.png", None),
+        ("arsmc_general", "fig14_arsmc_tracking.png", "fig15_arsmc_control.png"),
+        ("arsmc_motor", "fig17_arsmc_motor_tracking.png", "fig18_arsmc_motor_control.png"),
+    ):
+        of_runs(tracking, name, plots.plot_time_response)
+        if control:
+            of_runs(control, name, plots.plot_control)
+            of_runs(control.replace("control", "inertia"), name, plots.plot_inertia_estimate)
+
+    def study_figure(runs: dict[str, list[LoadedRun]], study: Study | None) -> tuple:
+        return plot_study, study, out / "fig18_digital_rates.png"
+
+    def comparison(runs: dict[str, list[LoadedRun]], study: Study | None) -> tuple:
+        bg, ode = runs["open_loop_bond_graph"][0], runs["open_loop_ode"][0]
+        draw = functools.partial(
+            plots.plot_comparison,
+            ylabel="ω [rad/s]",
+            title="Open-loop 6 V step: bond-graph-derived vs hand-written ODE plant",
+        )
+        labels = ("bond graph", "ODE")
+        path = out / "bond_graph_vs_ode.png"
+        return draw, bg.table["t"], bg.table["omega"], ode.table["omega"], labels, path
+
+    specs.append(("fig18_digital_rates.png", ("study",), study_figure))
+    specs.append(("bond_graph_vs_ode.png", ("open_loop_bond_graph", "open_loop_ode"), comparison))
+    return specs
+
+
+class FigureQueue:
+    """The figures of the reproduction, each submitted to ``pool`` as soon as the runs it draws
+    are done (:meth:`add`), so they are drawn while the other runs go on."""
+
+    def __init__(self, out: Path, pool: Executor) -> None:
+        self._specs = _figure_specs(out)
+        self._pool = pool
+        self._runs: dict[str, list[LoadedRun]] = {}
+        self._study: Study | None = None
+        self._futures: dict[str, Future] = {}
+
+    def add(self, name: str, runs: list[LoadedRun]) -> None:
+        """The runs of scenario ``name`` are done: submit every figure now complete."""
+        self._runs[name] = runs
+        self._submit_ready()
+
+    def add_study(self, study: Study) -> None:
+        """The digital study is assembled: submit its figure."""
+        self._study = study
+        self._submit_ready()
+
+    def _submit_ready(self) -> None:
+        have = set(self._runs) | ({"study"} if self._study is not None else set())
+        for file, needs, make in self._specs:
+            if file not in self._futures and have.issuperset(needs):
+                function, *args = make(self._runs, self._study)
+                self._futures[file] = self._pool.submit(function, *args)
+
+    def results(self) -> dict[str, plots.PlotResult]:
+        """Every submitted figure, drawn (in the order of the figure list)."""
+        drawn = [file for file, _, _ in self._specs if file in self._futures]
+        return {file: self._futures[file].result() for file in drawn}
+
+
 def draw_figures(
     runs: dict[str, list[LoadedRun]],
     out: Path,
@@ -207,43 +303,12 @@ def draw_figures(
     pool: Executor | None = None,
 ) -> dict[str, plots.PlotResult]:
     """The figure files of the reproduction (each drawn as one task of ``pool``)."""
-    pool = pool or InlineExecutor()
-    pid = _labelled(runs["pid_speed_ki_sweep"])
-    figs = {
-        "fig10_pid_ki_sweep.png": pool.submit(
-            plots.plot_time_response, pid, out / "fig10_pid_ki_sweep.png"
-        ),
-        "fig11_pid_phase.png": pool.submit(
-            plots.plot_phase_portrait, pid, out / "fig11_pid_phase.png"
-        ),
-    }
-    for name, tracking, control in (
-        ("smc_general", "fig13_smc_tracking.png", None),
-        ("arsmc_general", "fig14_arsmc_tracking.png", "fig15_arsmc_control.png"),
-        ("arsmc_motor", "fig17_arsmc_motor_tracking.png", "fig18_arsmc_motor_control.png"),
-    ):
-        run = _labelled(runs[name])
-        figs[tracking] = pool.submit(plots.plot_time_response, run, out / tracking)
-        if control:
-            figs[control] = pool.submit(plots.plot_control, run, out / control)
-            inertia = control.replace("control", "inertia")
-            figs[inertia] = pool.submit(plots.plot_inertia_estimate, run, out / inertia)
+    queue = FigureQueue(out, pool or InlineExecutor())
+    for name, group in runs.items():
+        queue.add(name, group)
     if study is not None:
-        figs["fig18_digital_rates.png"] = pool.submit(
-            plot_study, study, out / "fig18_digital_rates.png"
-        )
-    bg, ode = runs["open_loop_bond_graph"][0], runs["open_loop_ode"][0]
-    figs["bond_graph_vs_ode.png"] = pool.submit(
-        plots.plot_comparison,
-        bg.table["t"],
-        bg.table["omega"],
-        ode.table["omega"],
-        ("bond graph", "ODE"),
-        out / "bond_graph_vs_ode.png",
-        ylabel="ω [rad/s]",
-        title="Open-loop 6 V step: bond-graph-derived vs hand-written ODE plant",
-    )
-    return {name: future.result() for name, future in figs.items()}
+        queue.add_study(study)
+    return queue.results()
 
 
 def _cell(text: str) -> str:
@@ -413,24 +478,45 @@ def reproduce(
     rep = Reproduction(out=out)
     every = {**exps, **bond_exps}
     forced = IN_PROCESS | bond.IN_PROCESS
+    through_ros = {} if in_process else {n: g for n, g in every.items() if n not in forced}
+    local = {n: g for n, g in every.items() if n not in through_ros}
+    kis = [float(e.controllers[0].gains["ki"]) for e in exps["pid_speed_ki_sweep"]]
     with executor() as pool:
         pool.submit(int).result()  # the workers fork now, before a ROS run loads rclpy here
-        runs = None if in_process else _run_all(every, out, False, progress, pool, forced)
-        drawings = bond.submit_drawings(pool, out)
+        runs = _run_all(through_ros, out, False, progress, pool) if through_ros else {}
+        figures = FigureQueue(out, pool)
+        # The study's runs first (Figs 17/18 wait for them), then the in-process runs, longest
+        # first, then the drawings and the checks that need no run; each figure is submitted
+        # as soon as its runs are done.
         study = submit_study(
             pool,
             paths.config_dir() / "experiments" / "arsmc_motor.yaml",
             duration=QUICK_STUDY_DURATION if quick else None,
             shared=exps["arsmc_motor"][0],  # its 10 kHz sat case is the Figs 17/18 run
         )
-        runs = runs or _run_all(every, out, True, progress, pool, forced)
+        later: dict[str, Any] = {}
+
+        def on_scenario(name: str, group: list[LoadedRun]) -> None:
+            if name in exps:
+                figures.add(name, group)
+            if name == "arsmc_motor":
+                motor = group[0]
+                rep.study = study(shared=(motor.table, motor.info, run_metrics(motor)))
+                figures.add_study(rep.study)
+            later["section"].add(name, group)
+
+        def then() -> None:
+            later["drawings"] = bond.submit_drawings(pool, out)
+            later["section"] = bond.Section(pool, out, kis)
+            for name, group in runs.items():  # the runs through ROS, done before
+                on_scenario(name, group)
+
+        runs.update(_run_all(local, out, True, progress, pool, forced, on_scenario, then))
         rep.runs = {name: runs[name] for name in exps}
-        motor = rep.runs["arsmc_motor"][0]
-        rep.study = study(shared=(motor.table, motor.info, run_metrics(motor)))
-        rep.figures = draw_figures(rep.runs, out, rep.study, pool)
+        rep.figures = figures.results()
         rep.claims = evaluate_claims(rep.runs, rep.study)
         rep.report = write_report(rep)
-        bond.extend(rep, {name: runs[name] for name in bond_exps}, pool)
-        for future in drawings:
+        bond.extend(rep, {name: runs[name] for name in bond_exps}, later["section"])
+        for future in later["drawings"]:
             future.result()
     return rep

@@ -209,22 +209,54 @@ def _plots(out: Path, runs: dict[str, list], block: dict[str, list]) -> None:
     fig.savefig(out / "fig17_arsmc_bond_graph.png")
 
 
-def extend(rep, runs: dict[str, list], pool: Executor) -> None:
+#: The runs the section's figures draw: the bond-graph nodes' and the block laws' they match.
+PLOTTED = ("pid_speed_bond_graph", "arsmc_motor_bond_graph", "pid_speed_ki_sweep", "arsmc_motor")
+
+
+class Section:
+    """The section's work in ``pool``, each task submitted as soon as what it needs is there:
+    the symbolic and continuous checks at once (they need no run), the replay of the ARSMC run
+    and the two figures when their runs are done (:meth:`add`), so it overlaps the other runs."""
+
+    def __init__(self, pool: Executor, out: Path, kis: list[float]) -> None:
+        self._pool, self._out = pool, out
+        self.kis = kis
+        self.symbolic = pool.submit(_symbolic_pid_difference)
+        self.continuous = [pool.submit(_continuous_loop_difference, ki) for ki in kis]
+        self.replay: Future | None = None
+        self.plotted: Future | None = None
+        self._runs: dict[str, list] = {}
+
+    def add(self, name: str, runs: list) -> None:
+        """The runs of scenario ``name`` are done (again: nothing more)."""
+        if name in self._runs:
+            return
+        self._runs[name] = runs
+        if name == "arsmc_motor_bond_graph":
+            self.replay = self._pool.submit(_arsmc_replay, runs[0])
+        if self.plotted is None and all(n in self._runs for n in PLOTTED):
+            bond = {n: self._runs[n] for n in SCENARIOS}
+            block = {n: self._runs[n] for n in PLOTTED if n not in SCENARIOS}
+            self.plotted = self._pool.submit(_plots, self._out, bond, block)
+
+
+def extend(rep, runs: dict[str, list], section: Section) -> None:
     """Append the section of the bond-graph controller runs ``runs`` (of :func:`experiments`)
-    to ``rep``: their figures, the equality claims and tables."""
+    to ``rep``: their figures, the equality claims and tables (``section``'s results)."""
     from servo_sim.tools.reproduce import Claim
 
     rep.runs.update(runs)
-    block = {name: rep.runs[name] for name in ("pid_speed_ki_sweep", "arsmc_motor")}
-    plotted = pool.submit(_plots, rep.out, runs, block)
-    symbolic = pool.submit(_symbolic_pid_difference)
+    for name in PLOTTED:  # for a caller that did not hand them over as they finished
+        section.add(name, rep.runs[name])
     pairs = list(zip(runs["pid_speed_bond_graph"], rep.runs["pid_speed_ki_sweep"], strict=True))
     kis = [float(bl.info["controller"]["gains"]["ki"]) for _, bl in pairs]
-    continuous = [pool.submit(_continuous_loop_difference, ki) for ki in kis]
-    arsmc = _arsmc_replay(runs["arsmc_motor_bond_graph"][0])
+    if kis != section.kis:
+        raise ValueError(f"the continuous checks ran for k_i {section.kis}, the runs have {kis}")
+    continuous = section.continuous
+    arsmc = section.replay.result()
     lines = ["", "## Controllers as bond graphs (Figs 4, 8, 9, 16)", ""]
     lines += [f"![{f}]({f})" for f in FIGURES]
-    difference = symbolic.result()
+    difference = section.symbolic.result()
     claims = [
         Claim(
             "Fig 8",
@@ -307,6 +339,6 @@ def extend(rep, runs: dict[str, list], pool: Executor) -> None:
         format_table(table),
         "```",
     ]
-    plotted.result()
+    section.plotted.result()
     with (rep.out / "REPORT.md").open("a") as report:
         report.write("\n".join(lines) + "\n")
