@@ -120,7 +120,7 @@ class Arsmc(ControlLaw[ArsmcGains]):
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
-    ) -> tuple[float, dict[str, float]]:
+    ) -> tuple[float, tuple[float, ...]]:
         g = self._gains
         e, e_dot, s = sliding_surface(measurement, reference, g.c)
         w = reference.accel - g.c * e_dot
@@ -134,19 +134,7 @@ class Arsmc(ControlLaw[ArsmcGains]):
         advanced = j_hat + dt * rate
         if not math.isnan(advanced):  # an overflow to +-inf still clips to a bound
             self._j_hat = clamp(advanced, g.inertia_min, g.inertia_max)
-        signals = {
-            "e": e,
-            "e_dot": e_dot,
-            "s": s,
-            "J_hat": j_hat,
-            "J_hat_dot": rate,
-            "u_a": u_a,
-            "u_s1": u_s1,
-            "u_s2": u_s2,
-            "u_unsat": u_unsat,
-            "u": u,
-        }
-        return u, signals
+        return u, (e, e_dot, s, j_hat, rate, u_a, u_s1, u_s2, u_unsat, u)
 
 
 __all__ = ["Arsmc", "ArsmcGains", "GainError", "projected_rate"]

@@ -144,7 +144,7 @@ class ControlLaw(ABC, Generic[G]):
         self._gains: G = gains
         self._t_prev: float | None = None
         self._u_last = NAN
-        self._signals: dict[str, float] = dict.fromkeys(self.SIGNALS, NAN)
+        self._values: tuple[float, ...] = (NAN,) * len(self.SIGNALS)
         self.reset()
 
     @property
@@ -164,18 +164,18 @@ class ControlLaw(ABC, Generic[G]):
         """Forget time, last command and internal state (integrators, filters, estimates)."""
         self._t_prev = None
         self._u_last = NAN
-        self._signals = dict.fromkeys(self.SIGNALS, NAN)
+        self._values = (NAN,) * len(self.SIGNALS)
         self._reset_state()
 
     @property
     def signals(self) -> dict[str, float]:
-        """Internal signals at the last update (a copy; NaN before the first update)."""
-        return dict(self._signals)
+        """Internal signals at the last update by name (NaN before the first update)."""
+        return dict(zip(self.SIGNALS, self._values, strict=True))
 
     def signal_values(self) -> tuple[float, ...]:
-        """The signals at the last update in :attr:`SIGNALS` order, without copying a dict
+        """The signals at the last update in :attr:`SIGNALS` order, as :meth:`_step` gave them
         (what a loop recording every step stores)."""
-        return tuple(map(self._signals.__getitem__, self.SIGNALS))
+        return self._values
 
     @property
     def last_command(self) -> float:
@@ -204,10 +204,10 @@ class ControlLaw(ABC, Generic[G]):
             if dt == 0.0:
                 return self._u_last
         if not all(map(math.isfinite, self._inputs(measurement, reference))):
-            self._signals = dict.fromkeys(self.SIGNALS, NAN)
+            self._values = (NAN,) * len(self.SIGNALS)
             return NAN
         snapshot = self._snapshot()
-        u, signals = self._step(dt, measurement, reference)
+        u, values = self._step(dt, measurement, reference)
         if not math.isfinite(u):
             # Finite inputs can still overflow (a derivative over a subnormal dt): treat the
             # update like dt == 0, holding the last command with the state as it was.
@@ -215,7 +215,7 @@ class ControlLaw(ABC, Generic[G]):
             return self._u_last
         self._t_prev = t
         self._u_last = u
-        self._signals = signals
+        self._values = values
         return u
 
     def _snapshot(self) -> dict[str, Any]:
@@ -235,8 +235,9 @@ class ControlLaw(ABC, Generic[G]):
     @abstractmethod
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
-    ) -> tuple[float, dict[str, float]]:
-        """One update over ``dt`` s (0 on the first call); returns the command and signals."""
+    ) -> tuple[float, tuple[float, ...]]:
+        """One update over ``dt`` s (0 on the first call); returns the command and the signals
+        in :attr:`SIGNALS` order (a tuple: a loop stores it as it is, every step)."""
 
     @abstractmethod
     def _reset_state(self) -> None:

@@ -285,7 +285,7 @@ class BondGraphLaw(ControlLaw[BondGraphGains]):
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
-    ) -> tuple[float, dict[str, float]]:
+    ) -> tuple[float, tuple[float, ...]]:
         g, p = self._gains, self._program
         if g.discretization == "euler" and p.outputs_and_derivative is not None:
             return self._euler_floats(dt, self._read(measurement, reference))
@@ -300,9 +300,9 @@ class BondGraphLaw(ControlLaw[BondGraphGains]):
             self._x = x
         self._u_prev = u
         command = clamp(float(y[p.command_index]), g.u_min, g.u_max)
-        return command, dict(zip(p.outputs, (float(v) for v in y), strict=True))
+        return command, tuple(float(v) for v in y)
 
-    def _euler_floats(self, dt: float, u: list[float]) -> tuple[float, dict[str, float]]:
+    def _euler_floats(self, dt: float, u: list[float]) -> tuple[float, tuple[float, ...]]:
         """The ``euler`` update of a nonlinear model on Python floats: the same operations in
         the same order as the numpy form, without a numpy call per term."""
         p, g = self._program, self._gains
@@ -317,7 +317,7 @@ class BondGraphLaw(ControlLaw[BondGraphGains]):
             self._x = np.array(x)
         self._u_prev = np.array(u, dtype=float)
         command = clamp(y[p.command_index], g.u_min, g.u_max)
-        return command, dict(zip(p.outputs, y, strict=True))
+        return command, tuple(y)
 
     def _advance(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
         p = self._program

@@ -110,14 +110,14 @@ class Lti(ControlLaw[LtiGains]):
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
-    ) -> tuple[float, dict[str, float]]:
+    ) -> tuple[float, tuple[float, ...]]:
         A, B, C, D = self._matrices
         r, y = self._feedback(measurement, reference)
         e = r - y
         u_unsat = float((C @ self._x)[0] + D[0, 0] * e)
         self._x = A @ self._x + B[:, 0] * e
         u = clamp(u_unsat, self._gains.u_min, self._gains.u_max)
-        return u, {"r": r, "y": y, "e": e, "u_unsat": u_unsat, "u": u}
+        return u, (r, y, e, u_unsat, u)
 
 
 __all__ = ["FEEDBACK_CHANNELS", "METHODS", "Lti", "LtiGains"]

@@ -162,7 +162,7 @@ class Pid(ControlLaw[PidGains]):
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
-    ) -> tuple[float, dict[str, float]]:
+    ) -> tuple[float, tuple[float, ...]]:
         g = self._gains
         r, y = self._feedback(measurement, reference)
         e = r - y
@@ -197,18 +197,7 @@ class Pid(ControlLaw[PidGains]):
         self._e_prev = e
         self._y_prev = y
         self._excess = u - u_unsat
-        signals = {
-            "r": r,
-            "y": y,
-            "e": e,
-            "e_dot": self._e_dot,
-            "p": p,
-            "i": i,
-            "d": d,
-            "u_unsat": u_unsat,
-            "u": u,
-        }
-        return u, signals
+        return u, (r, y, e, self._e_dot, p, i, d, u_unsat, u)
 
 
 __all__ = [

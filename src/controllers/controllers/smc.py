@@ -98,14 +98,14 @@ class Smc(ControlLaw[SmcGains]):
 
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
-    ) -> tuple[float, dict[str, float]]:
+    ) -> tuple[float, tuple[float, ...]]:
         g = self._gains
         e, e_dot, s = sliding_surface(measurement, reference, g.c)
         u_unsat = g.inertia * (
             -g.c * e_dot + reference.accel - g.k * switching(s, g.boundary_layer, g.boundary_width)
         )
         u = clamp(u_unsat, g.u_min, g.u_max)
-        return u, {"e": e, "e_dot": e_dot, "s": s, "u_unsat": u_unsat, "u": u}
+        return u, (e, e_dot, s, u_unsat, u)
 
 
 __all__ = ["BOUNDARY_LAYERS", "GainError", "Smc", "SmcGains", "switching"]
