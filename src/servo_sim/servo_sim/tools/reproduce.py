@@ -68,6 +68,8 @@ QUICK_DURATION = {
 }
 #: Duration of the teaching runs in ``--quick`` (the full run: the experiment's 10 s).
 QUICK_STUDY_DURATION = 3.0
+#: In-process runs of at most this many steps are run together, as one task of the pool.
+SHORT_STEPS = 5_000
 #: Columns compared between the ROS and the in-process 10 kHz run.
 COMPARED_COLUMNS = ("theta", "omega", "voltage", "voltage_command", "inertia_estimate")
 
@@ -113,6 +115,11 @@ def _run_one(exp: Experiment, target: Path, in_process: bool, on_progress=None) 
     return run
 
 
+def _run_many(exps: list[Experiment], targets: list[Path]) -> list[LoadedRun]:
+    """:func:`_run_one` in-process for each experiment and target, in order."""
+    return [_run_one(exp, target, True) for exp, target in zip(exps, targets, strict=True)]
+
+
 def _run_all(
     exps: dict[str, list[Experiment]],
     out: Path,
@@ -133,7 +140,7 @@ def _run_all(
     bar = Progress(total, enabled=progress, label="reproduce (simulated time)")
     jobs = [(name, i, exp) for name, group in exps.items() for i, exp in enumerate(group)]
     local = [job for job in jobs if in_process or job[0] in forced]
-    futures: dict[Future, tuple[str, int, Experiment]] = {}
+    futures: dict[Future, list[tuple[str, int, Experiment]]] = {}
     done: dict[tuple[str, int], LoadedRun] = {}
     left = {name: len(group) for name, group in exps.items()}
     finished = 0.0
@@ -153,15 +160,20 @@ def _run_all(
         record(name, i, _run_one(exp, target, False, on_progress))
         finished += exp.duration
         bar.update(finished)
-    for name, i, exp in sorted(local, key=lambda job: -job[2].steps):
-        target = out / "runs" / name / (exp.variant or "run")
-        futures[pool.submit(_run_one, exp, target, True)] = (name, i, exp)
+    ordered = sorted(local, key=lambda job: -job[2].steps)
+    # Short runs (the PID sweeps, the open-loop steps) go together as the last task: fewer
+    # round trips, and one worker only imports what their step metrics need (python-control).
+    short = [job for job in ordered if job[2].steps <= SHORT_STEPS]
+    for batch in [[job] for job in ordered if job not in short] + ([short] if short else []):
+        targets = [out / "runs" / name / (exp.variant or "run") for name, _, exp in batch]
+        future = pool.submit(_run_many, [exp for _, _, exp in batch], targets)
+        futures[future] = batch
     if then is not None:
         then()
     for future in as_completed(futures):
-        name, i, exp = futures[future]
-        record(name, i, future.result())
-        finished += exp.duration
+        for (name, i, exp), run in zip(futures[future], future.result(), strict=True):
+            record(name, i, run)
+            finished += exp.duration
         bar.update(finished)
     bar.close()
     return {name: [done[name, i] for i in range(len(group))] for name, group in exps.items()}
