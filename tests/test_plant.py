@@ -121,6 +121,35 @@ def test_coulomb_friction_breaks_away_when_the_drive_exceeds_it() -> None:
     assert plant.sample().omega == pytest.approx((2.0 - 1.5) / 2.0 * 1.0, rel=1e-12)
 
 
+def _sampled_from_state(plant: Plant) -> list[float]:
+    """The sample's outputs computed from the state alone: C x + D u (an independent path)."""
+    eqs = plant.eqs
+    y = eqs.C @ plant.x + eqs.D @ plant._u
+    s = plant.sample()
+    names = {"theta": s.theta, "omega": s.omega, "current": s.current, "torque": s.torque}
+    return [(names[q], float(y[eqs.output_index(q)])) for q in names if q in eqs.output_names]
+
+
+@pytest.mark.parametrize("coulomb", [0.0, 1.5])
+def test_outputs_from_the_step_product_equal_c_x_plus_d_u(coulomb: float) -> None:
+    """The outputs the step's own product gives (linear model, quiet Coulomb periods) are the
+    outputs of the new state, through slip, stick (0.4 V < F_c) and breakaway, to round-off;
+    a state set from outside is sampled from that state."""
+    if coulomb:
+        eqs = inertia_ode({"inertia": 1.0, "viscous_friction": 0.5, "coulomb_friction": coulomb})
+    else:
+        eqs = dc_motor_ode(paper_values())
+    plant = Plant(eqs, 1e-3, initial={"omega": 2.0})
+    commands = [np.sin(k / 50.0) * 3.0 for k in range(600)] + [0.4] * 300 + [3.0] * 300
+    for u in commands:
+        plant.step(u)
+        for got, want in _sampled_from_state(plant):
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
+    plant.x = plant.x + 1.0
+    for got, want in _sampled_from_state(plant):
+        assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
 def test_bond_graph_and_ode_plants_give_the_same_samples() -> None:
     values = {**models.load(INERTIA).defaults(), "inertia": 3.0}
     a = Plant(models.equations(INERTIA, values, "bond_graph"), 1e-3, initial={"omega": 1.0})

@@ -134,10 +134,16 @@ class ExactStepper:
         # Without an active nonlinear element (no law, or Coulomb levels of zero) the system is
         # linear: one exact map over the whole period, whatever the substeps.
         self._linear = not self._coulomb and not self._other
+        gain = eqs.output_nonlinear_gain
+        #: Whether the outputs are ``C x + D u`` (no nonlinear effort reaches them): then the
+        #: product that steps a period can give them at the new state too (:meth:`step_outputs`).
+        self.linear_outputs = not n_nl or gain is None or not np.any(gain)
         if self._linear:
-            self._phi_period, self._gamma_period = zoh_matrices(
-                eqs.A, eqs.B, self.period, cache=True
-            )
+            phi, gamma = zoh_matrices(eqs.A, eqs.B, self.period, cache=True)
+            rows = [np.hstack([phi, gamma])]
+            if self.linear_outputs:
+                rows.append(np.hstack([eqs.C @ phi, eqs.C @ gamma + eqs.D]))
+            self._period_map = np.vstack(rows)
         # Per Coulomb element: +1 or -1 while slipping in that direction, 0 while stuck.
         self.mode = _Modes()
         self.events = 0
@@ -317,8 +323,16 @@ class ExactStepper:
     # -- public ----------------------------------------------------------------------------------
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """State after one period from ``x`` with the input vector ``u`` held over the period."""
+        return self.step_outputs(x, u)[0]
+
+    def step_outputs(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, list[float] | None]:
+        """:meth:`step`, and the outputs ``C x' + D u`` at the new state ``x'`` where the one
+        product that steps the period gives them: a linear model, or a period of a Coulomb
+        model without an event or a stuck element (else None: compute them from ``x'``)."""
         if self._linear:
-            return self._phi_period @ x + self._gamma_period @ u
+            out = self._period_map @ np.concatenate((x, u))
+            n = len(x)
+            return out[:n], (out[n:].tolist() if self.linear_outputs else None)
         key = self.mode.key
         if key is None and len(self.mode) < len(self._coulomb):
             for c in self._coulomb:
@@ -336,7 +350,7 @@ class ExactStepper:
         else:
             for _ in range(self.substeps):
                 x = self._substep(x, u)
-            return x
+            return x, None
         left = self.substeps
         while left:
             quiet = self._quiet_substeps(x, u, left)
@@ -346,15 +360,18 @@ class ExactStepper:
             if left:
                 x = self._substep(x, u)
                 left -= 1
-        return x
+        return x, None
 
     # -- runs of substeps without an event -------------------------------------------------------
-    def _quiet_period(self, x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
-        """The state after a period without any event, or None if one falls in it.
+    def _quiet_period(
+        self, x: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, list[float] | None] | None:
+        """The state after a period without any event (and its outputs, without a stuck
+        element), or None if one falls in it.
 
         Per mode (each element's direction, 0 = stuck) the check is ``lower <= R_x x + R_u u + r
         <= upper`` at every substep end, and the step ``Phi x + Gamma_u u + g``: the held
-        efforts of the mode are folded into the constants.
+        efforts of the mode are folded into the constants, and the outputs are ``C`` of that.
         """
         key = self.mode.key
         if key is None:
@@ -366,10 +383,13 @@ class ExactStepper:
         out = stacked @ np.concatenate((x, u)) + offset
         if min(out.tolist()[:n_checks]) < 0.0:
             return None
-        x = out[n_checks:]
+        n = len(x)
+        x = out[n_checks : n_checks + n]
+        if not hold:
+            return x, (out[n_checks + n :].tolist() if self.linear_outputs else None)
         for gain, flow_x, flow_u in hold:
             x = x - gain * (flow_x @ x + flow_u @ u)
-        return x
+        return x, None
 
     def _build_period_maps(self, key: tuple[int, ...]) -> tuple:
         """The constants of :meth:`_quiet_period` for one mode."""
@@ -398,18 +418,20 @@ class ExactStepper:
             if c.index in stuck
         ]
         gamma = gammas[n_sub]
-        # One product gives the checks (values >= lower, -values >= -upper) and the next state.
+        # One product gives the checks (values >= lower, -values >= -upper), the next state
+        # and, without a stuck element to hold afterwards, the outputs C x' + D u there.
         finite = np.isfinite(upper)
-        stacked = np.vstack(
-            [
-                np.hstack([rx, rv[:, :m]]),
-                -np.hstack([rx, rv[:, :m]])[finite],
-                np.hstack([phis[n_sub], gamma[:, :m]]),
-            ]
-        )
+        step_rows = np.hstack([phis[n_sub], gamma[:, :m]])
+        step_offset = gamma[:, m:] @ efforts
+        rows = [np.hstack([rx, rv[:, :m]]), -np.hstack([rx, rv[:, :m]])[finite], step_rows]
         r0 = rv[:, m:] @ efforts
         # The bounds are folded into the offsets: a period is quiet when every check is >= 0.
-        offset = np.concatenate([r0 - lower, upper[finite] - r0[finite], gamma[:, m:] @ efforts])
+        offsets = [r0 - lower, upper[finite] - r0[finite], step_offset]
+        if not hold and self.linear_outputs:
+            C, D = self.eqs.C, self.eqs.D
+            rows.append(C @ step_rows + np.hstack([np.zeros_like(C), D]))
+            offsets.append(C @ step_offset)
+        stacked, offset = np.vstack(rows), np.concatenate(offsets)
         return stacked, offset, len(lower) + int(finite.sum()), hold
 
     def _quiet_maps(self, stuck: frozenset[int]) -> tuple:

@@ -127,15 +127,27 @@ class Plant:
         self._sample_rows = tuple(
             self._rows.get(q, -1) for q in ("theta", "omega", "current", "tach_voltage", "torque")
         )
-        gain = eqs.output_nonlinear_gain
-        self._linear_outputs = not eqs.nonlinear or gain is None or not np.any(gain)
+        self._linear_outputs = self.stepper.linear_outputs
         # Most models have no feedthrough: their outputs are C x alone, one product a step.
         self._feedthrough = bool(np.any(eqs.D))
         self.step_index = 0
         self.rejected_commands = 0
         self.clamped_commands = 0
-        self.x = np.zeros(eqs.n_states)
+        self._x = np.zeros(eqs.n_states)
+        #: The outputs at the current state (with a NaN last, see :meth:`sample`), when the last
+        #: step computed them in its own product; None: computed from the state when sampled.
+        self._outputs: list[float] | None = None
         self.set_initial(initial or {})
+
+    @property
+    def x(self) -> np.ndarray:
+        """The state vector."""
+        return self._x
+
+    @x.setter
+    def x(self, value: np.ndarray) -> None:
+        self._x = value
+        self._outputs = None
 
     @property
     def stamp_ns(self) -> int:
@@ -166,6 +178,7 @@ class Plant:
         self.set_initial(initial)
         self.step_index = other.step_index
         self._u = other._u.copy()
+        self._outputs = None  # computed with the inputs just taken over
         self.rejected_commands = other.rejected_commands
         self.clamped_commands = other.clamped_commands
 
@@ -204,13 +217,16 @@ class Plant:
 
     def sample(self) -> PlantSample:
         """Outputs at the current step, with the inputs applied over the previous period."""
-        if not self._linear_outputs:
-            values = self.eqs.outputs(self.x, self._u).tolist()
-        elif self._feedthrough:
-            values = (self.eqs.C @ self.x + self.eqs.D @ self._u).tolist()
-        else:
-            values = (self.eqs.C @ self.x).tolist()
-        values.append(math.nan)  # index -1: the quantities this model does not have
+        values = self._outputs
+        if values is None:
+            if not self._linear_outputs:
+                values = self.eqs.outputs(self._x, self._u).tolist()
+            elif self._feedthrough:
+                values = (self.eqs.C @ self._x + self.eqs.D @ self._u).tolist()
+            else:
+                values = (self.eqs.C @ self._x).tolist()
+            values.append(math.nan)  # index -1: the quantities this model does not have
+            self._outputs = values
         theta, omega, current, tach, torque = self._sample_rows
         k = self.step_index
         return PlantSample(
@@ -229,6 +245,9 @@ class Plant:
         applied = self.saturate(voltage_command)
         self._u[self._i_voltage] = applied
         self._u[self._i_load] = float(load_torque)
-        self.x = self.stepper.step(self.x, self._u)
+        self._x, outputs = self.stepper.step_outputs(self._x, self._u)
+        if outputs is not None:
+            outputs.append(math.nan)
+        self._outputs = outputs
         self.step_index += 1
         return applied
