@@ -131,3 +131,72 @@ def test_symbolic_equations_come_from_the_cache_until_the_model_changes(
     derive.derive_symbolic.cache_clear()
     derive.derive_symbolic(load_model(path))
     assert calls == ["arsmc_controller", "arsmc_controller"], "a changed model was not derived"
+
+
+_PROGRAM_RUN = """
+import json, sys
+from controllers.base import Measurement, Reference
+from controllers.registry import make_law
+gains = json.loads(sys.argv[1])
+law = make_law("bond_graph", gains)
+commands = [law.update(k * 1e-4, Measurement(0.2 - 1e-3 * k, 0.1), Reference(0.0, 1.0, 0.0))
+            for k in range(50)]
+print(json.dumps({"sympy": "sympy" in sys.modules, "commands": commands}))
+"""
+
+
+def test_a_bond_graph_controller_starts_from_the_cache_without_sympy(tmp_path: Path) -> None:
+    """A bond-graph controller's compiled program: derived (sympy) by the first process, read
+    from the disk by the next one without importing sympy and giving the same commands, and
+    derived again once the model file changes (other gains, other commands)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "arsmc_controller.yaml"
+    shutil.copy(INERTIA.parent / "arsmc_controller.yaml", path)
+    gains = {
+        "model_file": str(path),
+        "inputs": "theta = theta; omega = omega; theta_d = theta_d; omega_d = omega_d; "
+        "accel_d = accel_d",
+        "command": "u_unsat",
+        "discretization": "euler",
+        "state_limits": "p_I_J = inertia_min / gamma, inertia_max / gamma",
+        "feedback": "state",
+    }
+    env = {**os.environ, model_cache.CACHE_ENV: str(tmp_path / "cache")}
+
+    def run() -> dict:
+        done = subprocess.run(
+            [sys.executable, "-c", _PROGRAM_RUN, json.dumps(gains)],
+            env=env, capture_output=True, text=True, check=True, timeout=120,
+        )  # fmt: skip
+        return json.loads(done.stdout)
+
+    first, second = run(), run()
+    assert first["sympy"] and not second["sympy"]
+    assert second["commands"] == first["commands"]
+    assert len(list((tmp_path / "cache").glob("controller-*.pkl"))) == 1
+    text = path.read_text()
+    path.write_text(text.replace("k_s: {value: 50.0,", "k_s: {value: 40.0,", 1))
+    third = run()
+    assert third["sympy"] and third["commands"] != first["commands"]
+
+
+def test_compiled_functions_pickle_as_their_source_and_compute_the_same() -> None:
+    """motor_sim.compiled: a lambdified expression with math functions, sign and Heaviside
+    pickles (as its source) and computes what sympy's own lambdify does, bit for bit."""
+    import pickle
+
+    import sympy as sp
+
+    from motor_sim.compiled import MODULES, Chain, lambdify
+
+    x, y = sp.symbols("x y", real=True)
+    expr = [sp.sqrt(x**2 + 1) * sp.sign(y) + sp.Heaviside(x - y), sp.exp(-x) * sp.atan2(y, x)]
+    reference = sp.lambdify([x, y], expr, list(MODULES))
+    compiled = pickle.loads(pickle.dumps(lambdify([x, y], expr)))
+    chain = pickle.loads(pickle.dumps(Chain([], lambdify([x, y], expr))))
+    for a, b in [(0.3, -2.0), (-1.5, 0.0), (2.0, 2.0), (0.0, 1e-300)]:
+        assert compiled(a, b) == reference(a, b) == chain(a, b)

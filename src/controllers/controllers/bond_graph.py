@@ -142,14 +142,43 @@ def _program(g: BondGraphGains) -> _Program:
     )
 
 
+def _affine(a: np.ndarray, b: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``a x + b u`` (a linear model's x' or y; a module function, so a program pickles)."""
+    return a @ x + b @ u
+
+
 @functools.lru_cache(maxsize=32)
 def _compile(path: str, inputs: str, command: str, parameters: str, limits: str) -> _Program:
-    """Compile once per model file and text settings (sweeps and the node share the work)."""
-    import sympy as sp  # lazy: only a bond-graph controller needs it, not every CLI start
+    """Compile once per model file and text settings (sweeps and the node share the work), and
+    keep the program on disk (:mod:`motor_sim.model_cache`) keyed by the model file's bytes,
+    the settings and this code: a node or a run then starts without sympy (0.7 s here)."""
+    from motor_sim import model_cache
+
+    derive = functools.partial(_derive_program, path, inputs, command, parameters, limits)
+    try:
+        digest = model_cache.file_digest(path)
+    except OSError:
+        return derive()  # the derivation says what is wrong with the file
+    name = model_cache.key(digest, inputs, command, parameters, limits, _code_digest())
+    return model_cache.cached("controller", name, derive)
+
+
+@functools.lru_cache(maxsize=1)
+def _code_digest() -> str:
+    """This module's source, part of every stored program's key."""
+    from motor_sim import model_cache
+
+    return model_cache.file_digest(__file__)
+
+
+def _derive_program(path: str, inputs: str, command: str, parameters: str, limits: str) -> _Program:
+    """The program of the model file at ``path`` with these settings (sympy)."""
+    import sympy as sp  # lazy: only deriving a bond-graph controller needs it
 
     from motor_sim.bondgraph import BondGraphError, derive, derive_symbolic, load_model
     from motor_sim.bondgraph.expressions import ExpressionError, parse_expression
     from motor_sim.bondgraph.general import derive_general
+    from motor_sim.compiled import lambdify
 
     try:
         model = load_model(path)
@@ -185,7 +214,7 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
             "command", f"model '{model.name}' has no output {command!r} (outputs: {list(outputs)})"
         )
     args = [channels[c] for c in CHANNELS]
-    read = sp.lambdify(args, [exprs[n] for n in input_names], "math")
+    read = lambdify(args, [exprs[n] for n in input_names])
     used = set().union(*(e.free_symbols for e in exprs.values()))
     states = [str(x) for x in sym.states]
     clip = []
@@ -208,17 +237,12 @@ def _compile(path: str, inputs: str, command: str, parameters: str, limits: str)
         eqs = derive(model, resolved)
         linear = (eqs.A, eqs.B, eqs.C, eqs.D)
         x0 = eqs.initial_state if eqs.initial_state is not None else np.zeros(eqs.n_states)
-
-        def derivative(x, u, a=eqs.A, b=eqs.B):
-            return a @ x + b @ u
-
-        def output_fn(x, u, c=eqs.C, d=eqs.D):
-            return c @ x + d @ u
+        derivative = functools.partial(_affine, eqs.A, eqs.B)
+        output_fn = functools.partial(_affine, eqs.C, eqs.D)
     else:
         gen = derive_general(model, resolved)
         x0 = gen.initial_state
-        derivative, output_fn = gen.derivative, gen.outputs
-        both = gen.outputs_and_derivative
+        derivative, output_fn, both = gen.functions()
     return _Program(
         outputs=outputs,
         command_index=outputs.index(command),

@@ -3,7 +3,8 @@
 For models whose modulated terms (MTF/MGY moduli that are signals, nonlinear MSe/MSf
 expressions) leave the linear form that :func:`motor_sim.bondgraph.derive` hands the exact
 integrator. The closed right-hand side (every modulation and nonlinear R law substituted in
-evaluation order) is compiled once with ``lambdify``; step it with
+evaluation order) is compiled once with ``lambdify`` (:mod:`motor_sim.compiled`: the functions
+keep their source, so the equations pickle); step it with
 :class:`motor_sim.rk4.RungeKutta4Stepper`. Linear models work too (the same numbers as ``derive``).
 """
 
@@ -17,18 +18,7 @@ import sympy as sp
 
 from motor_sim.bondgraph.derive import derive_symbolic
 from motor_sim.bondgraph.elements import BondGraphModel
-
-
-def _sign(v: float) -> float:
-    return float((v > 0) - (v < 0))
-
-
-def _heaviside(v: float, at_zero: float = 0.5) -> float:
-    return 1.0 if v > 0 else (0.0 if v < 0 else at_zero)
-
-
-# Scalar code: plain math is ~10x faster than numpy on single floats.
-_MODULES = [{"sign": _sign, "Heaviside": _heaviside}, "math"]
+from motor_sim.compiled import Chain, Compiled, lambdify
 
 
 @dataclass(frozen=True)
@@ -40,11 +30,11 @@ class GeneralEquations:
     output_names: tuple[str, ...]
     signal_names: tuple[str, ...]
     initial_state: np.ndarray
-    _rhs: Callable[..., object] = field(repr=False)
-    _out: Callable[..., object] = field(repr=False)
-    _sig: Callable[..., object] = field(repr=False)
+    _rhs: Chain = field(repr=False)
+    _out: Chain = field(repr=False)
+    _sig: Chain = field(repr=False)
     input_defaults: dict[str, float] = field(default_factory=dict)
-    _both: Callable[..., list[float]] | None = field(default=None, repr=False)
+    _both: Chain | None = field(default=None, repr=False)
 
     @property
     def n_states(self) -> int:
@@ -53,20 +43,25 @@ class GeneralEquations:
 
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Right-hand side ``x'`` at state ``x`` and input ``u``."""
-        return np.asarray(self._rhs(*x, *u), dtype=float).reshape(-1)
+        return self._rhs.vector(x, u)
 
     def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Output vector at state ``x`` and input ``u``."""
-        return np.asarray(self._out(*x, *u), dtype=float).reshape(-1)
+        return self._out.vector(x, u)
 
     def outputs_and_derivative(self, x: Sequence[float], u: Sequence[float]) -> list[float]:
         """``[*y, *x']`` at ``x`` and ``u`` from one evaluation of the modulations, on floats
         (what a sampled explicit-Euler law needs each update, at a third of two numpy calls)."""
         return self._both(*x, *u)
 
+    def functions(self) -> tuple[Callable[..., np.ndarray], Callable[..., np.ndarray], Callable]:
+        """:meth:`derivative`, :meth:`outputs` and :meth:`outputs_and_derivative` as functions
+        that pickle without this class, and so load without sympy (a stored controller)."""
+        return self._rhs.vector, self._out.vector, self._both.floats
+
     def signals(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Signal vector (the activated bonds) at state ``x`` and input ``u``."""
-        return np.asarray(self._sig(*x, *u), dtype=float).reshape(-1)
+        return self._sig.vector(x, u)
 
 
 def derive_general(
@@ -79,23 +74,13 @@ def derive_general(
     known = [*sym.states, *sym.inputs]
     # Each nonlinear node (modulation, nonlinear R effort) is compiled on its own and evaluated
     # in order: substituting them into each other would blow the expressions up.
-    nodes = []
+    nodes: list[Compiled] = []
     for symbol, expr in sym.evaluation:
-        nodes.append(sp.lambdify(list(known), expr.subs(subs), _MODULES))
+        nodes.append(lambdify(known, expr.subs(subs)))
         known.append(symbol)
 
-    def compile_(exprs: list[sp.Expr]) -> Callable[..., object]:
-        if not exprs:
-            return lambda *_: np.zeros(0)
-        fn = sp.lambdify(list(known), [e.subs(subs) for e in exprs], _MODULES)
-
-        def evaluate(*args: float) -> list[float]:
-            values = list(args)
-            for node in nodes:
-                values.append(node(*values))
-            return fn(*values)
-
-        return evaluate
+    def compile_(exprs: list[sp.Expr]) -> Chain:
+        return Chain(nodes, lambdify(known, [e.subs(subs) for e in exprs]) if exprs else None)
 
     x0 = np.array(
         [float(sym.initial[x].subs(subs)) if x in sym.initial else 0.0 for x in sym.states]
