@@ -175,6 +175,9 @@ class Schedule:
 
     def __init__(self, events: Sequence[Event]) -> None:
         self._pending = sorted(events, key=lambda e: e.stamp_ns)
+        #: Stamp (ns) of the next event not handed out yet (inf: none): a loop that compares
+        #: its step's stamp with it calls :meth:`due` only when something is due.
+        self.next_ns: float = self._pending[0].stamp_ns if self._pending else math.inf
 
     def due(self, stamp_ns: int) -> list[Event]:
         """Events with time at or before ``stamp_ns`` not handed out yet, in time order."""
@@ -183,6 +186,7 @@ class Schedule:
         ready = [e for e in self._pending if e.stamp_ns <= stamp_ns]
         if ready:
             self._pending = self._pending[len(ready) :]
+            self.next_ns = self._pending[0].stamp_ns if self._pending else math.inf
         return ready
 
     def __len__(self) -> int:

@@ -109,8 +109,9 @@ def simulate(
         trace.source[k] = source
         # The drivers apply their events before answering step k, the plant before stepping.
         for node, schedule in drivers:
-            for event in schedule.due(ns):
-                trace.events.append((ns, node, event, apply_event(changes[node], event)))
+            if ns >= schedule.next_ns:
+                for event in schedule.due(ns):
+                    trace.events.append((ns, node, event, apply_event(changes[node], event)))
         if reference is None:
             voltage_column[k] = voltage.profile(t).value
         else:
@@ -126,7 +127,7 @@ def simulate(
             observe(k, trace)
         if k == steps:
             break
-        due = plant_schedule.due(ns)
+        due = plant_schedule.due(ns) if ns >= plant_schedule.next_ns else None
         if due:
             for event in due:
                 trace.events.append((ns, nodes.PLANT, event, apply_event(plant_changes, event)))
