@@ -118,6 +118,12 @@ class Arsmc(ControlLaw[ArsmcGains]):
     def _inputs(self, measurement: Measurement, reference: Reference) -> tuple[float, ...]:
         return tracking_inputs(measurement, reference)
 
+    def _snapshot(self) -> float:
+        return self._j_hat  # the only state _step changes: a refused update restores it
+
+    def _restore(self, snapshot: float) -> None:
+        self._j_hat = snapshot
+
     def _step(
         self, dt: float, measurement: Measurement, reference: Reference
     ) -> tuple[float, tuple[float, ...]]:

@@ -24,6 +24,11 @@ class Progress:
             )
         self._last = 0.0
 
+    @property
+    def enabled(self) -> bool:
+        """Whether a bar is shown (a caller can skip its updates otherwise)."""
+        return self._bar is not None
+
     def update(self, t: float) -> None:
         """Advance the bar to simulated time ``t`` (s)."""
         if self._bar is not None and t > self._last:

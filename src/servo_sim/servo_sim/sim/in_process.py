@@ -227,7 +227,8 @@ def run_in_process(
             if on_progress is not None:
                 on_progress(t)
 
-    trace = simulate(exp, on_step=on_step, observe=observe)
+    shown = bar.enabled or on_progress is not None
+    trace = simulate(exp, on_step=on_step if shown else None, observe=observe)
     bar.close()
     outputs = run_files.plant_outputs(exp)
     reported = write_trace(exp, trace, bag, outputs)

@@ -9,7 +9,6 @@ publish, per step, so a bag written from it equals the recorder's bag of a ROS r
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -21,12 +20,15 @@ from controllers.registry import make_law
 from motor_sim import nodes
 from motor_sim.change_policy import Changes, VoltageSourceChanges, apply_event
 from motor_sim.events import Event, Schedule
+from motor_sim.plant import PlantSample
 from motor_sim.plant_changes import PlantChanges
 from motor_sim.plant_settings import build_plant
 from motor_sim.profiles import parse_profile_text
 from servo_sim.experiment import Experiment
 
 PLANT_FIELDS = ("theta", "omega", "current", "tach_voltage", "torque", "voltage")
+# A step stores its sample's fields after (step, stamp_ns) as they are: the same order.
+assert PlantSample._fields[2:] == PLANT_FIELDS
 
 
 @dataclass
@@ -98,14 +100,13 @@ def simulate(
     source = ""
     drivers = [(node, schedules[node]) for node in exp.driver_nodes]
     plant_schedule = schedules[nodes.PLANT]
-    plant_values = operator.attrgetter(*PLANT_FIELDS)
     period_ns = plant.period_ns
     active_column = trace.commands.get(active)
     for k in range(n):
         s = plant.sample()
         t = s.t
         ns = k * period_ns
-        plant_block[k] = plant_values(s)
+        plant_block[k] = s[2:]
         trace.source[k] = source
         # The drivers apply their events before answering step k, the plant before stepping.
         for node, schedule in drivers:
