@@ -33,7 +33,17 @@ from servo_sim.recording.bag_reader import read_bag
 from servo_sim.tools.parallel import workers as parallel_workers
 
 #: The experiment files of `servo-sim reproduce` (its open-loop ODE variant is the same file).
-FILES = ("open_loop_step", "pid_speed_ki_sweep", "smc_general", "arsmc_general", "arsmc_motor")
+FILES = (
+    "open_loop_step",
+    "pid_speed_ki_sweep",
+    "smc_general",
+    "arsmc_general",
+    "arsmc_motor",
+    "arsmc_motor_1khz",
+)
+#: Issue 14's targets for the 10 s Figs 17/18 drive at 1 kHz: in-process wall (s), ROS RTF.
+TARGET_1KHZ = {"in_process_s": 1.0, "ros_rtf": 1.5}
+TARGETED = frozenset({"arsmc_motor_1khz"})
 RTOL = 1e-8
 
 
@@ -173,8 +183,21 @@ def run(quick: bool) -> Section:
             ratio = float(np.median(ratios))
             err = _theta_error(out, exps, naive)
             ros_out = tmp / f"{name}_ros"
-            t_ros = _command(["run", str(path), "--out", str(ros_out), "--no-progress"], env)
+            ros_args = ["run", str(path), "--out", str(ros_out), "--overwrite", "--no-progress"]
+            # The 1 kHz drive's ROS run is a target: the median of the repeats, the others once.
+            ros_walls = [_command(ros_args, env) for _ in range(repeats if name in TARGETED else 1)]
+            t_ros = float(np.median(ros_walls))
             label = f"{name} ({len(exps)} runs, " if len(exps) > 1 else f"{name} ("
+            targets = ""
+            if name in TARGETED:
+                met_in = t_in <= TARGET_1KHZ["in_process_s"]
+                met_ros = sim / t_ros >= TARGET_1KHZ["ros_rtf"]
+                targets = (
+                    f"; in-process <= {TARGET_1KHZ['in_process_s']:g} s: "
+                    f"{'met' if met_in else 'missed'}; ROS >= {TARGET_1KHZ['ros_rtf']:g}x real "
+                    f"time: {'met' if met_ros else 'missed'} (RTF of the {len(ros_walls)} ROS "
+                    f"runs: {', '.join(f'{sim / w:.2f}' for w in ros_walls)})"
+                )
             sec.rows.append(Row(
                 f"{label}{sim:g} s simulated)",
                 f"in-process {fmt_time(t_in)} (CPU {fmt_time(cpu_in)}, RTF {sim / t_in:.1f}); "
@@ -182,14 +205,14 @@ def run(quick: bool) -> Section:
                 f"naive loop {fmt_time(t_naive)} (CPU {fmt_time(cpu_naive)})",
                 f"in-process {ratio:.1f}x faster than naive (median of {repeats} interleaved "
                 f"pairs: {', '.join(f'{r:.1f}' for r in ratios)}; CPU {cpu_naive / cpu_in:.1f}x); "
-                f"ROS {t_naive / t_ros:.2f}x",
+                f"ROS {t_naive / t_ros:.2f}x{targets}",
                 f"max|Δθ| vs naive {err:.1e} rad; load {load:.1f}",
             ))  # fmt: skip
             raw[name] = {"in_process_s": t_in, "in_process_all_s": walls,
                          "in_process_cpu_s": cpu_in, "ros_s": t_ros, "naive_s": t_naive,
                          "naive_all_s": naive_walls, "pair_ratios": ratios, "ratio": ratio,
                          "naive_cpu_s": cpu_naive, "sim_s": sim, "max_dtheta": err,
-                         "load_1min": load}  # fmt: skip
+                         "ros_all_s": ros_walls, "load_1min": load}  # fmt: skip
         if not quick:
             rep = ["reproduce", "--in-process", "--out", str(tmp / "rep"), "--overwrite",
                    "--no-progress"]  # fmt: skip

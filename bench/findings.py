@@ -15,6 +15,18 @@ def _get(sections: list[Section], key: str) -> dict[str, Any]:
     return {}
 
 
+def _targets_1khz(name: str, r: dict[str, Any]) -> str:
+    """Issue 14's two targets for the 1 kHz Figs 17/18 drive, judged on ``r``."""
+    if name != "arsmc_motor_1khz":
+        return ""
+    rtf = r["sim_s"] / r["ros_s"]
+    return (
+        f" Targets: in-process <= 1 s {'met' if r['in_process_s'] <= 1.0 else 'missed'}, "
+        f"through ROS >= 1.5x real time {'met' if rtf >= 1.5 else 'missed'} (median of "
+        f"{len(r.get('ros_all_s', [r['ros_s']]))} ROS runs)."
+    )
+
+
 def _end_to_end(sections: list[Section]) -> list[str]:
     """Headline lines: the full commands against the naive loop, and the nonlinear step."""
     out = []
@@ -30,6 +42,7 @@ def _end_to_end(sections: list[Section]) -> list[str]:
                 f"{r.get('naive_cpu_s', math.nan) / r.get('in_process_cpu_s', math.nan):.1f}x, "
                 f"load {r.get('load_1min', math.nan):.1f}); through ROS "
                 f"{r['ros_s']:.1f} s (real-time factor {r['sim_s'] / r['ros_s']:.2f})."
+                + _targets_1khz(name, r)
             )
     if "reproduce" in e2e:
         r = e2e["reproduce"]
@@ -226,7 +239,8 @@ ANALYSIS: list[str] = [
     "`servo-sim run config/experiments/arsmc_motor_1khz.yaml` through ROS (start-up, bag and "
     "summary included), interleaved: at load 13-14 previous code 39.4 and 50.9 s, this code "
     "39.2 and 32.7 s (RTF 0.25 and 0.31; the run itself 28.6/39.3 s against 26.0/20.1 s); at "
-    "load 18-21 59.4/59.9 s against 56.1/48.0 s (target RTF 1.5: missed). The rest is "
+    "load 18-21 59.4/59.9 s against 56.1/48.0 s (target RTF 1.5: missed at those loads; "
+    "section 0's arsmc_motor_1khz row now measures it in every run of the bench). The rest is "
     "start-up and the "
     "summary reading the bag back: 4.2 s of CPU for the 80k messages of that run, 60 % of it in "
     "rosbags' per-message deserialize_cdr, the next lever for runs through ROS.",
