@@ -220,7 +220,9 @@ def run(quick: bool) -> Section:
             load = _load()
             t_rep = _command(rep, env)
             cpu_rep = LAST_CPU[0]
-            naive_all = sum(v["naive_s"] for v in raw.values())
+            # The naive loops of reproduce's own scenarios (not the 1 kHz drive, which it runs
+            # only within the digital study).
+            naive_all = sum(v["naive_s"] for k, v in raw.items() if k not in TARGETED)
             t_rep_ros = _command(["reproduce", "--out", str(tmp / "rep_ros"), "--overwrite",
                                   "--no-progress"], env)  # fmt: skip
             sec.rows.append(Row(
