@@ -141,7 +141,8 @@ class Plant:
 
     @property
     def x(self) -> np.ndarray:
-        """The state vector."""
+        """The state vector (change it by assigning a new one: the next sample is then taken
+        from it, not from the outputs the last step computed)."""
         return self._x
 
     @x.setter
