@@ -25,7 +25,14 @@ import numpy as np
 CACHE_ENV = "SERVO_SIM_CACHE"
 _PACKAGE = Path(__file__).resolve().parent
 # The code whose output is cached: a change to any of it invalidates every entry.
-_SOURCES = ("bondgraph/*.py", "statespace.py", "ode.py", "models.py", "model_cache.py")
+_SOURCES = (
+    "bondgraph/*.py",
+    "statespace.py",
+    "ode.py",
+    "models.py",
+    "model_cache.py",
+    "compiled.py",
+)
 
 T = TypeVar("T")
 
