@@ -50,8 +50,6 @@ def test_joint_state_bytes_and_values(ns: int, name: str) -> None:
     msg = _joint_state(ns, name, values)
     packed = wire.joint_state(name).pack(ns, *values)
     _check(packed, msg)
-    got_ns, theta, omega = wire.joint_state_values(serialize_message(msg))
-    assert (got_ns, _bits(theta), _bits(omega)) == (ns, _bits(values[0]), _bits(values[1]))
 
 
 @pytest.mark.parametrize("ns", STAMPS)
@@ -66,7 +64,6 @@ def test_vector3_stamped_bytes_and_values(ns: int, frame_id: str) -> None:
     _check(packed, msg)
     source, got_ns, got_x = wire.vector3_frame_x(serialize_message(msg))
     assert (source, got_ns, _bits(got_x)) == (frame_id, ns, _bits(x))
-    assert wire.vector3_x(packed)[0] == ns
 
 
 @pytest.mark.parametrize("ns", STAMPS)
@@ -95,31 +92,57 @@ def test_joint_trajectory_bytes_and_values(ns: int, joint: str) -> None:
     assert [_bits(v) for v in got[1:]] == [_bits(v) for v in values]
 
 
-@pytest.mark.parametrize("names", [["s"], ["s", "u_eq", "J_hat"], NAMES])
-def test_named_values_bytes(names: list[str]) -> None:
-    values = [float(i) - 0.5 for i in range(len(names))]
+def _bundle(ns: int, frame_id: str, names: list[str], values: list[float]) -> object:
     msg = messages.JointState()
-    messages.set_stamp(msg.header.stamp, 7_000_000)
+    messages.set_stamp(msg.header.stamp, ns)
+    msg.header.frame_id = frame_id
     msg.name = names
     msg.position = values
-    _check(wire.named_values(names).pack(7_000_000, *values), msg)
+    return msg
+
+
+@pytest.mark.parametrize("frame_id", NAMES)
+@pytest.mark.parametrize("names", [[], ["s"], ["s", "u_eq", "J_hat"], NAMES])
+def test_named_values_bytes_and_values(names: list[str], frame_id: str) -> None:
+    values = [VALUES[i % 7] for i in range(len(names))]
+    msg = _bundle(7_000_000, frame_id, names, values)
+    _check(wire.named_values(names, frame_id).pack(7_000_000, *values), msg)
+    got_frame, got_ns, got = wire.NamedValuesReader().read(serialize_message(msg))
+    assert (got_frame, got_ns, list(got)) == (frame_id, 7_000_000, names)
+    assert [_bits(v) for v in got.values()] == [_bits(v) for v in values]
+
+
+def test_named_values_reader_follows_a_change_of_names() -> None:
+    """The cached layout of one frame id length is only a guess: other names are re-parsed."""
+    read = wire.NamedValuesReader().read
+    first = serialize_message(_bundle(1, "pid", ["theta", "omega"], [1.0, 2.0]))
+    second = serialize_message(_bundle(2, "smc", ["theta", "omega", "current"], [3.0, 4.0, 5.0]))
+    assert read(first) == ("pid", 1, {"theta": 1.0, "omega": 2.0})
+    assert read(second) == ("smc", 2, {"theta": 3.0, "omega": 4.0, "current": 5.0})
+    assert read(first)[2] == {"theta": 1.0, "omega": 2.0}
+
+
+def test_named_values_without_a_value_per_name_are_refused() -> None:
+    msg = _bundle(1, "", ["theta", "omega"], [1.0])
+    with pytest.raises(wire.WireError, match="2 names carries 1 values"):
+        wire.NamedValuesReader().read(serialize_message(msg))
 
 
 def test_readers_take_the_first_of_longer_sequences() -> None:
-    """A JointState of several joints from another publisher: the first joint's values."""
-    msg = messages.JointState()
+    """A trajectory of several joints and points from another publisher: the first point's."""
+    msg = messages.JointTrajectory()
     messages.set_stamp(msg.header.stamp, 5)
-    msg.name = ["a", "output_shaft"]
-    msg.position, msg.velocity = [1.0, 2.0], [3.0, 4.0]
-    assert wire.joint_state_values(serialize_message(msg)) == (5, 1.0, 3.0)
+    msg.joint_names = ["a", "output_shaft"]
+    first, second = JointTrajectoryPoint(), JointTrajectoryPoint()
+    first.positions, first.velocities, first.accelerations = [1.0, 2.0], [3.0, 4.0], [5.0, 6.0]
+    second.positions, second.velocities, second.accelerations = [7.0], [8.0], [9.0]
+    msg.points = [first, second]
+    assert wire.joint_trajectory_point(serialize_message(msg)) == (5, 1.0, 3.0, 5.0)
 
 
 def test_bad_bytes_are_refused() -> None:
     with pytest.raises(wire.WireError, match="little-endian"):
         wire.stamp_ns(b"\x00\x00\x00\x00" + bytes(8))
-    empty = messages.JointState()
-    with pytest.raises(wire.WireError, match="position"):
-        wire.joint_state_values(serialize_message(empty))
     with pytest.raises(wire.WireError, match="point"):
         wire.joint_trajectory_point(serialize_message(messages.JointTrajectory()))
 

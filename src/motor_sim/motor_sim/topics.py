@@ -15,6 +15,10 @@ VOLTAGE_COMMAND = "/motor/voltage_command"
 LOAD_TORQUE = "/motor/load_torque"
 APPLIED_LOAD_TORQUE = "/motor/applied_load_torque"
 REFERENCE = "/reference"
+#: The plant's whole state of one step in one message (the loop's critical path): what the
+#: controllers, the reference generator and the voltage source take, and what the recorder
+#: derives the plant's contract topics from (:data:`DERIVED_FROM_STATE`).
+STATE = "/motor/state"
 DIAGNOSTICS = "/diagnostics"
 PUBLICATION_REPORT = "/servo_sim/publication_report"
 EVENTS = "/servo_sim/events"
@@ -24,6 +28,17 @@ OUTPUT_JOINT = "output_shaft"
 #: A controller's internal signals, one message per step: ``sensor_msgs/JointState`` used as a
 #: stamped array of named float64 values (``name`` = signal names, ``position`` = values).
 SIGNALS_TYPE = "sensor_msgs/msg/JointState"
+
+
+#: ``/motor/state``'s values, in message order (``tach_voltage`` and ``current`` only when the
+#: model has them); ``header.frame_id`` names the source of the applied voltage command, as
+#: /motor/voltage's does.
+STATE_FIELDS = ("theta", "omega", "torque", "tach_voltage", "voltage", "current")
+
+#: The plant's contract topics carried by ``/motor/state``: published on the wire only while they
+#: have subscribers (a live view, a bridge, a user's node), and written into the bag by the
+#: recorder from ``/motor/state``, byte for byte what the plant would publish.
+DERIVED_FROM_STATE = (CLOCK, JOINT_STATES, TACH_VOLTAGE, VOLTAGE, CURRENT)
 
 
 def controller_signals(node: str) -> str:
@@ -42,6 +57,7 @@ MESSAGE_TYPES = {
     LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
     APPLIED_LOAD_TORQUE: "geometry_msgs/msg/WrenchStamped",
     REFERENCE: "trajectory_msgs/msg/JointTrajectory",
+    STATE: SIGNALS_TYPE,
     EVENTS: "diagnostic_msgs/msg/DiagnosticArray",
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }

@@ -111,11 +111,11 @@ def joint_state(name: str) -> Packer:
     return Packer(t, stamp, numbers)
 
 
-def named_values(names: Sequence[str]) -> Packer:
+def named_values(names: Sequence[str], frame_id: str = "") -> Packer:
     """sensor_msgs/JointState carrying one position per name, velocity and effort empty (the
-    controllers' signal bundle)."""
+    controllers' signal bundle, the plant's ``/motor/state``)."""
     t = _Template()
-    stamp = t.header("")
+    stamp = t.header(frame_id)
     t.u32(len(names))
     for name in names:
         t.string(name)
@@ -183,24 +183,6 @@ def stamp_ns(data: bytes) -> int:
     return sec * _NS + nanosec
 
 
-def joint_state_values(data: bytes) -> tuple[int, float, float]:
-    """``(stamp_ns, position[0], velocity[0])`` of a sensor_msgs/JointState."""
-    ns = stamp_ns(data)
-    pos = _skip_string(data, 12)
-    pos = _skip_strings(data, pos)
-    position, pos = _first_f64(data, pos)
-    velocity, _ = _first_f64(data, pos)
-    if position is None or velocity is None:
-        raise WireError("JointState without a position or a velocity")
-    return ns, position, velocity
-
-
-def vector3_x(data: bytes) -> tuple[int, float]:
-    """``(stamp_ns, vector.x)`` of a geometry_msgs/Vector3Stamped."""
-    _, ns, x = vector3_frame_x(data)
-    return ns, x
-
-
 def vector3_frame_x(data: bytes) -> tuple[str, int, float]:
     """``(header.frame_id, stamp_ns, vector.x)`` of a geometry_msgs/Vector3Stamped."""
     ns = stamp_ns(data)
@@ -209,6 +191,50 @@ def vector3_frame_x(data: bytes) -> tuple[str, int, float]:
     pos = 16 + n
     pos += -(pos - 4) % 8
     return frame_id, ns, _F64.unpack_from(data, pos)[0]
+
+
+class NamedValuesReader:
+    """Reads bundles made by :func:`named_values`: ``(frame_id, stamp_ns, {name: value})``.
+
+    The names of a stream do not change, so their bytes are parsed once per frame id length
+    and afterwards only compared; the values are unpacked in one call.
+    """
+
+    def __init__(self) -> None:
+        #: frame id length -> (names' bytes, names, values' offset after them, values' struct)
+        self._layouts: dict[int, tuple[bytes, tuple[str, ...], int, struct.Struct]] = {}
+
+    @staticmethod
+    def _layout(data: bytes, pos: int) -> tuple[bytes, tuple[str, ...], int, struct.Struct]:
+        start = pos + (-(pos - 4) % 4)
+        (n,) = _U32.unpack_from(data, start)
+        names = []
+        cursor = start + 4
+        for _ in range(n):
+            cursor += -(cursor - 4) % 4
+            (size,) = _U32.unpack_from(data, cursor)
+            names.append(data[cursor + 4 : cursor + 3 + size].decode())
+            cursor += 4 + size
+        count_at = cursor + (-(cursor - 4) % 4)
+        (count,) = _U32.unpack_from(data, count_at)
+        if count != n:
+            raise WireError(f"bundle of {n} names carries {count} values")
+        values_at = count_at + 4
+        values_at += -(values_at - 4) % 8 if count else 0
+        return data[pos:cursor], tuple(names), values_at - cursor, struct.Struct(f"<{count}d")
+
+    def read(self, data: bytes) -> tuple[str, int, dict[str, float]]:
+        """The frame id, stamp and named values of one bundle's CDR bytes."""
+        ns = stamp_ns(data)
+        (n,) = _U32.unpack_from(data, 12)
+        frame_id = data[16 : 16 + n - 1].decode() if n else ""
+        pos = 16 + n
+        layout = self._layouts.get(n)
+        if layout is None or data[pos : pos + len(layout[0])] != layout[0]:
+            layout = self._layouts[n] = self._layout(data, pos)
+        names_bytes, names, gap, values = layout
+        numbers = values.unpack_from(data, pos + len(names_bytes) + gap)
+        return frame_id, ns, dict(zip(names, numbers, strict=True))
 
 
 def joint_trajectory_point(data: bytes) -> tuple[int, float, float, float]:
