@@ -89,7 +89,7 @@ def _lockstep_breakdown(lock: dict[str, Any]) -> list[str]:
         text += (
             " Profiled (cProfile, Python an upper bound): " + "; ".join(each) + ". The rest of "
             "each process's CPU is rclpy's C take and wait and Fast DDS's own threads; the "
-            "recorder takes all 8 messages of a step raw."
+            "recorder takes all 4 messages of a step raw."
         )
     return [text]
 

@@ -1,6 +1,6 @@
 """Section 4: realtime mode (wall-clock timer in the plant): rate, jitter, state-to-command latency.
 
-A probe process subscribes to /joint_states and /motor/voltage_command and timestamps every
+A probe process subscribes to /motor/state and /motor/voltage_command and timestamps every
 arrival with ``time.perf_counter``; jitter is the deviation of the arrival intervals from the
 period, latency the command's arrival after the state of the same stamp (both at the probe).
 """
@@ -68,7 +68,7 @@ def run(quick: bool) -> Section:
     if not fifo:
         sec.notes.append("SCHED_FIFO is not permitted here, so only the normal scheduler ran.")
     sec.notes.append(
-        "Jitter = |interval between consecutive /joint_states arrivals at the probe - period|, "
+        "Jitter = |interval between consecutive /motor/state arrivals at the probe - period|, "
         "first 10% dropped; it includes the probe's own scheduling (a Python process on the "
         "same 2 cores), so it is an upper bound of the plant timer's jitter."
     )

@@ -1,7 +1,7 @@
 """Small ROS processes of the benchmarks: ``python -m bench.ros_helpers MODE [options]``.
 
 Modes: ``ping`` / ``pong`` (bare lockstep round trips with the project's QoS and executor),
-``probe`` (timestamps /joint_states and /motor/voltage_command arrivals with perf_counter) and
+``probe`` (timestamps /motor/state and /motor/voltage_command arrivals with perf_counter) and
 ``publish`` (pushes N Vector3Stamped with back-pressure, then a publication report). Each prints
 one JSON line on stdout when done.
 """
@@ -102,7 +102,7 @@ def probe(out: str, idle: float, limit: float = 120.0, ready: str = "", priority
         commands.setdefault(messages.stamp_ns(msg.header.stamp), clock())
 
     subs = [
-        (node.create_subscription(messages.JointState, topics.JOINT_STATES, on_state,
+        (node.create_subscription(messages.JointState, topics.STATE, on_state,
                                   qos.LOCKSTEP), on_state),
         (node.create_subscription(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, on_command,
                                   qos.LOCKSTEP), on_command),

@@ -1,9 +1,9 @@
 """The controller node over real DDS: one step in, the command and the law's signals out.
 
-A test node plays plant and reference generator for one step; the SMC node in a subprocess
-answers it. The command and ``/smc_controller/signals`` must equal the law run in this process
-on the same inputs, and with ``signal_topics`` each signal also arrives on its own topic with the
-same value.
+A test node plays plant (``/motor/state``) and reference generator for one step; the SMC node
+in a subprocess answers it. The command and ``/smc_controller/signals`` must equal the law run in
+this process on the same inputs, and with ``signal_topics`` each signal also arrives on its own
+topic with the same value.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def test_one_step_command_and_signals(start_process, rclpy_context, separate, wa
         )
         if separate:
             subs.append(sub)
-    pub_state = node.create_publisher(JointState, "/joint_states", qos.LOCKSTEP)
+    pub_state = node.create_publisher(JointState, "/motor/state", qos.LOCKSTEP)
     pub_ref = node.create_publisher(JointTrajectory, "/reference", qos.LOCKSTEP)
     try:
 
@@ -86,7 +86,10 @@ def test_one_step_command_and_signals(start_process, rclpy_context, separate, wa
             return inputs and all(sub.get_publisher_count() > 0 for sub in subs)
 
         wait_until(matched, 30.0, "the controller's subscriptions and publishers")
-        state = JointState(name=["output_shaft"], position=[THETA], velocity=[OMEGA], effort=[0.0])
+        # the plant's one-message state: named values (motor_sim.topics.STATE_FIELDS)
+        state = JointState(
+            name=["theta", "omega", "torque", "voltage"], position=[THETA, OMEGA, 0.0, 0.0]
+        )
         ref = JointTrajectory(joint_names=["output_shaft"])
         ref.points = [
             JointTrajectoryPoint(

@@ -62,39 +62,41 @@ def _spinning(context: Any, *nodes: Node) -> Iterator[SingleThreadedExecutor]:
 
 
 def test_the_plant_waits_for_the_recorder_beside_an_observer(rclpy_context) -> None:
-    """Observer and controller matched: the gate still names the recorder-only outputs
-    (/motor/current, /diagnostics) as missing; once a recorder subscribes it opens."""
+    """Observer and controller matched: the gate still names /motor/state (the recorder derives
+    the contract topics from it) and the recorder-only /diagnostics as missing, and not the
+    contract topics, which wait for the observer alone; once a recorder subscribes it opens."""
     from motor_sim.ros.plant_node import MotorSimNode
 
     plant = MotorSimNode(
         context=rclpy_context,
         parameter_overrides=[
             Parameter("model_file", value=DC_MOTOR),
-            Parameter("wait_for_subscribers", value=3),  # recorder, controller, observer
-            Parameter("wait_for_clock_subscribers", value=2),  # recorder, observer
-            Parameter("wait_for_tach_subscribers", value=2),
+            Parameter("wait_for_state_subscribers", value=2),  # recorder, controller
             Parameter("wait_for_observers", value=1),
         ],
     )
     watcher, controller, recorder = (
         Node(name, context=rclpy_context) for name in ("observer", "controller", "recorder")
     )
+    outputs = [p.topic_name for p in plant.publishers if p.topic_name not in ROS_OWN]
     with _spinning(rclpy_context, plant, watcher, controller, recorder) as executor:
-        _subscribe(watcher, plant)
-        _subscribe(controller, plant, only=(topics.JOINT_STATES,))
+        _subscribe(watcher, plant, only=tuple(t for t in outputs if t != topics.STATE))
+        _subscribe(controller, plant, only=(topics.STATE,))
         controller.create_publisher(
             message_class(topics.MESSAGE_TYPES[topics.VOLTAGE_COMMAND]),
             topics.VOLTAGE_COMMAND,
             LOCKSTEP,
         )
-        joint = next(p for p in plant.publishers if p.topic_name == topics.JOINT_STATES)
-        _spin_until(executor, _all_matched(plant), "the observer matched every plant output")
-        _spin_until(executor, lambda: joint.get_subscription_count() >= 2, "the controller")
+        by_topic = {p.topic_name: p for p in plant.publishers}
+        for topic in outputs:
+            _spin_until(executor, lambda t=topic: by_topic[t].get_subscription_count() >= 1, topic)
         _spin_until(executor, lambda: plant._sub_command.get_publisher_count() >= 1, "command")
         missing = plant.peers.missing()
-        assert f"{topics.CURRENT} subscribers (2)" in missing, missing
-        assert f"{topics.DIAGNOSTICS} subscribers (2)" in missing, missing
-        _subscribe(recorder, plant)
+        assert missing == [
+            f"{topics.STATE} subscribers (2)",
+            f"{topics.DIAGNOSTICS} subscribers (2)",
+        ], missing
+        _subscribe(recorder, plant, only=(topics.STATE, topics.DIAGNOSTICS))
         _spin_until(executor, lambda: not plant.peers.missing(), "the gate opened")
 
 

@@ -261,6 +261,7 @@ def test_finish_timeout_reports_missing_and_exits_3(
         (["storage:=rosbag1"], "storage must be"),
         (["finish_timeout:=-1.0"], "finish_timeout"),
         (["extra_topics:=[/a]", "topic_types:=[no_pkg/msg/Nope]"], "not in the Jazzy typestore"),
+        (["state_topic:=/reference"], "state_topic '/reference' must carry sensor_msgs/msg/Joint"),
     ],
 )
 def test_bad_parameters_exit_2_without_writing(tmp_path, start_process, params, message):

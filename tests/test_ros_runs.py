@@ -19,6 +19,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 from run_data import assert_same_run_data, bulk_topics, read_message_by_message
 
+from motor_sim import topics
 from servo_sim import cli
 from servo_sim.analysis.export import build_table
 from servo_sim.analysis.loaded_run import SUMMARY_JSON
@@ -135,9 +136,11 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     for node_counts in reports.values():
         reported.update(node_counts)
     for topic, count in reported.items():
-        assert counts[topic] == count, topic
+        if topic != topics.STATE:  # the bag holds it as the contract topics it carries
+            assert counts[topic] == count, topic
+    assert reported[topics.STATE] == counts["/joint_states"] == counts["/clock"]
     # every recorded topic is a reported one, plus one report per node
-    assert set(counts) == {*reported, "/servo_sim/publication_report"}
+    assert set(counts) == {*reported, "/servo_sim/publication_report"} - {topics.STATE}
     assert counts["/servo_sim/publication_report"] == len(expected_nodes)
 
     assert info["message_counts"] == dict(counts)

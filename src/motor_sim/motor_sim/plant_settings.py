@@ -136,6 +136,16 @@ SETTINGS: tuple[Setting, ...] = (
         1000,
     ),
     Setting(
+        "wait_for_state_subscribers",
+        0,
+        "Before step 0, wait until /motor/state has this many matched subscribers (the drivers, "
+        "the reference generator and a recorder deriving the contract topics from it); the "
+        "contract topics then wait for wait_for_observers each, and wait_for_subscribers, "
+        "wait_for_clock_subscribers and wait_for_tach_subscribers are not used.",
+        0,
+        1000,
+    ),
+    Setting(
         "wait_for_clock_subscribers",
         0,
         "Before step 0, wait until /clock has this many matched subscribers (the recorder and "

@@ -1,11 +1,11 @@
 """One node shell hosting a control law: pid, smc, arsmc and bond_graph controllers.
 
-For every plant step it waits for the state (and the tachogenerator voltage when the law feeds
-back on it) and the reference stamped with that step, runs the law, and publishes the voltage
-command stamped with the same step (``header.frame_id`` = this node, so the plant can pick the
-active controller), then the law's internal signals of that step in one message on
-``/<node>/signals`` (and, with ``signal_topics``, each on ``/<node>/<signal>`` as well).
-"""
+For every plant step it waits for the plant's ``/motor/state`` (angle, speed and the
+tachogenerator voltage in one message) and the reference stamped with that step, runs the law,
+and publishes the voltage command stamped with the same step (``header.frame_id`` = this node,
+so the plant can pick the active controller), then the law's internal signals of that step in
+one message on ``/<node>/signals`` (and, with ``signal_topics``, each on ``/<node>/<signal>``
+as well)."""
 
 from __future__ import annotations
 
@@ -42,12 +42,6 @@ def _gain_descriptor(name: str, default: Any, text: str) -> ParameterDescriptor:
         low, high = GAIN_RANGES[name]
         d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
     return d
-
-
-def _state(data: bytes) -> tuple[int, tuple[float, float]]:
-    """Stamp and (theta, omega) of a /joint_states message's CDR bytes."""
-    ns, theta, omega = wire.joint_state_values(data)
-    return ns, (theta, omega)
 
 
 def _reference(data: bytes) -> tuple[int, Reference]:
@@ -114,9 +108,10 @@ class ControllerNode(LockstepNode):
                 self.add_output(messages.Vector3Stamped, topic)
         # The inputs arrive as CDR bytes and the command leaves as bytes (motor_sim.ros.wire):
         # the state -> command hop is the loop's critical path, and no rclpy message is built.
-        self.add_raw_input("state", messages.JointState, topics.JOINT_STATES, _state)
-        if getattr(self.law.gains, "feedback", None) == "tach_voltage":
-            self.add_raw_input("tach", messages.Vector3Stamped, topics.TACH_VOLTAGE, wire.vector3_x)
+        read_state = wire.NamedValuesReader().read
+        self.add_raw_input(
+            "state", messages.JointState, topics.STATE, lambda data: read_state(data)[1:]
+        )
         self.add_raw_input("reference", messages.JointTrajectory, REFERENCE_TOPIC, _reference)
 
     def _gain_values(self) -> dict[str, Any]:
@@ -131,9 +126,11 @@ class ControllerNode(LockstepNode):
         return SetParametersResult(successful=not reason, reason=reason)
 
     def answer(self, stamp_ns: int, inputs: dict[str, Any]) -> None:
-        theta, omega = inputs["state"]
+        state = inputs["state"]
         measurement = Measurement(
-            theta=theta, omega=omega, tach_voltage=inputs.get("tach", math.nan)
+            theta=state["theta"],
+            omega=state["omega"],
+            tach_voltage=state.get("tach_voltage", math.nan),
         )
         u = self.law.update(stamp_ns * 1e-9, measurement, inputs["reference"])
         self.publish(topics.VOLTAGE_COMMAND, self._command.pack(stamp_ns, u))

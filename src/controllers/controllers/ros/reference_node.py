@@ -5,11 +5,11 @@ point: positions, velocities, accelerations of joint ``output_shaft``), stamped 
 computed analytically from the profile (never by numerical differentiation).
 
 Look-ahead: the reference is a function of the stamp alone, and plant stamps are k times a
-fixed period, so once two ``/clock`` ticks have shown the period, the tick of step k is answered
-with the reference of step k + 1 (step k's went out one tick earlier). The controller then
-finds step k's reference waiting when the plant's state arrives, and the reference hop leaves
-the loop's critical path. Events of this node and profile changes therefore take effect one
-step after they arrive; scheduled events still apply at their own step.
+fixed period, so once two plant ticks (``/motor/state``) have shown the period, the tick of
+step k is answered with the reference of step k + 1 (step k's went out one tick earlier). The
+controller then finds step k's reference waiting when the plant's state arrives, and the
+reference hop leaves the loop's critical path. Events of this node and profile changes therefore
+take effect one step after they arrive; scheduled events still apply at their own step.
 """
 
 from __future__ import annotations
@@ -33,12 +33,12 @@ REFERENCE_TOPIC = topics.REFERENCE
 #: while this node sleeps ``BATCH_PAUSE`` between bursts (20 steps at 10 kHz), near enough that a
 #: profile set at runtime applies within 50 ms at 1 kHz.
 LOOKAHEAD_STEPS = 50
-#: s between bursts of /clock ticks (one wake-up per burst instead of one per step).
+#: s between bursts of plant ticks (one wake-up per burst instead of one per step).
 BATCH_PAUSE = 0.002
 
 
 def _tick(data: bytes) -> tuple[int, None]:
-    """The stamp of a /clock message's CDR bytes (the tick carries nothing else)."""
+    """The stamp of a /motor/state message's CDR bytes (the step's tick; the rest unused)."""
     return wire.stamp_ns(data), None
 
 
@@ -78,8 +78,9 @@ class ReferenceNode(LockstepNode):
             "lookahead_steps",
             LOOKAHEAD_STEPS,
             ParameterDescriptor(
-                description="Steps answered ahead of the newest /clock tick in a lockstep run "
-                "of known duration (1 otherwise); the /clock ticks are then taken in bursts.",
+                description="Steps answered ahead of the newest plant tick in a lockstep run "
+                "of known duration (1 otherwise); the ticks (/motor/state) are then taken in "
+                "bursts.",
                 read_only=True,
                 integer_range=[IntegerRange(from_value=1, to_value=100_000, step=1)],
             ),
@@ -98,7 +99,7 @@ class ReferenceNode(LockstepNode):
         )
         self._msg = wire.joint_trajectory(topics.OUTPUT_JOINT)
         self.add_output(messages.JointTrajectory, REFERENCE_TOPIC, primary=True)
-        self.add_raw_input("clock", messages.Clock, topics.CLOCK, _tick)
+        self.add_raw_input("tick", messages.JointState, topics.STATE, _tick)
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:
         """A new profile must parse (:mod:`controllers.change_policy`); it applies from the next

@@ -116,26 +116,6 @@ class LockstepNode(Node):
             self.add_output(messages.DiagnosticArray, topics.EVENTS)
 
     # -- wiring -----------------------------------------------------------------------------------
-    def add_input(
-        self,
-        key: str,
-        msg_type: type,
-        topic: str,
-        extract: Callable[[Any], Any],
-        stamp: Callable[[Any], Any],
-    ) -> None:
-        """Require ``extract(msg)`` from ``topic`` for every step, keyed by ``stamp(msg)``."""
-        self.steps.require(key)
-        self._input_topics.append(topic)
-
-        def on_msg(msg: Any) -> None:
-            complete = self.steps.offer(key, messages.stamp_ns(stamp(msg)), extract(msg))
-            if complete and not self._skip_stale and self.ready():
-                self.flush()
-
-        sub = self.create_subscription(msg_type, topic, on_msg, qos.LOCKSTEP)
-        self._inputs.append((sub, on_msg))
-
     def add_raw_input(
         self, key: str, msg_type: type, topic: str, decode: Callable[[bytes], tuple[int, Any]]
     ) -> None:

@@ -33,6 +33,7 @@ from motor_sim.plant_settings import (
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos, wire
 from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks, warn_unacknowledged
+from motor_sim.ros.contract_wire import ContractBytes
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.node_main import run_node
 from motor_sim.ros.parameters import (
@@ -61,6 +62,7 @@ class MotorSimNode(Node):
         self._accepting_runtime_changes = True
 
         self._counts: dict[str, int] = {}
+        self._pub_state = self._publisher(messages.JointState, topics.STATE)
         self._pub_clock = self._publisher(messages.Clock, topics.CLOCK)
         self._pub_joint = self._publisher(messages.JointState, topics.JOINT_STATES)
         self._pub_tach = self._pub_current = None
@@ -69,6 +71,20 @@ class MotorSimNode(Node):
         if self.plant.has_current:
             self._pub_current = self._publisher(messages.Vector3Stamped, topics.CURRENT)
         self._pub_voltage = self._publisher(messages.Vector3Stamped, topics.VOLTAGE)
+        absent = {"tach_voltage": self._pub_tach is None, "current": self._pub_current is None}
+        self._state_fields = tuple(f for f in topics.STATE_FIELDS if not absent.get(f, False))
+        #: The contract topics this model publishes (also written to the bag from /motor/state).
+        self._derived = [
+            (topic, pub)
+            for topic, pub in (
+                (topics.JOINT_STATES, self._pub_joint),
+                (topics.TACH_VOLTAGE, self._pub_tach),
+                (topics.CLOCK, self._pub_clock),
+                (topics.VOLTAGE, self._pub_voltage),
+                (topics.CURRENT, self._pub_current),
+            )
+            if pub is not None
+        ]
         self._pub_diag = self._publisher(messages.DiagnosticArray, topics.DIAGNOSTICS)
         self.status = DriveStatus(safe_state=self.settings.safe_state)
         self.stop_requested = False
@@ -96,10 +112,8 @@ class MotorSimNode(Node):
         )
         self._load_msg = messages.WrenchStamped()
         # The step's messages as CDR bytes (motor_sim.ros.wire): no rclpy message per step.
-        self._wire_joint = wire.joint_state(topics.OUTPUT_JOINT)
-        self._wire_clock = wire.clock()
-        self._wire_vector = wire.vector3_stamped("")
-        self._wire_voltage: dict[str, wire.Packer] = {"": self._wire_vector}
+        self._wire_state: dict[str, wire.Packer] = {}
+        self._contract = ContractBytes()
         self._voltage_source = ""
         self._schedule = Schedule(from_parameter(self.settings.events))
         self._pub_events = None
@@ -184,60 +198,69 @@ class MotorSimNode(Node):
         return load
 
     def publish_sample(self, sample: PlantSample) -> None:
-        """Publish /clock, then the state topics of one step, all stamped with its sim time."""
+        """Publish /motor/state, then the contract topics that have subscribers, all stamped
+        with the step's sim time.
+
+        /motor/state carries the whole step in one message, the only one on the loop's critical
+        path; the recorder writes the contract topics from it. A contract topic goes on the wire
+        too while it has a subscriber (a live view, a bridge, a user's node); it is counted in
+        the report either way, since the bag holds it.
+        """
         if sample.step % self._progress_every == 0:
             run_events.emit(run_events.PROGRESS, t=sample.t, step=sample.step)
         ns = sample.stamp_ns
-        # What the controllers wait on goes first (the reference generator answers /clock one
-        # step ahead, so the clock is off the critical path).
-        backpressure.publish(
-            self._pub_joint, self._wire_joint.pack(ns, sample.theta, sample.omega, sample.torque)
-        )
-        counted = [topics.CLOCK, topics.JOINT_STATES, topics.VOLTAGE]
-        if self._pub_tach is not None:
-            backpressure.publish(self._pub_tach, self._wire_vector.pack(ns, sample.tach_voltage))
-            counted.append(topics.TACH_VOLTAGE)
-        backpressure.publish(self._pub_clock, self._wire_clock.pack(ns))
-        backpressure.publish(self._pub_voltage, self._voltage_packer().pack(ns, sample.voltage))
-        if self._pub_current is not None:
-            backpressure.publish(self._pub_current, self._wire_vector.pack(ns, sample.current))
-            counted.append(topics.CURRENT)
-        for topic in counted:
-            self._counts[topic] += 1
-
-    def _voltage_packer(self) -> wire.Packer:
-        """/motor/voltage names the source of the applied command in its frame id."""
-        packer = self._wire_voltage.get(self._voltage_source)
-        if packer is None:
-            packer = self._wire_voltage[self._voltage_source] = wire.vector3_stamped(
-                self._voltage_source
+        state = self._wire_state.get(self._voltage_source)
+        if state is None:
+            state = self._wire_state[self._voltage_source] = wire.named_values(
+                self._state_fields, self._voltage_source
             )
-        return packer
+        values = sample._asdict()
+        backpressure.publish(
+            self._pub_state, state.pack(ns, *[values[f] for f in self._state_fields])
+        )
+        counts = self._counts
+        counts[topics.STATE] += 1
+        for topic, pub in self._derived:
+            counts[topic] += 1
+            if pub.get_subscription_count():
+                data = self._contract.pack(topic, self._voltage_source, ns, values)
+                backpressure.publish(pub, data)
 
     # -- loops ------------------------------------------------------------------------------------
     def _peer_gate(self) -> PeerGate:
-        """What must be matched before step 0: with ``wait_for_subscribers`` set, the wanted
-        /joint_states, /clock and tach subscribers, one subscriber (the recorder) on every
-        other output, each plus ``wait_for_observers``, and in lockstep the command publisher."""
+        """What must be matched before step 0: with ``wait_for_state_subscribers`` set, that
+        many /motor/state subscribers (the recorder deriving the contract topics among them),
+        ``wait_for_observers`` on every contract topic and the recorder plus the observers on
+        every other output; else, with ``wait_for_subscribers`` set, the wanted
+        /joint_states, /clock and tach subscribers and the recorder on every other output. In
+        lockstep also the command publisher."""
         gate = PeerGate()
-        wanted = self.settings.wait_for_subscribers
-        if wanted == 0:
+        settings = self.settings
+        wanted = settings.wait_for_subscribers
+        state_wanted = settings.wait_for_state_subscribers
+        if wanted == 0 and state_wanted == 0:
             return gate
+        observers = settings.wait_for_observers
         # The recorder and every observer: an observer subscribed before the recorder (a
         # bridge made ahead of the nodes) must not open the gate while the recorder is unmatched.
-        recorded = 1 + self.settings.wait_for_observers
+        recorded = 1 + observers
 
         def subscribers(topic: str, pub: Any, count: int) -> None:
-            if pub is not None:  # an output this model has
+            if pub is not None and count > 0:  # an output this model has
                 gate.need(f"{topic} subscribers ({count})", pub.get_subscription_count, count)
 
-        subscribers(topics.JOINT_STATES, self._pub_joint, wanted)
-        subscribers(topics.CLOCK, self._pub_clock, self.settings.wait_for_clock_subscribers or 1)
-        tach_wanted = self.settings.wait_for_tach_subscribers or 1
-        subscribers(topics.TACH_VOLTAGE, self._pub_tach, tach_wanted)
-        subscribers(topics.VOLTAGE, self._pub_voltage, recorded)
-        subscribers(topics.CURRENT, self._pub_current, recorded)
-        if self.settings.timing_mode == "lockstep":
+        if state_wanted:
+            subscribers(topics.STATE, self._pub_state, state_wanted)
+            for topic, pub in self._derived:
+                subscribers(topic, pub, observers)
+        else:
+            subscribers(topics.JOINT_STATES, self._pub_joint, wanted)
+            clock, tach = settings.wait_for_clock_subscribers, settings.wait_for_tach_subscribers
+            subscribers(topics.CLOCK, self._pub_clock, clock or 1)
+            subscribers(topics.TACH_VOLTAGE, self._pub_tach, tach or 1)
+            subscribers(topics.VOLTAGE, self._pub_voltage, recorded)
+            subscribers(topics.CURRENT, self._pub_current, recorded)
+        if settings.timing_mode == "lockstep":
             gate.need(
                 f"{topics.VOLTAGE_COMMAND} publisher", self._sub_command.get_publisher_count, 1
             )
@@ -424,6 +447,7 @@ class MotorSimNode(Node):
         publishers = [
             p
             for p in (
+                self._pub_state,
                 self._pub_clock,
                 self._pub_joint,
                 self._pub_tach,

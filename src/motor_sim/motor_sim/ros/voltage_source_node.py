@@ -14,7 +14,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from motor_sim import nodes, topics
 from motor_sim.change_policy import VoltageSourceChanges
 from motor_sim.profiles import parse_profile_text
-from motor_sim.ros import messages
+from motor_sim.ros import messages, wire
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
 
@@ -38,12 +38,8 @@ class VoltageSourceNode(LockstepNode):
         self._command = messages.Vector3Stamped()
         self._command.header.frame_id = self.get_name()
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
-        self.add_input(
-            "state",
-            messages.JointState,
-            topics.JOINT_STATES,
-            extract=lambda m: None,
-            stamp=lambda m: m.header.stamp,
+        self.add_raw_input(
+            "state", messages.JointState, topics.STATE, lambda data: (wire.stamp_ns(data), None)
         )
 
     def _on_set_parameters(self, params: list) -> SetParametersResult:

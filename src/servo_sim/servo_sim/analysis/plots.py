@@ -122,7 +122,15 @@ SYMBOLS: Mapping[str, str] = {
 
 # Parameters that differ between runs without being what the runs compare.
 _IGNORED_KEYS = frozenset(
-    {"output", "topics", "wait_for", "wait_for_subscribers", "use_sim_time", "command_source"}
+    {
+        "output",
+        "topics",
+        "wait_for",
+        "wait_for_subscribers",
+        "wait_for_state_subscribers",
+        "use_sim_time",
+        "command_source",
+    }
 )
 _IGNORED_NODES = frozenset({nodes.RECORDER})
 

@@ -82,12 +82,10 @@ def node_parameters(
     """
     plant = dict(exp.plant_params)
     plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
-    # /joint_states goes to the recorder and to the voltage source or every controller.
-    plant["wait_for_subscribers"] = 1 + observers + (len(exp.controllers) if exp.closed_loop else 1)
-    # /clock goes to the recorder and, in closed loop, to the reference generator.
-    plant["wait_for_clock_subscribers"] = (2 if exp.closed_loop else 1) + observers
-    tach_fed = [c for c in exp.controllers if c.gains.get("feedback") == "tach_voltage"]
-    plant["wait_for_tach_subscribers"] = 1 + len(tach_fed) + observers
+    # /motor/state goes to the recorder (which writes the contract topics from it) and to the
+    # voltage source, or to every controller and the reference generator.
+    drivers = len(exp.controllers) + 1 if exp.closed_loop else 1
+    plant["wait_for_state_subscribers"] = 1 + drivers
     params_of: dict[str, dict[str, Any]] = {nodes.PLANT: plant}
     if exp.closed_loop:
         assert exp.reference is not None
@@ -119,6 +117,7 @@ def node_parameters(
         "topics": list(recorded),
         "wait_for": plant_and_drivers(exp),
         "finish_timeout": RECORDER_FINISH_TIMEOUT,
+        "state_topic": topics.STATE,
     }
     if extra:
         params_of[RECORDER_NODE]["extra_topics"] = extra

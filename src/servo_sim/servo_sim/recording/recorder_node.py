@@ -7,6 +7,13 @@ The log timestamp of each message is *simulation* time: for types whose first fi
 ``std_msgs/Header`` or a ``builtin_interfaces/Time`` (Clock, JointState, Vector3Stamped, ...) it is
 read straight from the CDR bytes, for all others it is the latest ``/clock`` time received.
 
+Derived topics: with ``state_topic`` set (``/motor/state``, as every run sets it), the plant's
+contract topics among ``topics`` (/clock, /joint_states, /motor/tach_voltage, /motor/voltage,
+/motor/current) are not subscribed but written from each state message, packed by
+:class:`motor_sim.ros.contract_wire.ContractBytes`, the plant's own packer: the bag holds the same
+bytes as if they had crossed the wire, and the loop publishes one message per step instead of
+five.
+
 Finishing: when every node in ``wait_for`` has published its publication report
 (:mod:`motor_sim.reports`) and every recorded topic has at least the reported number of
 messages, the bag is closed and one JSON line is printed on stdout::
@@ -50,7 +57,8 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from motor_sim import nodes, run_events
-from motor_sim.ros import qos, teardown
+from motor_sim.ros import qos, teardown, wire
+from motor_sim.ros.contract_wire import ContractBytes
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.rclpy_compat import queued
 from motor_sim.ros.reports import (
@@ -61,7 +69,7 @@ from motor_sim.ros.reports import (
     parse_report,
     summed_counts,
 )
-from motor_sim.topics import DIAGNOSTICS, MESSAGE_TYPES
+from motor_sim.topics import CLOCK, DERIVED_FROM_STATE, DIAGNOSTICS, MESSAGE_TYPES, STATE
 from servo_sim.errors import USER_ERRORS, ServoSimError
 from servo_sim.recording import rosbags_compat
 
@@ -156,6 +164,7 @@ class Recorder(Node):
         storage = str(params["storage"])
         self.wait_for = frozenset(params["wait_for"])
         self.finish_timeout = float(params["finish_timeout"])
+        state_topic = str(params["state_topic"])
         table = known_types(list(params["extra_topics"]), list(params["topic_types"]))
 
         if not str(output) or str(output) == ".":
@@ -173,6 +182,12 @@ class Recorder(Node):
             topics.append(REPORT_TOPIC)
         if len(set(topics)) != len(topics):
             raise RecorderConfigError(f"topics lists a topic twice: {topics}")
+        if state_topic and table.get(state_topic) != MESSAGE_TYPES[STATE]:
+            raise RecorderConfigError(
+                f"state_topic {state_topic!r} must carry {MESSAGE_TYPES[STATE]} "
+                f"(the plant's {STATE})"
+            )
+        derived = [t for t in topics if state_topic and t in DERIVED_FROM_STATE]
 
         self.output = output
         self.counts = dict.fromkeys(topics, 0)
@@ -189,7 +204,10 @@ class Recorder(Node):
         self._writer.open()
         try:
             for topic in topics:
-                self._subscribe(topic, table[topic])
+                if topic not in derived and topic != state_topic:
+                    self._subscribe(topic, table[topic])
+            if derived or state_topic in topics:
+                self._subscribe_state(state_topic, derived, state_topic in topics, table)
         except BaseException:
             self._writer.abort()
             raise
@@ -226,6 +244,15 @@ class Recorder(Node):
                     _describe("message types (pkg/msg/Type) of extra_topics, parallel array"),
                 ),
                 ("storage", "mcap", _describe("rosbag2 storage plugin: 'mcap' or 'sqlite3'")),
+                (
+                    "state_topic",
+                    "",
+                    _describe(
+                        "the plant's one-message state topic (/motor/state): when set, the "
+                        "contract topics it carries (motor_sim.topics.DERIVED_FROM_STATE) are "
+                        "written from it instead of subscribed; empty: every topic subscribed"
+                    ),
+                ),
                 (
                     "wait_for",
                     Parameter.Type.STRING_ARRAY,
@@ -288,6 +315,42 @@ class Recorder(Node):
             self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
             return
         sub = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
+        self._data.append((sub, callback))
+
+    def _subscribe_state(
+        self, state_topic: str, derived: list[str], record_state: bool, table: dict[str, str]
+    ) -> None:
+        """Write the ``derived`` contract topics (and, if recorded, the state itself) from every
+        message on ``state_topic``."""
+        write = self._writer.write
+        conns = [
+            (topic, self._writer.add_connection(topic, table[topic], typestore=TYPESTORE))
+            for topic in derived
+        ]
+        state_conn = None
+        if record_state:
+            state_conn = self._writer.add_connection(
+                state_topic, table[state_topic], typestore=TYPESTORE
+            )
+        counts = self.counts
+        read = wire.NamedValuesReader().read
+        pack = ContractBytes().pack
+
+        def callback(data: bytes) -> None:
+            source, ns, values = read(data)
+            stamp = max(ns, 0)  # rosbag2 log times are unsigned
+            for topic, conn in conns:
+                if topic == CLOCK:
+                    self.clock_ns = stamp
+                write(conn, stamp, pack(topic, source, ns, values))
+                counts[topic] += 1
+            if state_conn is not None:
+                write(state_conn, stamp, data)
+                counts[state_topic] += 1
+
+        sub = self.create_subscription(
+            message_class(table[state_topic]), state_topic, callback, DATA_QOS, raw=True
+        )
         self._data.append((sub, callback))
 
     def drain(self) -> int:
