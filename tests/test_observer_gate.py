@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from motor_sim import topics
+from motor_sim.ros.batches import batch_topic
 from motor_sim.ros.qos import LOCKSTEP
 from servo_sim.paths import config_dir
 from servo_sim.tools.replay import message_class
@@ -41,9 +42,13 @@ def _spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool], what
         executor.spin_once(timeout_sec=0.01)
 
 
-def _all_matched(node: Node) -> Callable[[], bool]:
-    """Whether every output of ``node`` (but rclpy's own) has a matched subscriber."""
-    outputs = [p for p in node.publishers if p.topic_name not in ROS_OWN]
+def _outputs(node: Node) -> list[str]:
+    return [p.topic_name for p in node.publishers if p.topic_name not in ROS_OWN]
+
+
+def _all_matched(node: Node, but: str) -> Callable[[], bool]:
+    """Whether every output of ``node`` (rclpy's own and ``but`` aside) has a subscriber."""
+    outputs = [p for p in node.publishers if p.topic_name not in (*ROS_OWN, but)]
     return lambda: all(p.get_subscription_count() >= 1 for p in outputs)
 
 
@@ -62,16 +67,16 @@ def _spinning(context: Any, *nodes: Node) -> Iterator[SingleThreadedExecutor]:
 
 
 def test_the_plant_waits_for_the_recorder_beside_an_observer(rclpy_context) -> None:
-    """Observer and controller matched: the gate still names /motor/state (the recorder derives
-    the contract topics from it) and the recorder-only /diagnostics as missing, and not the
-    contract topics, which wait for the observer alone; once a recorder subscribes it opens."""
+    """Observer and controller matched: the gate still names the recorder's /motor/state/batch
+    (it writes the contract topics from it) and /diagnostics as missing, and not the contract
+    topics, which wait for the observer alone; once a recorder subscribes it opens."""
     from motor_sim.ros.plant_node import MotorSimNode
 
     plant = MotorSimNode(
         context=rclpy_context,
         parameter_overrides=[
             Parameter("model_file", value=DC_MOTOR),
-            Parameter("wait_for_state_subscribers", value=2),  # recorder, controller
+            Parameter("wait_for_state_subscribers", value=1),  # the controller
             Parameter("wait_for_observers", value=1),
         ],
     )
@@ -80,7 +85,8 @@ def test_the_plant_waits_for_the_recorder_beside_an_observer(rclpy_context) -> N
     )
     outputs = [p.topic_name for p in plant.publishers if p.topic_name not in ROS_OWN]
     with _spinning(rclpy_context, plant, watcher, controller, recorder) as executor:
-        _subscribe(watcher, plant, only=tuple(t for t in outputs if t != topics.STATE))
+        contract = tuple(t for t in outputs if not t.startswith(topics.STATE))
+        _subscribe(watcher, plant, only=contract)
         _subscribe(controller, plant, only=(topics.STATE,))
         controller.create_publisher(
             message_class(topics.MESSAGE_TYPES[topics.VOLTAGE_COMMAND]),
@@ -88,15 +94,15 @@ def test_the_plant_waits_for_the_recorder_beside_an_observer(rclpy_context) -> N
             LOCKSTEP,
         )
         by_topic = {p.topic_name: p for p in plant.publishers}
-        for topic in outputs:
+        for topic in (*contract, topics.STATE):
             _spin_until(executor, lambda t=topic: by_topic[t].get_subscription_count() >= 1, topic)
         _spin_until(executor, lambda: plant._sub_command.get_publisher_count() >= 1, "command")
         missing = plant.peers.missing()
         assert missing == [
-            f"{topics.STATE} subscribers (2)",
+            f"{batch_topic(topics.STATE)} subscribers (1)",
             f"{topics.DIAGNOSTICS} subscribers (2)",
         ], missing
-        _subscribe(recorder, plant, only=(topics.STATE, topics.DIAGNOSTICS))
+        _subscribe(recorder, plant, only=(batch_topic(topics.STATE), topics.DIAGNOSTICS))
         _spin_until(executor, lambda: not plant.peers.missing(), "the gate opened")
 
 
@@ -104,7 +110,7 @@ def test_a_controller_waits_for_the_recorder_of_its_signals_beside_an_observer(
     rclpy_context,
 ) -> None:
     """The command has its plant and observer, the signals only the observer: no answer may go
-    out until a recorder subscribes to the signals too."""
+    out until a recorder subscribes to the signals' batches too."""
     from controllers.ros.controller_node import ControllerNode
 
     pid = ControllerNode(
@@ -115,15 +121,15 @@ def test_a_controller_waits_for_the_recorder_of_its_signals_beside_an_observer(
             Parameter("wait_for_observers", value=1),
         ],
     )
-    signals = topics.controller_signals(pid.get_name())
+    signals = batch_topic(topics.controller_signals(pid.get_name()))
     watcher, plant, recorder = (
         Node(name, context=rclpy_context) for name in ("observer", "plant", "recorder")
     )
     with _spinning(rclpy_context, pid, watcher, plant, recorder) as executor:
-        _subscribe(watcher, pid)
+        _subscribe(watcher, pid, only=tuple(o for o in _outputs(pid) if o != signals))
         _subscribe(plant, pid, only=(topics.VOLTAGE_COMMAND,))
         command = next(p for p in pid.publishers if p.topic_name == topics.VOLTAGE_COMMAND)
-        _spin_until(executor, _all_matched(pid), "the observer matched every output")
+        _spin_until(executor, _all_matched(pid, signals), "the observer matched every output")
         _spin_until(executor, lambda: command.get_subscription_count() >= 2, "the plant")
         assert not pid.ready(), f"ready with only the observer on {signals}"
         _subscribe(recorder, pid, only=(signals,))

@@ -135,12 +135,16 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     reported: Counter = Counter()
     for node_counts in reports.values():
         reported.update(node_counts)
+    # the bag holds /motor/state as the contract topics it carries, and the batches (the
+    # recorder's feed) as the per-step messages of their rows
+    feeds = {t for t in reported if t == topics.STATE or t.endswith("/batch")}
     for topic, count in reported.items():
-        if topic != topics.STATE:  # the bag holds it as the contract topics it carries
+        if topic not in feeds:
             assert counts[topic] == count, topic
     assert reported[topics.STATE] == counts["/joint_states"] == counts["/clock"]
+    assert reported[topics.STATE] > reported["/motor/state/batch"] >= reported[topics.STATE] / 20
     # every recorded topic is a reported one, plus one report per node
-    assert set(counts) == {*reported, "/servo_sim/publication_report"} - {topics.STATE}
+    assert set(counts) == {*reported, "/servo_sim/publication_report"} - feeds
     assert counts["/servo_sim/publication_report"] == len(expected_nodes)
 
     assert info["message_counts"] == dict(counts)

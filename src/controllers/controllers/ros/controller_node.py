@@ -4,8 +4,9 @@ For every plant step it waits for the plant's ``/motor/state`` (angle, speed and
 tachogenerator voltage in one message) and the reference stamped with that step, runs the law,
 and publishes the voltage command stamped with the same step (``header.frame_id`` = this node,
 so the plant can pick the active controller), then the law's internal signals of that step in
-one message on ``/<node>/signals`` (and, with ``signal_topics``, each on ``/<node>/<signal>``
-as well)."""
+one message on ``/<node>/signals`` to its subscribers, and ``BATCH_STEPS`` steps of them at a
+time on ``/<node>/signals/batch`` for the recorder (and, with ``signal_topics``, each on
+``/<node>/<signal>`` as well)."""
 
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ from controllers.registry import (
     signal_names,
 )
 from motor_sim import nodes, topics
-from motor_sim.ros import messages, wire
+from motor_sim.ros import backpressure, messages, wire
+from motor_sim.ros.batches import RowBatch, batch_topic
 from motor_sim.ros.lockstep_node import LockstepNode
 from motor_sim.ros.node_main import run_node
 
@@ -97,8 +99,15 @@ class ControllerNode(LockstepNode):
         self.add_output(messages.Vector3Stamped, topics.VOLTAGE_COMMAND, primary=True)
         self._bundle_topic = topics.controller_signals(self.get_name())
         self._bundle = wire.named_values([name for _, name in self._signals])
+        self._bundle_rows = RowBatch([name for _, name in self._signals])
+        self._bundle_pub = None
         if self._signals:
-            self.add_output(messages.JointState, self._bundle_topic)
+            # The recorder takes the signals in rows (motor_sim.ros.batches); the per-step
+            # bundle goes on the wire only to its subscribers (a live view, a bridge).
+            self._bundle_pub = self.add_output(
+                messages.JointState, self._bundle_topic, recorder=False
+            )
+            self.add_output(messages.JointState, batch_topic(self._bundle_topic), observed=False)
         self._signal_msg = messages.Vector3Stamped()
         self._signal_topics = {}
         if self.get_parameter("signal_topics").value:
@@ -113,6 +122,12 @@ class ControllerNode(LockstepNode):
             "state", messages.JointState, topics.STATE, lambda data: read_state(data)[1:]
         )
         self.add_raw_input("reference", messages.JointTrajectory, REFERENCE_TOPIC, _reference)
+
+    def end_outputs(self) -> None:
+        """The signals' last, partly filled batch."""
+        batch = self._bundle_rows.flush()
+        if batch is not None:
+            self.publish(batch_topic(self._bundle_topic), batch)
 
     def _gain_values(self) -> dict[str, Any]:
         return {p.name: p.value for p in self.get_parameters(self._gain_names)}
@@ -137,8 +152,12 @@ class ControllerNode(LockstepNode):
         if not self._signals:
             return
         values = self.law.signals
-        bundle = self._bundle.pack(stamp_ns, *[values[signal] for signal, _ in self._signals])
-        self.publish(self._bundle_topic, bundle)
+        row = [values[signal] for signal, _ in self._signals]
+        self.counts[self._bundle_topic] += 1  # in the bag either way, from the rows
+        if self._bundle_pub.get_subscription_count():
+            backpressure.publish(self._bundle_pub, self._bundle.pack(stamp_ns, *row))
+        for batch in self._bundle_rows.add(stamp_ns, row):
+            self.publish(batch_topic(self._bundle_topic), batch)
         msg = self._signal_msg
         messages.set_stamp(msg.header.stamp, stamp_ns)
         for signal, topic in self._signal_topics.items():

@@ -132,17 +132,26 @@ class LockstepNode(Node):
         sub = self.create_subscription(msg_type, topic, on_data, qos.LOCKSTEP, raw=True)
         self._inputs.append((sub, on_data))
 
-    def add_output(self, msg_type: type, topic: str, primary: bool = False) -> Any:
+    def add_output(
+        self,
+        msg_type: type,
+        topic: str,
+        primary: bool = False,
+        recorder: bool = True,
+        observed: bool = True,
+    ) -> Any:
         """A reliable publisher on ``topic``, counted for the report.
 
         Answers wait until the ``primary`` output has ``wait_for_subscribers`` matched
-        subscribers and every other output the recorder and ``wait_for_observers`` more.
+        subscribers and every other output the recorder (unless ``recorder`` is false: the
+        recorder takes it from a batch) and, if ``observed``, ``wait_for_observers`` more.
         """
         pub = self.create_publisher(msg_type, topic, qos.LOCKSTEP)
         self.counts[topic] = 0
         self._publishers_by_topic[topic] = pub
-        recorded = 1 + self._observers if self._wanted else 0
-        self._gated.append((pub, self._wanted if primary else recorded))
+        wanted = int(recorder) + (self._observers if observed else 0)
+        if self._wanted and (primary or wanted):
+            self._gated.append((pub, self._wanted if primary else wanted))
         return pub
 
     def publish(self, topic: str, msg: Any) -> None:
@@ -152,8 +161,11 @@ class LockstepNode(Node):
 
     # -- answering --------------------------------------------------------------------------------
     def ready(self) -> bool:
-        """Whether every gated output has the expected number of matched subscribers."""
-        return all(p.get_subscription_count() >= wanted for p, wanted in self._gated)
+        """Whether every gated output has had the expected number of matched subscribers (once
+        it had, a subscriber leaving later does not hold the answers)."""
+        if self._gated and all(p.get_subscription_count() >= n for p, n in self._gated):
+            self._gated = []
+        return not self._gated
 
     @property
     def has_pending(self) -> bool:
@@ -181,6 +193,8 @@ class LockstepNode(Node):
         raise NotImplementedError
 
     # -- ending -----------------------------------------------------------------------------------
+    def end_outputs(self) -> None:
+        """Publish what is held back (a partly filled batch) before the report (override)."""
     def _on_report(self, msg: Any) -> None:
         """The plant finished: answer up to its last step (also the final state), then stop."""
         name, counts = parse_report(msg)
@@ -199,6 +213,7 @@ class LockstepNode(Node):
         if self.finished:
             return
         self.finished = True
+        self.end_outputs()
         self._pub_report.publish(make_report(self.get_name(), self.counts))
         late = wait_for_acks([*self._publishers_by_topic.values(), self._pub_report], ACK_TIMEOUT)
         warn_unacknowledged(self.get_logger(), late, ACK_TIMEOUT)

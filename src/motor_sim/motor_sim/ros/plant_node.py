@@ -33,6 +33,7 @@ from motor_sim.plant_settings import (
 from motor_sim.profiles import parse_profile_text
 from motor_sim.ros import backpressure, messages, qos, wire
 from motor_sim.ros.backpressure import ACK_TIMEOUT, wait_for_acks, warn_unacknowledged
+from motor_sim.ros.batches import RowBatch, batch_topic
 from motor_sim.ros.contract_wire import ContractBytes
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.node_main import run_node
@@ -63,6 +64,7 @@ class MotorSimNode(Node):
 
         self._counts: dict[str, int] = {}
         self._pub_state = self._publisher(messages.JointState, topics.STATE)
+        self._pub_state_batch = self._publisher(messages.JointState, batch_topic(topics.STATE))
         self._pub_clock = self._publisher(messages.Clock, topics.CLOCK)
         self._pub_joint = self._publisher(messages.JointState, topics.JOINT_STATES)
         self._pub_tach = self._pub_current = None
@@ -73,6 +75,7 @@ class MotorSimNode(Node):
         self._pub_voltage = self._publisher(messages.Vector3Stamped, topics.VOLTAGE)
         absent = {"tach_voltage": self._pub_tach is None, "current": self._pub_current is None}
         self._state_fields = tuple(f for f in topics.STATE_FIELDS if not absent.get(f, False))
+        self._state_rows = RowBatch(self._state_fields)
         #: The contract topics this model publishes (also written to the bag from /motor/state).
         self._derived = [
             (topic, pub)
@@ -202,9 +205,10 @@ class MotorSimNode(Node):
         with the step's sim time.
 
         /motor/state carries the whole step in one message, the only one on the loop's critical
-        path; the recorder writes the contract topics from it. A contract topic goes on the wire
-        too while it has a subscriber (a live view, a bridge, a user's node); it is counted in
-        the report either way, since the bag holds it.
+        path. The recorder takes its rows from /motor/state/batch (motor_sim.ros.batches) and
+        writes the contract topics from them. A contract topic goes on the wire too while it
+        has a subscriber (a live view, a bridge, a user's node); it is counted in the report
+        either way, since the bag holds it.
         """
         if sample.step % self._progress_every == 0:
             run_events.emit(run_events.PROGRESS, t=sample.t, step=sample.step)
@@ -215,25 +219,32 @@ class MotorSimNode(Node):
                 self._state_fields, self._voltage_source
             )
         values = sample._asdict()
-        backpressure.publish(
-            self._pub_state, state.pack(ns, *[values[f] for f in self._state_fields])
-        )
+        row = [values[f] for f in self._state_fields]
+        backpressure.publish(self._pub_state, state.pack(ns, *row))
         counts = self._counts
         counts[topics.STATE] += 1
+        for batch in self._state_rows.add(ns, row, self._voltage_source):
+            self._publish_state_batch(batch)
         for topic, pub in self._derived:
             counts[topic] += 1
             if pub.get_subscription_count():
                 data = self._contract.pack(topic, self._voltage_source, ns, values)
                 backpressure.publish(pub, data)
 
+    def _publish_state_batch(self, batch: bytes | None) -> None:
+        """The recorder's feed: /motor/state's rows, BATCH_STEPS steps per message."""
+        if batch is not None:
+            backpressure.publish(self._pub_state_batch, batch)
+            self._counts[batch_topic(topics.STATE)] += 1
+
     # -- loops ------------------------------------------------------------------------------------
     def _peer_gate(self) -> PeerGate:
         """What must be matched before step 0: with ``wait_for_state_subscribers`` set, that
-        many /motor/state subscribers (the recorder deriving the contract topics among them),
-        ``wait_for_observers`` on every contract topic and the recorder plus the observers on
-        every other output; else, with ``wait_for_subscribers`` set, the wanted
-        /joint_states, /clock and tach subscribers and the recorder on every other output. In
-        lockstep also the command publisher."""
+        many /motor/state subscribers (the drivers), the recorder on /motor/state/batch (it
+        writes the contract topics from it), ``wait_for_observers`` on every contract topic
+        and the recorder plus the observers on every other output; else, with
+        ``wait_for_subscribers`` set, the wanted /joint_states, /clock and tach subscribers and
+        the recorder on every other output. In lockstep also the command publisher."""
         gate = PeerGate()
         settings = self.settings
         wanted = settings.wait_for_subscribers
@@ -251,6 +262,7 @@ class MotorSimNode(Node):
 
         if state_wanted:
             subscribers(topics.STATE, self._pub_state, state_wanted)
+            subscribers(batch_topic(topics.STATE), self._pub_state_batch, 1)  # the recorder
             for topic, pub in self._derived:
                 subscribers(topic, pub, observers)
         else:
@@ -429,6 +441,7 @@ class MotorSimNode(Node):
         """Report what was published, then give reliable subscribers up to 5 s to acknowledge
         it (a dead subscriber never does; it must not hold the plant)."""
         self.finished = True
+        self._publish_state_batch(self._state_rows.flush())
         self.publish_diagnostics()
         backpressure.publish(self._pub_report, make_report(self.get_name(), self._counts))
         run_events.emit(
@@ -448,6 +461,7 @@ class MotorSimNode(Node):
             p
             for p in (
                 self._pub_state,
+                self._pub_state_batch,
                 self._pub_clock,
                 self._pub_joint,
                 self._pub_tach,

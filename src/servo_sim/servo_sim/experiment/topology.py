@@ -82,10 +82,9 @@ def node_parameters(
     """
     plant = dict(exp.plant_params)
     plant["model_file"] = str(Path(exp.plant_settings.model_file).resolve())
-    # /motor/state goes to the recorder (which writes the contract topics from it) and to the
-    # voltage source, or to every controller and the reference generator.
-    drivers = len(exp.controllers) + 1 if exp.closed_loop else 1
-    plant["wait_for_state_subscribers"] = 1 + drivers
+    # /motor/state goes to the voltage source, or to every controller and the reference
+    # generator; the recorder takes its rows from /motor/state/batch (the plant waits for it).
+    plant["wait_for_state_subscribers"] = len(exp.controllers) + 1 if exp.closed_loop else 1
     params_of: dict[str, dict[str, Any]] = {nodes.PLANT: plant}
     if exp.closed_loop:
         assert exp.reference is not None
@@ -118,6 +117,8 @@ def node_parameters(
         "wait_for": plant_and_drivers(exp),
         "finish_timeout": RECORDER_FINISH_TIMEOUT,
         "state_topic": topics.STATE,
+        # in rows (motor_sim.ros.batches): one delivery to the recorder per 20 steps, not each
+        "batched_topics": [topics.STATE, *[t for t in recorded if t.endswith("/signals")]],
     }
     if extra:
         params_of[RECORDER_NODE]["extra_topics"] = extra

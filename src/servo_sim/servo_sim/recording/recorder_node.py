@@ -58,6 +58,7 @@ from rosbags.typesys.store import Typestore
 
 from motor_sim import nodes, run_events
 from motor_sim.ros import qos, teardown, wire
+from motor_sim.ros.batches import batch_topic, read_rows
 from motor_sim.ros.contract_wire import ContractBytes
 from motor_sim.ros.executors import spinning
 from motor_sim.ros.rclpy_compat import queued
@@ -188,6 +189,12 @@ class Recorder(Node):
                 f"(the plant's {STATE})"
             )
         derived = [t for t in topics if state_topic and t in DERIVED_FROM_STATE]
+        batched = list(params["batched_topics"])
+        if wrong := [t for t in batched if table.get(t) != MESSAGE_TYPES[STATE]]:
+            raise RecorderConfigError(
+                f"batched_topics {wrong} must be known topics carrying named values "
+                f"({MESSAGE_TYPES[STATE]}, as {STATE} and /<controller>/signals do)"
+            )
 
         self.output = output
         self.counts = dict.fromkeys(topics, 0)
@@ -204,10 +211,15 @@ class Recorder(Node):
         self._writer.open()
         try:
             for topic in topics:
-                if topic not in derived and topic != state_topic:
+                if topic not in derived and topic != state_topic and topic not in batched:
                     self._subscribe(topic, table[topic])
-            if derived or state_topic in topics:
-                self._subscribe_state(state_topic, derived, state_topic in topics, table)
+            if state_topic and (derived or state_topic in topics):
+                self._subscribe_bundles(
+                    state_topic, derived, state_topic in topics, table, state_topic in batched
+                )
+            for topic in batched:
+                if topic != state_topic and topic in topics:
+                    self._subscribe_bundles(topic, [], True, table, batched=True)
         except BaseException:
             self._writer.abort()
             raise
@@ -244,6 +256,15 @@ class Recorder(Node):
                     _describe("message types (pkg/msg/Type) of extra_topics, parallel array"),
                 ),
                 ("storage", "mcap", _describe("rosbag2 storage plugin: 'mcap' or 'sqlite3'")),
+                (
+                    "batched_topics",
+                    Parameter.Type.STRING_ARRAY,
+                    _describe(
+                        "named-value bundle topics (/motor/state, /<controller>/signals) taken "
+                        "in rows from <topic>/batch and written one message per row, as the "
+                        "per-step messages (motor_sim.ros.batches)"
+                    ),
+                ),
                 (
                     "state_topic",
                     "",
@@ -317,39 +338,62 @@ class Recorder(Node):
         sub = self.create_subscription(message_class(msgtype), topic, callback, qos, raw=True)
         self._data.append((sub, callback))
 
-    def _subscribe_state(
-        self, state_topic: str, derived: list[str], record_state: bool, table: dict[str, str]
+    def _subscribe_bundles(
+        self,
+        topic: str,
+        derived: list[str],
+        record_self: bool,
+        table: dict[str, str],
+        batched: bool,
     ) -> None:
-        """Write the ``derived`` contract topics (and, if recorded, the state itself) from every
-        message on ``state_topic``."""
-        write = self._writer.write
-        conns = [
-            (topic, self._writer.add_connection(topic, table[topic], typestore=TYPESTORE))
-            for topic in derived
-        ]
-        state_conn = None
-        if record_state:
-            state_conn = self._writer.add_connection(
-                state_topic, table[state_topic], typestore=TYPESTORE
-            )
+        """Record a named-values bundle topic (/motor/state, /<node>/signals): the ``derived``
+        contract topics of each message, and the bundle itself if ``record_self``; taken from
+        ``<topic>/batch`` in rows when ``batched`` (motor_sim.ros.batches), else per step."""
+        writer = self._writer
+        write = writer.write
+        conns = [(t, writer.add_connection(t, table[t], typestore=TYPESTORE)) for t in derived]
+        self_conn = None
+        if record_self:
+            self_conn = writer.add_connection(topic, table[topic], typestore=TYPESTORE)
         counts = self.counts
-        read = wire.NamedValuesReader().read
         pack = ContractBytes().pack
+        packers: dict[tuple[tuple[str, ...], str], wire.Packer] = {}
 
-        def callback(data: bytes) -> None:
-            source, ns, values = read(data)
+        def write_derived(frame: str, ns: int, values: dict[str, float]) -> int:
             stamp = max(ns, 0)  # rosbag2 log times are unsigned
-            for topic, conn in conns:
-                if topic == CLOCK:
+            for name, conn in conns:
+                if name == CLOCK:
                     self.clock_ns = stamp
-                write(conn, stamp, pack(topic, source, ns, values))
-                counts[topic] += 1
-            if state_conn is not None:
-                write(state_conn, stamp, data)
-                counts[state_topic] += 1
+                write(conn, stamp, pack(name, frame, ns, values))
+                counts[name] += 1
+            return stamp
 
+        if batched:
+
+            def callback(data: bytes) -> None:
+                frame, names, stamps, rows = read_rows(data)
+                packer = packers.get((names, frame))
+                if packer is None and self_conn is not None:
+                    packer = packers[names, frame] = wire.named_values(names, frame)
+                for ns, row in zip(stamps, rows, strict=True):
+                    stamp = write_derived(frame, ns, dict(zip(names, row, strict=True)))
+                    if packer is not None:
+                        write(self_conn, stamp, packer.pack(ns, *row))
+                        counts[topic] += 1
+
+            source = batch_topic(topic)
+        else:
+            read = wire.NamedValuesReader().read
+
+            def callback(data: bytes) -> None:
+                stamp = write_derived(*read(data))
+                if self_conn is not None:
+                    write(self_conn, stamp, data)
+                    counts[topic] += 1
+
+            source = topic
         sub = self.create_subscription(
-            message_class(table[state_topic]), state_topic, callback, DATA_QOS, raw=True
+            message_class(table[topic]), source, callback, DATA_QOS, raw=True
         )
         self._data.append((sub, callback))
 
