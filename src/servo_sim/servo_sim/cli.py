@@ -25,6 +25,7 @@ def _run_all(
     domain_id: int | None = None,
     split_hosts: bool = False,
     foxglove: tuple[int, str] | None = None,
+    pin_loop: bool = True,
 ) -> list:
     """Run every variant of an experiment file; a sweep writes one run directory per value."""
     from servo_sim.experiment import load_experiments
@@ -54,6 +55,7 @@ def _run_all(
                     domain_id=domain_id,
                     split_hosts=split_hosts,
                     observer=None if foxglove is None else bridge_observer(exp, *foxglove),
+                    pin_loop=pin_loop,
                 )
             )
     return results
@@ -88,6 +90,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         args.domain_id,
         args.split_hosts,
         None if args.foxglove is None else (args.foxglove, args.foxglove_host),
+        not args.no_pin,
     )
     for result in results:
         print(describe_result(result))
@@ -216,6 +219,12 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="ROS domain of the run (default: a free one, reserved for the run)",
+    )
+    run.add_argument(
+        "--no-pin",
+        action="store_true",
+        help="do not bind the plant and its controllers to one CPU core in lockstep (default: "
+        "bound, the step handoff is then a context switch, not a wake-up of another core)",
     )
     foxglove_options.add_argument(run)
     run.set_defaults(func=_cmd_run)

@@ -26,7 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from motor_sim import run_events
 from motor_sim.errors import MotorSimError
-from motor_sim.ros import teardown
+from motor_sim.ros import affinity, teardown
 
 USER_ERROR = 2
 #: Directory to write each node's cProfile of its spin to (unset: no profile).
@@ -45,6 +45,7 @@ def run_node(
     ``user_errors``: the roots of the packages the node uses) prints one line and exits 2.
     Anything else is a bug and propagates with its traceback. The process ends with the exit
     code once the node is torn down (``end_process=False``: the code is returned instead)."""
+    affinity.apply_from_environment(name)  # before rclpy starts the DDS threads
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGINT)
     if end_process:
         teardown.final_process()

@@ -20,6 +20,7 @@ from typing import Any
 
 from motor_sim import nodes, run_events
 from motor_sim.reports import ACK_TIMEOUT
+from motor_sim.ros import affinity
 from motor_sim.ros_params import write_node_parameters
 from servo_sim.experiment import Experiment
 from servo_sim.experiment.topology import (
@@ -57,6 +58,7 @@ def run_experiment(
     split_hosts: bool = False,
     observer: Callable[[int], AbstractContextManager] | None = None,
     stop_requested: Callable[[], bool] | None = None,
+    pin_loop: bool = True,
 ) -> RunResult:
     """Run ``exp`` through ROS processes into ``out``; raises :class:`RunError` on failure.
 
@@ -64,6 +66,8 @@ def run_experiment(
     stopped, for one more subscriber of every topic (the lab's live view, the Foxglove bridge);
     the nodes wait for it as for the recorder. ``stop_requested()`` true stops the run as
     Ctrl-C does (a caller outside the main thread, where no signal handler can be set).
+    ``pin_loop``: in lockstep, bind the plant and its drivers but the reference generator to
+    one core (:mod:`motor_sim.ros.affinity`).
     """
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
@@ -91,6 +95,17 @@ def run_experiment(
                 file=sys.stderr,
             )
         env = domain.environment()
+        core = None
+        if pin_loop and exp.plant_settings.timing_mode == "lockstep":
+            core = affinity.loop_core(domain.domain_id)
+        loop = {nodes.PLANT, *exp.driver_nodes} - {nodes.REFERENCE}
+
+        def env_of(name: str) -> dict[str, str]:
+            base = hosts.environment(name, env) if hosts else env
+            if core is None or name not in loop:
+                return base
+            return {**base, affinity.AFFINITY_VARIABLE: str(core)}
+
         hosts = SplitHosts(domain.domain_id) if split_hosts else None
         if hosts is not None:
             hosts.__enter__()
@@ -100,7 +115,7 @@ def run_experiment(
                 module,
                 out / "params" / f"{name}.yaml",
                 out / "logs",
-                hosts.environment(name, env) if hosts else env,
+                env_of(name),
                 on_event=on_event,
                 prefix=hosts.prefix(name) if hosts else [],
             )
