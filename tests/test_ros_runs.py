@@ -9,6 +9,7 @@ files (0.2-0.5 s of simulated time) so the module stays within a minute on a sma
 from __future__ import annotations
 
 import json
+import os
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,8 @@ from rosbags.highlevel import AnyReader
 from run_data import assert_same_run_data, bulk_topics, read_message_by_message
 
 from motor_sim import topics
+from motor_sim.ros import affinity
+from motor_sim.ros.executors import executor_kind
 from servo_sim import cli
 from servo_sim.analysis.export import build_table
 from servo_sim.analysis.loaded_run import SUMMARY_JSON
@@ -159,6 +162,9 @@ def test_bag_holds_every_reported_message(run_pair) -> None:
     assert set(failed) <= set(stopped), (failed, stopped, info["exit_after_finish_s"])
     assert all(entry["finished_work"] for entry in stopped.values()), stopped
     assert info["ros_domain_id"] in DOMAIN_RANGE  # the run's own, apart from the tests' 215..231
+    # lockstep with the EventsExecutor: the plant (and its drivers) on the run's one core
+    core = affinity.loop_core(info["ros_domain_id"]) if executor_kind() == "events" else None
+    assert info["plant_cpus"] == ([core] if core is not None else sorted(os.sched_getaffinity(0)))
 
     steps = info["steps"]
     period_ns = round(info["parameters"]["motor_sim"]["period"] * 1e9)

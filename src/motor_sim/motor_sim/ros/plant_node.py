@@ -7,6 +7,7 @@ wall-clock time (absolute deadlines) with the latest command held (zero-order ho
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections import deque
@@ -455,6 +456,7 @@ class MotorSimNode(Node):
             late_steps=self.late_steps,
             wake_jitter_us=realtime_loop.jitter_us(self._wake_times, self.plant.period),
             realtime_priority=self.realtime_priority_applied,
+            cpus=sorted(os.sched_getaffinity(0)),
             counts=self._counts,
         )
         publishers = [

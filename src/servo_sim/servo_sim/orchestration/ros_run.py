@@ -21,6 +21,7 @@ from typing import Any
 from motor_sim import nodes, run_events
 from motor_sim.reports import ACK_TIMEOUT
 from motor_sim.ros import affinity
+from motor_sim.ros.executors import executor_kind
 from motor_sim.ros_params import write_node_parameters
 from servo_sim.experiment import Experiment
 from servo_sim.experiment.topology import (
@@ -66,8 +67,8 @@ def run_experiment(
     stopped, for one more subscriber of every topic (the lab's live view, the Foxglove bridge);
     the nodes wait for it as for the recorder. ``stop_requested()`` true stops the run as
     Ctrl-C does (a caller outside the main thread, where no signal handler can be set).
-    ``pin_loop``: in lockstep, bind the plant and its drivers but the reference generator to
-    one core (:mod:`motor_sim.ros.affinity`).
+    ``pin_loop``: in lockstep with the EventsExecutor (the default), bind the plant and its
+    drivers but the reference generator to one core (:mod:`motor_sim.ros.affinity`).
     """
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
@@ -96,7 +97,10 @@ def run_experiment(
             )
         env = domain.environment()
         core = None
-        if pin_loop and exp.plant_settings.timing_mode == "lockstep":
+        # With the wait-set executor each node spends ~0.6 ms of CPU per step rebuilding its
+        # wait set: two of them on one core are slower than apart (BENCHMARKS.md section 3).
+        lockstep = exp.plant_settings.timing_mode == "lockstep"
+        if pin_loop and lockstep and executor_kind() == "events":
             core = affinity.loop_core(domain.domain_id)
         loop = {nodes.PLANT, *exp.driver_nodes} - {nodes.REFERENCE}
 

@@ -122,6 +122,8 @@ def summary(
         # realtime runs: steps more than a period late, and the plant's own step wake-up jitter
         "late_steps": plant_end.get("late_steps"),
         "wake_jitter_us": plant_end.get("wake_jitter_us"),
+        # the CPUs the plant ran on (lockstep: one core, shared with its drivers)
+        "plant_cpus": plant_end.get("cpus"),
         "published_counts": plant_end.get("counts", {}),
         "message_counts": recorder_end.get("counts", {}),
         "recording_complete": recorder_end.get("complete", False),
