@@ -12,9 +12,16 @@ PYTEST := $(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadscope
 # The quick tests only compute: one worker per core.
 PYTEST_FAST := $(BIN)/python -m pytest -q -n 2 --dist loadscope
 
-.PHONY: setup demo test test-fast test-all lint bench clean browser
+.PHONY: setup demo test test-fast test-all lint bench clean browser bytecode
 
 setup: $(STAMP)
+
+# Every node and command is a new Python process that imports ~60 of the project's modules;
+# compiled once here they load from __pycache__ even where PYTHONDONTWRITEBYTECODE is set (a
+# process then compiles them again each time: ~60 ms per process). pip does the same for
+# installed packages; these are editable installs.
+bytecode: $(STAMP)
+	$(BIN)/python -m compileall -q $(PACKAGES) bench
 
 $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -23,11 +30,11 @@ $(STAMP): requirements.txt $(foreach p,$(PACKAGES),$(p)/setup.py)
 	$(BIN)/python -m pip install --quiet --no-deps $(foreach p,$(PACKAGES),-e $(p))
 	touch $(STAMP)
 
-demo: $(STAMP)
+demo: $(STAMP) bytecode
 	$(BIN)/servo-sim demo --out $(DEMO_OUT) --overwrite
 
 # Everything CI needs: lint, then every test but the benchmark smoke test (markers: pytest.ini).
-test: $(STAMP) browser
+test: $(STAMP) browser bytecode
 	$(BIN)/ruff check src tests scripts bench
 	$(PYTEST) -m "not bench" tests
 
@@ -50,7 +57,7 @@ browser:
 lint: $(STAMP)
 	$(BIN)/ruff check src tests scripts bench
 
-bench: $(STAMP)
+bench: $(STAMP) bytecode
 	$(BIN)/servo-sim bench
 
 clean:
