@@ -4,10 +4,15 @@ off in the loop and back after it; jitter statistics of known wake-up times."""
 from __future__ import annotations
 
 import gc
+import json
+import os
+import subprocess
+import sys
 
 import pytest
 
 from motor_sim import realtime_loop as rl
+from motor_sim.scheduling import fifo_permitted
 
 
 class FakeClock:
@@ -63,3 +68,33 @@ def test_jitter_statistics_of_known_wake_ups() -> None:
     assert j["max"] == pytest.approx(50.0, rel=1e-6)
     assert j["p99"] == pytest.approx(50.0, rel=1e-6)  # 2 of 200 intervals are late
     assert rl.jitter_us([0.0], period) == {}
+
+
+_THREADS = """
+import json, os, sys, threading
+from motor_sim import realtime_loop as rl
+ready, stop = threading.Event(), threading.Event()
+ids = []
+def worker():
+    ids.append(threading.get_native_id()); ready.set(); stop.wait()
+t = threading.Thread(target=worker); t.start(); ready.wait()
+prepared = rl.prepare(priority=10, lock_memory=False, process_threads=sys.argv[1] == "1")
+def policy(tid):
+    return [os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority]
+print(json.dumps({"main": policy(0), "worker": policy(ids[0]), "refused": prepared.refused}))
+stop.set(); t.join()
+"""
+
+
+@pytest.mark.skipif(not fifo_permitted(), reason="SCHED_FIFO is not permitted here")
+@pytest.mark.parametrize("process_threads", [False, True])
+def test_the_process_threads_follow_the_loop_one_priority_below(process_threads: bool) -> None:
+    """The stepping thread waits on the DDS threads' locks: with ``process_threads`` they run
+    at SCHED_FIFO one below it (without, they stay on the normal scheduler)."""
+    done = subprocess.run(
+        [sys.executable, "-c", _THREADS, "1" if process_threads else "0"],
+        capture_output=True, text=True, timeout=60, check=True,
+    )
+    got = json.loads(done.stdout)
+    assert got["main"] == [os.SCHED_FIFO, 10] and got["refused"] == []
+    assert got["worker"] == ([os.SCHED_FIFO, 9] if process_threads else [os.SCHED_OTHER, 0])

@@ -15,6 +15,7 @@ import ctypes.util
 import gc
 import itertools
 import os
+import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -35,8 +36,14 @@ class Prepared:
     refused: list[str] = field(default_factory=list)
 
 
-def prepare(priority: int = 0, cpu: int | None = None, lock_memory: bool = True) -> Prepared:
-    """Set up the calling thread for a periodic loop (see the module docstring)."""
+def prepare(
+    priority: int = 0,
+    cpu: int | None = None,
+    lock_memory: bool = True,
+    process_threads: bool = False,
+) -> Prepared:
+    """Set up the calling thread for a periodic loop (see the module docstring); with
+    ``process_threads`` the process's other threads get SCHED_FIFO one below ``priority``."""
     out = Prepared()
     if cpu is not None:
         try:
@@ -60,7 +67,26 @@ def prepare(priority: int = 0, cpu: int | None = None, lock_memory: bool = True)
             out.fifo_priority = priority
         except OSError as err:
             out.refused.append(f"SCHED_FIFO {priority}: {err.strerror}")
+    if out.fifo_priority and process_threads:
+        _raise_other_threads(max(1, priority - 1), out)
     return out
+
+
+def _raise_other_threads(priority: int, out: Prepared) -> None:
+    """SCHED_FIFO ``priority`` for the process's other threads (the DDS threads that take and
+    send the loop's messages): a loop thread above the normal scheduler waits on their locks,
+    and one of them preempted there by an ordinary process makes the loop late."""
+    me = threading.get_native_id()
+    for task in os.listdir("/proc/self/task"):
+        if int(task) == me:
+            continue
+        try:
+            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+        except ProcessLookupError:
+            continue  # ended meanwhile
+        except OSError as err:
+            out.refused.append(f"SCHED_FIFO {priority} for thread {task}: {err.strerror}")
+            return
 
 
 def release(prepared: Prepared) -> None:

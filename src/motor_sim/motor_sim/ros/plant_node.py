@@ -423,12 +423,14 @@ class MotorSimNode(Node):
         self.finish()
 
     def _raise_priority(self) -> realtime_loop.Prepared:
-        """SCHED_FIFO, locked memory and no garbage collection in the loop when
+        """SCHED_FIFO (the stepping thread at ``realtime_priority``, the process's DDS threads
+        one below), locked memory and no garbage collection in the loop when
         ``realtime_priority`` asks for it (each where permitted)."""
         priority = self.settings.realtime_priority
         if priority <= 0:
             return realtime_loop.Prepared()
-        prepared = realtime_loop.prepare(priority)
+        # The DDS threads too (one below): the stepping thread waits on their locks.
+        prepared = realtime_loop.prepare(priority, process_threads=True)
         for refusal in prepared.refused:
             self.get_logger().warn(f"realtime_priority {priority}: {refusal}")
         self.realtime_priority_applied = prepared.fifo_priority
