@@ -148,6 +148,14 @@ def findings(sections: list[Section]) -> list[str]:
                 f"period (target <= 20%: {'met' if r['jitter_p99_s'] <= 2e-4 else 'missed'}), "
                 f"state→command latency p99 {r['latency_p99_s'] * 1e6:.0f} µs."
             )
+    for key, how in (("plant_alone", "normal scheduler"), ("plant_alone_fifo80", "SCHED_FIFO 80")):
+        if key in rt:
+            j = rt[key]["median_run"]["wake_jitter_us"]
+            out.append(
+                f"Realtime 1 kHz, the plant's own wake-up jitter without the probe ({how}): "
+                f"p99 {j['p99']:.0f} µs = {j['p99'] / 1e3:.0%} of the period (target <= 20%: "
+                f"{'met' if j['p99'] <= 200 else 'missed'}; median of the runs by p99)."
+            )
     rec = _get(sections, "recorder")
     if "n" in rec:
         rate = rec["n"] / rec["until_acked_seconds"]
@@ -272,8 +280,13 @@ ANALYSIS: list[str] = [
     "the first step. The remaining jitter is the scheduling of five Python processes on two "
     "cores: with the normal scheduler p99 is 2-3 periods; SCHED_FIFO (`realtime_priority`, "
     "as pendulum_control uses) for the plant's stepping thread and the probe brings p50 to "
-    "~0.1 ms and p99 to about one period. The outliers left are deadline misses (a late step "
-    "runs at once, so one interval is long and the next short) while the Fast DDS threads, "
-    "the controller and the recorder run on the normal scheduler; 0.2 ms p99 needs an "
-    "isolated core (isolcpus) or an RT kernel, which this VM does not offer.",
+    "~0.1 ms and p99 to about one period. The outliers left were deadline misses (a late step "
+    "runs at once, so one interval is long and the next short) while the Fast DDS threads ran "
+    "on the normal scheduler: the stepping thread waits on their locks (priority inversion), "
+    "and one of them preempted there by an ordinary process makes the step late. With the "
+    "plant's other threads at SCHED_FIFO one below the stepping thread (2026-12-15), the "
+    "plant's own wake-up jitter p99 at 1 kHz without the probe fell from 152/333/263 µs to "
+    "58/57/69 µs in three interleaved pairs of 3 s runs (late steps 2/4/0 against 0/1/2). The "
+    "probe's own numbers stay higher: it is one more Python process on the two cores, and "
+    "what it sees includes its own wake-ups and the DDS delivery.",
 ]

@@ -64,6 +64,8 @@ def run(quick: bool) -> Section:
             sec.rows.append(Row(label, "failed", "—", "—",
                                 f"{type(err).__name__}: {err}"[:200]))  # fmt: skip
     for priority in (0, *((fifo,) if fifo else ())):
+        _plant_alone(sec, exp, duration, priority, 1 if quick else 3)
+    for priority in (0, *((fifo,) if fifo else ())):
         _floor(sec, duration, priority)
     if not fifo:
         sec.notes.append("SCHED_FIFO is not permitted here, so only the normal scheduler ran.")
@@ -76,6 +78,40 @@ def run(quick: bool) -> Section:
 
 
 FIFO_PRIORITY = 80
+
+
+def _plant_alone(sec: Section, exp, duration: float, priority: int, repeats: int) -> None:
+    """The plant's own step wake-up jitter at 1 kHz in runs without the probe: the number with
+    the probe's cost out of it (the median run by p99)."""
+    runs = []
+    for _ in range(repeats):
+        try:
+            runs.append(ros_run(exp, "events", duration, timing_mode="realtime", period=1e-3,
+                                realtime_priority=priority))  # fmt: skip
+        except RunError as err:
+            sec.rows.append(Row(f"plant alone, priority {priority}", "failed", "—", "—",
+                                str(err)[:200]))  # fmt: skip
+            return
+    runs = [r for r in runs if r.get("wake_jitter_us")]
+    if not runs:
+        return
+    runs.sort(key=lambda r: r["wake_jitter_us"]["p99"])
+    r = runs[len(runs) // 2]
+    j = r["wake_jitter_us"]
+    key = "plant_alone" + (f"_fifo{priority}" if priority else "")
+    sec.raw[key] = {"median_run": r, "p99_us": [x["wake_jitter_us"]["p99"] for x in runs]}
+    ok = j["p99"] <= 200.0
+    sec.rows.append(Row(
+        f"arsmc_motor realtime 1000 Hz, {duration:g} s, no probe: the plant's own wake-up "
+        "jitter" + (f", SCHED_FIFO {priority} (DDS threads {priority - 1})" if priority
+                    else ", normal scheduler"),
+        f"jitter p50/p99/max {j['p50']:.0f}/{j['p99']:.0f}/{j['max']:.0f} µs, late steps "
+        f"{r['late_steps']}",
+        "period 1000 µs (p99 target <= 200 µs)",
+        f"p99 = {j['p99'] / 1000:.0%} of period ({'met' if ok else 'missed'})",
+        f"median of {len(runs)} runs by p99 (p99 of each: "
+        f"{', '.join(f'{x:.0f}' for x in sec.raw[key]['p99_us'])} µs)",
+    ))  # fmt: skip
 _FLOOR = """
 import json, sys
 from motor_sim import realtime_loop as rl
