@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import statistics
 from typing import Any
 
 from bench.common import Section
@@ -162,6 +163,15 @@ def findings(sections: list[Section]) -> list[str]:
         out.append(
             f"Recorder: {rate:.0f} msg/s with {rec['lost']} lost, "
             f"{rate / (rec['n'] / rec['bare_seconds']):.2f} of the bare rosbags writer."
+        )
+    if "in_process_bag" in rec:
+        b = rec["in_process_bag"]
+        bulk = b["messages"] / statistics.median(b["bulk_s"])
+        ref = b["messages"] / statistics.median(b["rosbags_s"])
+        out.append(
+            f"In-process bag writing: {bulk:.0f} msg/s against {ref:.0f} msg/s for rosbags' "
+            f"writer message by message on the same trace ({bulk / ref:.1f}x; target >= 200k "
+            f"msg/s: {'met' if bulk >= 2e5 else 'missed'}); byte-equal: {b['byte_equal']}."
         )
     sc = _get(sections, "scaling")
     if "length" in sc:

@@ -119,4 +119,63 @@ def run(quick: bool) -> Section:
         "sustains with nothing dropped. The bare writer writes the same N pre-serialized CDR "
         "messages straight to an MCAP bag: no DDS, no callbacks, no process boundary."
     )
+    _in_process_bag(sec, quick)
     return sec
+
+
+def _in_process_bag(sec: Section, quick: bool) -> None:
+    """An in-process run's bag: bulk CDR and one-pass MCAP (``write_trace``) against rosbags'
+    writer message by message (``write_trace_messages``) on the same trace, interleaved, and
+    the two bags' messages compared byte for byte."""
+    from rosbags.highlevel import AnyReader
+
+    from bench.common import EXPERIMENTS, interleaved
+    from servo_sim.experiment import load_experiment
+    from servo_sim.results import rundir
+    from servo_sim.sim.batch import variant
+    from servo_sim.sim.in_process import write_trace, write_trace_messages
+    from servo_sim.sim.loop import simulate
+
+    exp = load_experiment(EXPERIMENTS / "arsmc_motor_1khz.yaml")
+    if quick:
+        exp = variant(exp, plant={"duration": 1.0})
+    trace = simulate(exp)
+    outputs = rundir.plant_outputs(exp)
+    with tempfile.TemporaryDirectory(prefix="servo_inbag_") as tmp:
+        bags = {"bulk": Path(tmp) / "bulk", "rosbags": Path(tmp) / "rosbags"}
+        counter = iter(range(1000))
+
+        def writer(name: str, fn):
+            def run() -> None:
+                bags[name] = bags[name].with_name(f"{name}{next(counter)}")
+                fn(exp, trace, bags[name], outputs)
+
+            return run
+
+        fns = {
+            "bulk": writer("bulk", write_trace),
+            "rosbags": writer("rosbags", write_trace_messages),
+        }
+        res = interleaved(fns, 1 if quick else 3)
+
+        def messages(bag: Path) -> list:
+            with AnyReader([bag]) as reader:
+                return [(c.topic, t, bytes(raw)) for c, t, raw in reader.messages()]
+
+        bulk, reference = messages(bags["bulk"]), messages(bags["rosbags"])
+    n = len(reference)
+    same = bulk == reference
+    rate, ref_rate = n / res["bulk"]["median"], n / res["rosbags"]["median"]
+    sec.raw["in_process_bag"] = {
+        "messages": n,
+        "bulk_s": res["bulk"]["times"],
+        "rosbags_s": res["rosbags"]["times"],
+        "byte_equal": same,
+    }
+    sec.rows.append(
+        Row(f"in-process bag of arsmc_motor_1khz ({n} messages): bulk CDR + one-pass MCAP",
+            f"{rate:.0f} msg/s (median of {len(res['bulk']['times'])})",
+            f"{ref_rate:.0f} msg/s (rosbags Writer, message by message, same trace)",
+            f"{rate / ref_rate:.1f}x; target >= 200k msg/s: {'met' if rate >= 2e5 else 'missed'}",
+            f"messages byte-equal: {same}")
+    )  # fmt: skip
