@@ -62,6 +62,10 @@ class IvpStepper:
         self.calls += 1
         return sol.y[:, -1]
 
+    def step_outputs(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, None]:
+        """:meth:`step` as Plant.step calls it (the outputs are then computed from the state)."""
+        return self.step(x, u), None
+
 
 @contextmanager
 def ivp_plants(method: str, rtol: float, atol: np.ndarray):
@@ -230,9 +234,9 @@ def _states(exp: Experiment) -> np.ndarray:
         def reset(self) -> None:
             self.inner.reset()
 
-        def step(self, x, u):
+        def step_outputs(self, x, u):
             states.append(np.array(x))
-            return self.inner.step(x, u)
+            return self.inner.step_outputs(x, u)
 
     def build(settings):
         plant = build_plant(settings)
