@@ -20,6 +20,8 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+from motor_sim.scheduling import process_threads
+
 #: Seconds before a deadline at which waiting turns into spinning on the clock.
 SPIN_S = 200e-6
 _MCL_CURRENT, _MCL_FUTURE = 1, 2
@@ -77,11 +79,11 @@ def _raise_other_threads(priority: int, out: Prepared) -> None:
     send the loop's messages): a loop thread above the normal scheduler waits on their locks,
     and one of them preempted there by an ordinary process makes the loop late."""
     me = threading.get_native_id()
-    for task in os.listdir("/proc/self/task"):
-        if int(task) == me:
+    for task in process_threads():
+        if task == me:
             continue
         try:
-            os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+            os.sched_setscheduler(task, os.SCHED_FIFO, os.sched_param(priority))
         except ProcessLookupError:
             continue  # ended meanwhile
         except OSError as err:

@@ -19,3 +19,9 @@ def fifo_permitted() -> bool:
         return False
     os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     return True
+
+
+def process_threads() -> list[int]:
+    """The native ids of this process's threads (Linux ``/proc/self/task``), so a scheduling
+    setting can reach the threads a library started (DDS, BLAS pools) as well."""
+    return [int(task) for task in os.listdir("/proc/self/task")]

@@ -14,6 +14,8 @@ import contextlib
 import os
 import sys
 
+from motor_sim.scheduling import process_threads
+
 #: Comma-separated CPU ids the node process is bound to (unset or empty: no binding).
 AFFINITY_VARIABLE = "SERVO_SIM_CPU_AFFINITY"
 
@@ -37,8 +39,8 @@ def apply_from_environment(name: str) -> None:
         cpus = {int(part) for part in text.split(",")}
         os.sched_setaffinity(0, cpus)
         # threads started at import (BLAS pools) are bound too; those started later inherit it
-        for task in os.listdir("/proc/self/task"):
+        for task in process_threads():
             with contextlib.suppress(ProcessLookupError):  # a thread that ended meanwhile
-                os.sched_setaffinity(int(task), cpus)
+                os.sched_setaffinity(task, cpus)
     except (ValueError, OSError) as err:
         print(f"{name}: {AFFINITY_VARIABLE}={text!r} not applied: {err}", file=sys.stderr)

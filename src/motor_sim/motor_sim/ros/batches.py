@@ -14,10 +14,9 @@ empty, ``effort`` = each row's stamp in ns (a float64 holds integers exactly bel
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Sequence
 
-from motor_sim.ros.wire import _STAMP, _U32, WireError, _Template, stamp_ns
+from motor_sim.ros.wire import _STAMP, WireError, _f64_seq, _frame_id, _strings, _Template, stamp_ns
 
 #: Steps per batch: the recorder lags the loop by at most this many steps (20 ms at 1 kHz).
 BATCH_STEPS = 20
@@ -29,10 +28,6 @@ _NS = 1_000_000_000
 def batch_topic(topic: str) -> str:
     """``<topic>/batch``: where ``topic``'s per-step bundles go in rows."""
     return f"{topic}/batch"
-
-
-def _align(buf: bytearray, size: int) -> None:
-    buf += b"\x00" * (-(len(buf) - 4) % size)
 
 
 class RowsPacker:
@@ -56,42 +51,19 @@ class RowsPacker:
         values = [v for row in rows for v in row]
         if len(values) != self.width * len(rows):
             raise WireError(f"rows of {self.width} values expected")
-        buf = bytearray(self._prefix)
-        _STAMP.pack_into(buf, self._stamp, *divmod(stamps[-1], _NS))
-        for seq in (values, (), [float(s) for s in stamps]):
-            _align(buf, 4)
-            buf += _U32.pack(len(seq))
-            if seq:
-                _align(buf, 8)
-                buf += struct.pack(f"<{len(seq)}d", *seq)
-        return bytes(buf)
-
-
-def _f64_seq(data: bytes, pos: int) -> tuple[tuple[float, ...], int]:
-    pos += -(pos - 4) % 4
-    (n,) = _U32.unpack_from(data, pos)
-    pos += 4
-    if n == 0:
-        return (), pos
-    pos += -(pos - 4) % 8
-    return struct.unpack_from(f"<{n}d", data, pos), pos + 8 * n
+        t = _Template(self._prefix)
+        _STAMP.pack_into(t.buf, self._stamp, *divmod(stamps[-1], _NS))
+        t.f64_values(values)
+        t.f64_values(())
+        t.f64_values([float(s) for s in stamps])
+        return bytes(t.buf)
 
 
 def read_rows(data: bytes) -> tuple[str, tuple[str, ...], list[int], list[tuple[float, ...]]]:
     """``(frame_id, names, stamps_ns, rows)`` of a batch's CDR bytes."""
     stamp_ns(data)  # checks the encapsulation
-    (n,) = _U32.unpack_from(data, 12)
-    frame_id = data[16 : 16 + n - 1].decode() if n else ""
-    pos = 16 + n
-    pos += -(pos - 4) % 4
-    (count,) = _U32.unpack_from(data, pos)
-    pos += 4
-    names = []
-    for _ in range(count):
-        pos += -(pos - 4) % 4
-        (size,) = _U32.unpack_from(data, pos)
-        names.append(data[pos + 4 : pos + 3 + size].decode())
-        pos += 4 + size
+    frame_id, pos = _frame_id(data)
+    names, pos = _strings(data, pos)
     values, pos = _f64_seq(data, pos)
     _, pos = _f64_seq(data, pos)
     stamps, _ = _f64_seq(data, pos)

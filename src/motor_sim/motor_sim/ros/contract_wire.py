@@ -2,7 +2,7 @@
 
 The plant packs them when a contract topic has a subscriber; the recorder packs the same bytes
 from ``/motor/state`` for the bag. Both use this class, so the bag holds what the plant would
-have published (``tests/test_wire.py`` checks the bytes against rclpy's serializer).
+have published (``tests/test_contract_wire.py`` checks the bytes against rclpy and rosbags).
 """
 
 from __future__ import annotations

@@ -195,6 +195,7 @@ class LockstepNode(Node):
     # -- ending -----------------------------------------------------------------------------------
     def end_outputs(self) -> None:
         """Publish what is held back (a partly filled batch) before the report (override)."""
+
     def _on_report(self, msg: Any) -> None:
         """The plant finished: answer up to its last step (also the final state), then stop."""
         name, counts = parse_report(msg)

@@ -24,8 +24,8 @@ _NS = 1_000_000_000
 class _Template:
     """The CDR bytes of one message shape, built field by field, with number offsets."""
 
-    def __init__(self) -> None:
-        self.buf = bytearray(_CDR_LE)
+    def __init__(self, prefix: bytes = _CDR_LE) -> None:
+        self.buf = bytearray(prefix)
 
     def align(self, size: int) -> None:
         self.buf += b"\x00" * (-(len(self.buf) - 4) % size)
@@ -60,6 +60,13 @@ class _Template:
     def f64s(self, n: int) -> list[int]:
         self.u32(n)
         return [self.f64() for _ in range(n)]
+
+    def f64_values(self, values: Sequence[float]) -> None:
+        """A float64 sequence with its values (not offsets to fill in later)."""
+        self.u32(len(values))
+        if values:
+            self.align(8)
+            self.buf += struct.pack(f"<{len(values)}d", *values)
 
 
 class Packer:
@@ -150,30 +157,41 @@ def _check(data: bytes) -> None:
         raise WireError(f"not little-endian CDR (encapsulation {data[:4].hex()})")
 
 
-def _skip_string(data: bytes, pos: int) -> int:
-    pos += -(pos - 4) % 4
-    (n,) = _U32.unpack_from(data, pos)
-    return pos + 4 + n
+def _frame_id(data: bytes) -> tuple[str, int]:
+    """The ``header.frame_id`` of a message that starts with a Header, and where it ends."""
+    (n,) = _U32.unpack_from(data, 12)
+    return (data[16 : 16 + n - 1].decode() if n else ""), 16 + n
 
 
-def _skip_strings(data: bytes, pos: int) -> int:
+def _strings(data: bytes, pos: int) -> tuple[list[str], int]:
+    """The string sequence at ``pos`` and where it ends."""
     pos += -(pos - 4) % 4
     (n,) = _U32.unpack_from(data, pos)
     pos += 4
+    out = []
     for _ in range(n):
-        pos = _skip_string(data, pos)
-    return pos
+        pos += -(pos - 4) % 4
+        (size,) = _U32.unpack_from(data, pos)
+        out.append(data[pos + 4 : pos + 3 + size].decode())
+        pos += 4 + size
+    return out, pos
 
 
-def _first_f64(data: bytes, pos: int) -> tuple[float | None, int]:
-    """The first double of a float64 sequence at ``pos`` (None when empty) and the end."""
+def _f64_seq(data: bytes, pos: int) -> tuple[tuple[float, ...], int]:
+    """The float64 sequence at ``pos`` and where it ends."""
     pos += -(pos - 4) % 4
     (n,) = _U32.unpack_from(data, pos)
     pos += 4
     if n == 0:
-        return None, pos
+        return (), pos
     pos += -(pos - 4) % 8
-    return _F64.unpack_from(data, pos)[0], pos + 8 * n
+    return struct.unpack_from(f"<{n}d", data, pos), pos + 8 * n
+
+
+def _first_f64(data: bytes, pos: int) -> tuple[float | None, int]:
+    """The first double of a float64 sequence at ``pos`` (None when empty) and the end."""
+    values, pos = _f64_seq(data, pos)
+    return (values[0] if values else None), pos
 
 
 def stamp_ns(data: bytes) -> int:
@@ -186,9 +204,7 @@ def stamp_ns(data: bytes) -> int:
 def vector3_frame_x(data: bytes) -> tuple[str, int, float]:
     """``(header.frame_id, stamp_ns, vector.x)`` of a geometry_msgs/Vector3Stamped."""
     ns = stamp_ns(data)
-    (n,) = _U32.unpack_from(data, 12)
-    frame_id = data[16 : 16 + n - 1].decode() if n else ""
-    pos = 16 + n
+    frame_id, pos = _frame_id(data)
     pos += -(pos - 4) % 8
     return frame_id, ns, _F64.unpack_from(data, pos)[0]
 
@@ -206,19 +222,11 @@ class NamedValuesReader:
 
     @staticmethod
     def _layout(data: bytes, pos: int) -> tuple[bytes, tuple[str, ...], int, struct.Struct]:
-        start = pos + (-(pos - 4) % 4)
-        (n,) = _U32.unpack_from(data, start)
-        names = []
-        cursor = start + 4
-        for _ in range(n):
-            cursor += -(cursor - 4) % 4
-            (size,) = _U32.unpack_from(data, cursor)
-            names.append(data[cursor + 4 : cursor + 3 + size].decode())
-            cursor += 4 + size
+        names, cursor = _strings(data, pos)
         count_at = cursor + (-(cursor - 4) % 4)
         (count,) = _U32.unpack_from(data, count_at)
-        if count != n:
-            raise WireError(f"bundle of {n} names carries {count} values")
+        if count != len(names):
+            raise WireError(f"bundle of {len(names)} names carries {count} values")
         values_at = count_at + 4
         values_at += -(values_at - 4) % 8 if count else 0
         return data[pos:cursor], tuple(names), values_at - cursor, struct.Struct(f"<{count}d")
@@ -226,9 +234,8 @@ class NamedValuesReader:
     def read(self, data: bytes) -> tuple[str, int, dict[str, float]]:
         """The frame id, stamp and named values of one bundle's CDR bytes."""
         ns = stamp_ns(data)
-        (n,) = _U32.unpack_from(data, 12)
-        frame_id = data[16 : 16 + n - 1].decode() if n else ""
-        pos = 16 + n
+        frame_id, pos = _frame_id(data)
+        n = pos - 16
         layout = self._layouts.get(n)
         if layout is None or data[pos : pos + len(layout[0])] != layout[0]:
             layout = self._layouts[n] = self._layout(data, pos)
@@ -241,8 +248,7 @@ def joint_trajectory_point(data: bytes) -> tuple[int, float, float, float]:
     """``(stamp_ns, positions[0], velocities[0], accelerations[0])`` of the first point of a
     trajectory_msgs/JointTrajectory."""
     ns = stamp_ns(data)
-    pos = _skip_string(data, 12)
-    pos = _skip_strings(data, pos)
+    _, pos = _strings(data, _frame_id(data)[1])
     pos += -(pos - 4) % 4
     (points,) = _U32.unpack_from(data, pos)
     if points == 0:

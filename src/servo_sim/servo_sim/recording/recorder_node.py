@@ -12,7 +12,9 @@ contract topics among ``topics`` (/clock, /joint_states, /motor/tach_voltage, /m
 /motor/current) are not subscribed but written from each state message, packed by
 :class:`motor_sim.ros.contract_wire.ContractBytes`, the plant's own packer: the bag holds the same
 bytes as if they had crossed the wire, and the loop publishes one message per step instead of
-five.
+five. ``batched_topics`` (/motor/state and the controllers' signals, as every run sets them) are
+taken in rows from ``<topic>/batch`` (:mod:`motor_sim.ros.batches`), one delivery per 20 steps,
+and written one message per row.
 
 Finishing: when every node in ``wait_for`` has published its publication report
 (:mod:`motor_sim.reports`) and every recorded topic has at least the reported number of
@@ -376,7 +378,9 @@ class Recorder(Node):
                 if packer is None and self_conn is not None:
                     packer = packers[names, frame] = wire.named_values(names, frame)
                 for ns, row in zip(stamps, rows, strict=True):
-                    stamp = write_derived(frame, ns, dict(zip(names, row, strict=True)))
+                    # the signals' rows derive nothing: no name -> value mapping for them
+                    values = dict(zip(names, row, strict=True)) if conns else {}
+                    stamp = write_derived(frame, ns, values)
                     if packer is not None:
                         write(self_conn, stamp, packer.pack(ns, *row))
                         counts[topic] += 1
