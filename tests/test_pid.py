@@ -326,3 +326,31 @@ def test_a_tiny_kd_gives_a_positive_tracking_time_constant():
     for k in range(3):
         u = pid.update(0.0625 * k, Measurement(0.0, 0.0, 0.0), Reference(1.0, 1.0, 0.0))
         assert math.isfinite(u)
+
+
+def test_a_subnormal_kp_tracks_the_whole_excess_at_once():
+    """kp = 5e-324 with kd = 0 makes Ti = kp/ki underflow to 0 (hypothesis found it beside a CPU
+    hog): Tt = 0 is the limit of the back-calculation, i' = excess/Tt, so the whole last excess
+    goes into the integral at once instead of dividing by zero."""
+    g = PidGains(kp=5e-324, ki=2.0, kd=0.0, antiwindup="back_calculation", u_min=0.0, u_max=1.0)
+    assert g.effective_tracking_time_constant == 0.0
+    pid = Pid(g)
+    i_before, excess = 0.0, 0.0
+    for k in range(4):
+        u = pid.update(0.0625 * k, Measurement(0.0, 0.0, 0.0), Reference(0.0, 10.0, 0.0))
+        if k:  # the integral's candidate plus all of the previous excess, then clamped
+            candidate = i_before + 2.0 * 0.0625 * 10.0
+            assert pid.signals["i"] == min(max(candidate + excess, g.i_min), g.i_max)
+        i_before, excess = pid.signals["i"], u - pid.signals["u_unsat"]
+        assert 0.0 <= u <= 1.0
+
+
+def test_a_subnormal_kp_with_kd_gives_sqrt_kd_over_ki():
+    """With kd > 0 a subnormal kp makes Ti 0 and Td inf, whose product is NaN: Tt is then
+    sqrt(Ti Td) = sqrt(kd/ki) computed directly, and the loop stays finite."""
+    g = PidGains(kp=5e-324, ki=2.0, kd=0.5, antiwindup="back_calculation", u_min=0.0, u_max=1.0)
+    assert g.effective_tracking_time_constant == math.sqrt(0.25)
+    pid = Pid(g)
+    for k in range(4):
+        u = pid.update(0.0625 * k, Measurement(0.0, 0.0, 0.0), Reference(0.0, 10.0, 0.0))
+        assert 0.0 <= u <= 1.0 and math.isfinite(pid.signals["i"])

@@ -101,7 +101,8 @@ class PidGains(Gains):
 
     @property
     def effective_tracking_time_constant(self) -> float:
-        """Back-calculation Tt in s: as given, else sqrt(Ti Td), Ti if kd = 0, inf if ki = 0."""
+        """Back-calculation Tt in s: as given, else sqrt(Ti Td), Ti if kd = 0, inf if ki = 0
+        (0 where Ti underflows: the law then takes the limit)."""
         if self.tracking_time_constant is not None:
             return float(self.tracking_time_constant)
         if self.ki == 0.0 or self.kp == 0.0:
@@ -112,7 +113,9 @@ class PidGains(Gains):
             return ti
         # Ti Td underflows to 0 for a tiny kd, and a zero Tt divides by zero in the
         # back-calculation (found by tests/test_fuzz_laws): then sqrt(Ti) sqrt(Td).
-        return math.sqrt(ti * td) or math.sqrt(ti) * math.sqrt(td)
+        tt = math.sqrt(ti * td) or math.sqrt(ti) * math.sqrt(td)
+        # A subnormal kp makes Ti 0 and Td inf (0 * inf: NaN): Ti Td is kd/ki, taken directly.
+        return tt if math.isfinite(tt) else math.sqrt(self.kd / self.ki)
 
 
 class Pid(ControlLaw[PidGains]):
@@ -180,9 +183,12 @@ class Pid(ControlLaw[PidGains]):
         if dt > 0.0:
             candidate = i + g.ki * dt * e
             if g.antiwindup == "back_calculation":
-                # Exact solution of i' = (u - u_unsat)/Tt over dt with the last update's excess.
+                # Exact solution of i' = (u - u_unsat)/Tt over dt with the last update's excess;
+                # Tt = 0 (Ti = kp/ki underflowed for a subnormal kp) is its limit, the whole
+                # excess at once, as the batch law's exp(-dt/0) = 0 gives.
                 tt = g.effective_tracking_time_constant
-                i = candidate + (1.0 - math.exp(-dt / tt)) * self._excess
+                decay = math.exp(-dt / tt) if tt > 0.0 else 0.0
+                i = candidate + (1.0 - decay) * self._excess
             elif g.antiwindup == "conditional":
                 u_try = p + candidate + d
                 pushing_up = u_try > g.u_max and e > 0.0
