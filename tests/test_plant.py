@@ -68,22 +68,62 @@ def test_no_load_speed_is_v_over_nke_corrected_for_friction(friction: float) -> 
     assert expected < 6.0 / (n * k)
 
 
-def test_paper_friction_draws_most_of_the_nominal_current_at_6_volts() -> None:
-    plant = Plant(models.equations(DC_MOTOR, paper_values()), 1e-3)
-    for _ in range(1000):
-        plant.step(6.0)
-    assert plant.sample().current == pytest.approx(0.9565, abs=1e-3)
-
-
-def test_no_load_current_alternative_draws_the_datasheet_no_load_current() -> None:
-    settings = resolve_settings(
-        {**_param_file(CONFIG / "motor_sim_no_load_current.yaml"), "duration": 1.0}
-    )
+def _settled_step(param_file: Path, volts: float = 6.0) -> tuple[float, float, float]:
+    """Speed per volt, 63 % rise time (s) and current (A) of an open-loop step on a parameter file's
+    plant, from the simulated response (1 ms samples, the rise time interpolated)."""
+    settings = resolve_settings({**_param_file(param_file), "duration": 1.0})
     plant = build_plant(settings)
-    for _ in range(1000):
-        plant.step(6.0)
+    t, w = [0.0], [0.0]
+    for _ in range(400):
+        plant.step(volts)
+        s = plant.sample()
+        t.append(s.t)
+        w.append(s.omega)
+    final = w[-1]
+    rise = float(np.interp(0.632 * final, w, t))
+    return final / volts, rise, plant.sample().current
+
+
+def test_default_motor_is_the_physical_one() -> None:
+    # Issue 24: the default settles at 0.70-0.75 rad/s per V with a slow time constant of
+    # 13.5-15.5 ms (the double-damping reading gives 0.368 and 7.3 ms and fails both).
+    gain, tau, _ = _settled_step(CONFIG / "motor_sim.yaml")
+    assert 0.70 <= gain <= 0.75
+    assert 13.5e-3 <= tau <= 15.5e-3
+
+
+def test_paper_literal_reading_is_eqs_1_and_2_as_printed() -> None:
+    # An independent integration of eqs (1)-(2) exactly as printed (gear factor N2/N1 = 1/81 on
+    # both couplings, J = J_m, B = J_m/tau_m), not through the bond graph.
+    from scipy.integrate import solve_ivp
+
+    R, L, k, J, B, g = 3.13, 0.333e-3, 16.8e-3, 13.2e-7, 8.98e-5, 1 / 81  # B: "0.898", in SI
+
+    def rhs(_t, x):
+        i, w = x
+        return [(6.0 - R * i - k * w * g) / L, (k * i * g - B * w) / J]
+
+    ref = solve_ivp(rhs, (0, 0.4), [0.0, 0.0], rtol=1e-10, atol=1e-12, dense_output=True)
+    w_ref = ref.sol(np.linspace(0, 0.4, 401))[1]
+    gain, tau, _ = _settled_step(CONFIG / "motor_sim_paper_literal.yaml")
+    assert gain == pytest.approx(w_ref[-1] / 6.0, rel=1e-6)
+    assert gain == pytest.approx(0.738, rel=0.01)
+    assert tau == pytest.approx(14.7e-3, rel=0.02)
+
+
+def test_double_damping_reading_halves_gain_and_time_constant() -> None:
+    # The old default: B = J_m/tau_m counted beside the physical back-EMF k n omega. The unloaded
+    # motor at 6 V then draws 0.96 A of its 1.08 A nominal current.
+    gain, tau, current = _settled_step(CONFIG / "motor_sim_double_damping.yaml")
+    assert gain == pytest.approx(0.368, rel=0.01)
+    assert tau == pytest.approx(7.3e-3, rel=0.03)
+    assert current == pytest.approx(0.9565, abs=1e-3)
+
+
+def test_default_motor_draws_the_datasheet_no_load_current() -> None:
+    _, _, current = _settled_step(CONFIG / "motor_sim.yaml")
     i_0 = 1.08 - 17.4e-3 / 16.8e-3
-    assert plant.sample().current == pytest.approx(i_0, rel=1e-6)
+    assert current == pytest.approx(i_0, rel=1e-6)
 
 
 def _param_file(path):

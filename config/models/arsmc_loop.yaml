@@ -24,8 +24,8 @@ parameters:
     {value: 13.2e-7, unit: kg m^2, description: "Rotor inertia J_m",
      min: 0.0, min_exclusive: true, max: 1.0e6}
   rotor_viscous_friction:
-    {value: 8.98e-5, unit: N m s/rad,
-     description: "Rotor viscous friction B_m = J_m / tau_m (the paper prints 0.898 Nms/rad)",
+    {value: 2.132465e-6, unit: N m s/rad,
+     description: "Rotor viscous friction B_m = k I_0 / w_0, from the no-load current at 6 V",
      min: 0.0, max: 1.0e6}
   gear_ratio:
     {value: 81.0, unit: "1", description: "Gear reduction n (motor turns per output turn)",

@@ -26,6 +26,9 @@ PARAMETER_NAMES = (
     "load_inertia",
     "load_viscous_friction",
 )
+#: Terms a model may leave out (0): the paper's eqs (1)-(2) as printed put J and B on the output
+#: side of the gear (config/models/dc_motor_paper_literal.yaml), so that model has no rotor terms.
+OPTIONAL_NAMES = frozenset({"rotor_inertia", "rotor_viscous_friction"})
 
 
 class MotorParameterError(ControllersError, ValueError):
@@ -59,6 +62,8 @@ class VoltageReferredModel:
 
 
 def _get(params: Mapping[str, float], name: str, *, positive: bool) -> float:
+    if name not in params and name in OPTIONAL_NAMES:
+        return 0.0
     if name not in params:
         raise MotorParameterError(f"{name}: missing (needed: {list(PARAMETER_NAMES)})")
     value = params[name]
@@ -73,7 +78,8 @@ def voltage_referred_model(params: Mapping[str, float]) -> VoltageReferredModel:
     """J_v and b_v of the geared motor from the ``dc_motor`` parameters (SI units).
 
     ``gear_ratio`` n is motor speed over output speed (81 for the paper's gear), ``gear_efficiency``
-    eta in (0, 1]; ``load_inertia`` and the two viscous frictions may be 0.
+    eta in (0, 1]; ``load_inertia`` and the two viscous frictions may be 0, and the rotor terms
+    may be absent (:data:`OPTIONAL_NAMES`).
     """
     r = _get(params, "armature_resistance", positive=True)
     k = _get(params, "torque_constant", positive=True)
@@ -94,6 +100,7 @@ def voltage_referred_model(params: Mapping[str, float]) -> VoltageReferredModel:
 
 
 __all__ = [
+    "OPTIONAL_NAMES",
     "PARAMETER_NAMES",
     "MotorParameterError",
     "VoltageReferredModel",
