@@ -3,7 +3,9 @@
 A :class:`ServoSimError` (or a ``MotorSimError`` / ``ControllersError``) is a user error: the
 command prints one line naming the file, key or value that is wrong and exits
 :data:`USER_ERROR`. A run that fails exits 1 with a message naming the node
-(:class:`servo_sim.orchestration.ros_run.RunError`). Anything else is a bug: a traceback and exit 1.
+(:class:`servo_sim.orchestration.ros_run.RunError`). A command stopped by SIGINT, SIGTERM or
+SIGHUP cleans up and exits 128 + the signal's number (:mod:`servo_sim.termination`). Anything
+else is a bug: a traceback and exit 1.
 """
 
 from __future__ import annotations
@@ -15,6 +17,10 @@ from motor_sim.errors import MotorSimError
 USER_ERROR = 2
 #: Exit code after Ctrl-C, as a shell reports SIGINT.
 INTERRUPTED = 130
+#: Exit code after SIGTERM (``timeout``, systemd, docker), as a shell reports it.
+TERMINATED = 143
+#: Exit code after SIGHUP (the terminal closed), as a shell reports it.
+HUNG_UP = 129
 
 
 class ServoSimError(Exception):
