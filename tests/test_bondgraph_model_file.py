@@ -71,7 +71,7 @@ def test_dc_motor_parameters() -> None:
         "armature_inductance": (0.333e-3, True),
         "torque_constant": (16.8e-3, True),
         "rotor_inertia": (13.2e-7, True),
-        "rotor_viscous_friction": (8.98e-5, False),
+        "rotor_viscous_friction": (2.132465e-6, False),
         "gear_ratio": (81.0, True),
         "gear_efficiency": (1.0, True),
         "load_inertia": (0.0, False),

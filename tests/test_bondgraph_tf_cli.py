@@ -41,6 +41,7 @@ def test_tf_of_the_motor_is_the_hand_written_odes(capsys) -> None:
     sys = control.ss(ode.A, ode.B[:, [0]], ode.C[[ode.output_index("omega")], :], 0)
     ref = control.minreal(control.ss2tf(sys), verbose=False)
     num, den = ref.num[0][0] / ref.den[0][0][0], ref.den[0][0] / ref.den[0][0][0]
+    num = num[np.flatnonzero(np.abs(num) > 1e-12 * np.abs(num).max())[0] :]  # ss2tf round-off
     got = _tf_json(capsys, str(MODELS / "dc_motor.yaml"), "--input", "voltage", "--output", "omega")
     np.testing.assert_allclose(got["den"], den, rtol=1e-9)
     np.testing.assert_allclose(got["num"], num, rtol=1e-9)

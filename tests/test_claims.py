@@ -57,9 +57,11 @@ def test_overshoot_claim_is_false_for_overdamped_gains() -> None:
 
 
 def test_convergence_claim_is_false_without_integral_action() -> None:
-    _, tables = pid_sweep([0.0])  # P + D on the tach loop: e settles at 1/(1 + k_p G(0)) = 0.73
+    _, tables = pid_sweep([0.0])  # P + D on the tach loop: e settles at 1/(1 + k_p k_t G(0))
     claim = claims.trajectories_converge(tables)
-    assert not claim.holds and "7.31e-01" in claim.measured
+    exp = load_experiments(config_dir() / "experiments" / "pid_speed_ki_sweep.yaml")[0]
+    dc_gain = 1.0 / voltage_referred_model(exp.plant_settings.model_values).damping  # rad/s/V
+    assert not claim.holds and f"{1.0 / (1.0 + dc_gain):.2e}" in claim.measured
 
 
 def test_excursion_claim_is_false_when_the_error_never_crosses_zero() -> None:

@@ -42,7 +42,7 @@ def test_state_space_is_named_and_has_table1_poles():
     np.testing.assert_allclose(
         poles, _table1_poles(exp.plant_settings.model_values), rtol=1e-9, atol=1e-9
     )
-    np.testing.assert_allclose(poles, [-9330.07, -137.356, 0.0], rtol=0, atol=0.01)
+    np.testing.assert_allclose(poles, [-9330.57, -70.4439, 0.0], rtol=0, atol=0.01)
 
 
 def test_step_response_equals_the_plants():

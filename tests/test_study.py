@@ -40,7 +40,7 @@ def _study(out: Path, **kw) -> Path:
         samples=N,
         seed=11,
         duration=0.05,
-        criteria=("iae<=0.008845",),
+        criteria=("iae<=0.0088465",),
         progress=False,
         **kw,
     )
@@ -63,8 +63,8 @@ def test_rows_are_the_sets_and_the_criteria(reference):
     for key, drawn in values.items():
         np.testing.assert_array_equal(table.column(key).to_numpy(), drawn)
     iae = table.column("iae").to_numpy()
-    assert np.all(np.isfinite(iae)) and iae.min() < 0.008845 < iae.max()  # both verdicts occur
-    assert table.column("passed").to_pylist() == [bool(v <= 0.008845) for v in iae]
+    assert np.all(np.isfinite(iae)) and iae.min() < 0.0088465 < iae.max()  # both verdicts occur
+    assert table.column("passed").to_pylist() == [bool(v <= 0.0088465) for v in iae]
 
 
 def test_one_worker_and_chunks_of_one_give_the_same_bytes(reference, tmp_path):
@@ -312,7 +312,7 @@ def test_study_plot_of_monte_carlo_and_grid(reference, tmp_path, capsys):
             "--grid",
             "controllers.0.gains.k=5,15",
             "--criterion",
-            "iae<=0.008845",
+            "iae<=0.0088465",
             "--no-progress",
         ]
     )
