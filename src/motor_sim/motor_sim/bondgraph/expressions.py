@@ -3,6 +3,7 @@ restricted globals: not a sandbox, so model files are trusted input)."""
 
 from __future__ import annotations
 
+import io
 import tokenize
 from collections.abc import Mapping
 
@@ -50,6 +51,26 @@ class ExpressionError(MotorSimError, ValueError):
     """An expression text that does not parse or uses names it may not use."""
 
 
+def _refuse_escapes(text: str) -> None:
+    """Refuse attribute access, dunder names and string literals before ``eval``: without them
+    an expression reaches only the names above (``Integer.__new__.__globals__`` reached
+    ``open``, and a lab page or a Foxglove client sends a bond-graph controller's inputs)."""
+    try:
+        tokens = list(tokenize.generate_tokens(io.StringIO(text).readline))
+    except (tokenize.TokenError, SyntaxError):
+        return  # parse_expr says what is wrong
+    for tok in tokens:
+        if (
+            (tok.type == tokenize.OP and tok.string == ".")
+            or (tok.type == tokenize.NAME and "__" in tok.string)
+            or tok.type == tokenize.STRING
+        ):
+            raise ExpressionError(
+                f"{text!r}: {tok.string!r} is not allowed in an expression (no attributes, "
+                "no strings)"
+            )
+
+
 def parse_expression(text: str, symbols: Mapping[str, sp.Symbol]) -> sp.Expr:
     """Parse ``text`` into a sympy expression over ``symbols`` (and a few elementary functions).
 
@@ -58,6 +79,7 @@ def parse_expression(text: str, symbols: Mapping[str, sp.Symbol]) -> sp.Expr:
     ExpressionError
         If the text is not an expression or names something undefined.
     """
+    _refuse_escapes(str(text))
     local = {**_FUNCTIONS, **symbols}
     try:
         expr = parse_expr(str(text), local_dict=local, global_dict=dict(_PARSER_NAMES))
