@@ -12,7 +12,8 @@ import json
 import sys
 from pathlib import Path
 
-from servo_sim.errors import INTERRUPTED, USER_ERROR, USER_ERRORS
+from servo_sim import termination
+from servo_sim.errors import USER_ERROR, USER_ERRORS
 
 
 def _run_all(
@@ -284,15 +285,29 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``servo-sim``.
 
     A user error (:data:`servo_sim.errors.USER_ERRORS`) prints one line and returns 2; a failed
-    run returns its :class:`~servo_sim.results.run_result.RunError` code; anything else is a bug and
-    propagates with its traceback (exit 1).
+    run returns its :class:`~servo_sim.results.run_result.RunError` code; Ctrl-C, SIGTERM and
+    SIGHUP, from the first line on, stop the command cleanly and return 130, 143 or 129
+    (:mod:`servo_sim.termination`); anything else is a bug and propagates with its traceback
+    (exit 1).
     """
+    argv = sys.argv[1:] if argv is None else argv
+    command = argv[0] if argv and not argv[0].startswith("-") else None
+    with termination.as_ctrl_c():
+        try:
+            return _main(argv)
+        except KeyboardInterrupt:
+            where = f"servo-sim {command}" if command else "servo-sim"
+            print(f"{where}: {termination.describe()}", file=sys.stderr)
+            return termination.exit_code()
+
+
+def _main(argv: list[str]) -> int:
+    """Parse ``argv`` and run its command; user errors and failed runs become exit codes."""
     from servo_sim import blas_threads
 
     blas_threads.pin()  # before anything imports numpy; the nodes and workers inherit it
     from servo_sim.results.run_result import RunError
 
-    argv = sys.argv[1:] if argv is None else argv
     args = build_parser(argv[0] if argv else None).parse_args(argv)
     try:
         return args.func(args)
@@ -302,9 +317,6 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as err:
         print(f"servo-sim {args.command}: {err}", file=sys.stderr)
         return USER_ERROR
-    except KeyboardInterrupt:
-        print(f"servo-sim {args.command}: interrupted", file=sys.stderr)
-        return INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -55,6 +55,12 @@ def exit_code(signum: int | None = None) -> int:
     return INTERRUPTED if signum is None else 128 + int(signum)
 
 
+def describe(signum: int | None = None) -> str:
+    """``"interrupted"`` (Ctrl-C, or no signal known), else ``"interrupted by SIGTERM"``."""
+    signum = received() if signum is None else signum
+    return "interrupted" if signum in (None, signal.SIGINT) else f"interrupted by {name(signum)}"
+
+
 def note(signum: int) -> None:
     """Remember ``signum`` as received (for a handler that is not one of this module's)."""
     _received.append(int(signum))

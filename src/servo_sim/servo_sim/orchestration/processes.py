@@ -84,16 +84,18 @@ class NodeProcess:
                 log.flush()
 
     def poll(self) -> int | None:
-        """Exit code, or None while running."""
-        assert self.popen is not None
+        """Exit code, or None while running (or never started)."""
+        if self.popen is None:
+            return None
         code = self.popen.poll()
         if code is not None and self.ended is None:
             self.ended = time.monotonic()
         return code
 
     def wait(self, timeout: float) -> int | None:
-        """Wait up to ``timeout`` s; the exit code, or None if still running."""
-        assert self.popen is not None
+        """Wait up to ``timeout`` s; the exit code, or None if still running (or never started)."""
+        if self.popen is None:
+            return None
         try:
             self.popen.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -114,6 +116,8 @@ class NodeProcess:
     ) -> int | None:
         """``first`` (SIGINT), then SIGINT/SIGTERM, then SIGKILL, each after ``grace`` s;
         ``before(sig)`` is called before each signal is sent (to see where the node is)."""
+        if self.popen is None:
+            return None  # never started: nothing to stop
         sequence = [first] + [s for s in (signal.SIGINT, signal.SIGTERM) if s != first]
         for sig in (*sequence, signal.SIGKILL):
             if self.poll() is not None:

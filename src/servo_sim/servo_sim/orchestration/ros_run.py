@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import signal
 import sys
-import threading
 import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager, nullcontext
@@ -23,6 +22,7 @@ from motor_sim.reports import ACK_TIMEOUT
 from motor_sim.ros import affinity
 from motor_sim.ros.executors import executor_kind
 from motor_sim.ros_params import write_node_parameters
+from servo_sim import termination
 from servo_sim.experiment import Experiment
 from servo_sim.experiment.topology import (
     MODULES,
@@ -70,6 +70,63 @@ def run_experiment(
     ``pin_loop``: in lockstep with the EventsExecutor (the default), bind the plant and its
     drivers but the reference generator to one core (:mod:`motor_sim.ros.affinity`).
     """
+    stop = StopRequest(stop_requested)
+    with termination.flagged(stop.on_signal):  # from here on a signal only sets the flag
+        result = _run(exp, out, overwrite, progress, on_progress, wall_timeout, domain_id,
+                      split_hosts, observer, pin_loop, stop)  # fmt: skip
+    if stop.interrupted:
+        raise RunError(f"{stop.describe()}: nodes stopped, bag closed at {result.bag}",
+                       exit_code=stop.exit_code())  # fmt: skip
+    failure = result.summary["failure"]
+    if failure:
+        raise RunError(failure)
+    return result
+
+
+class StopRequest:
+    """Why a run stops early: the first of SIGINT, SIGTERM, SIGHUP (:attr:`signum`), or its
+    caller's ``stop_requested()`` (the lab's Stop button, off the main thread)."""
+
+    def __init__(self, requested: Callable[[], bool] | None = None) -> None:
+        self.signum: int | None = None
+        self._requested = requested
+        self._by_caller = False
+
+    def on_signal(self, signum: int) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    def describe(self) -> str:
+        """``"interrupted"`` (Ctrl-C, the caller), ``"interrupted by SIGTERM"`` ..."""
+        return termination.describe(self.signum or signal.SIGINT)
+
+    def exit_code(self) -> int:
+        """130 (Ctrl-C, the caller), 143 (SIGTERM) or 129 (SIGHUP)."""
+        return termination.exit_code(self.signum or signal.SIGINT)
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether the run is to stop (polled by the supervision loop)."""
+        if not self._by_caller and self._requested is not None and self._requested():
+            self._by_caller = True
+        return self.signum is not None or self._by_caller
+
+
+def _run(
+    exp: Experiment,
+    out: Path,
+    overwrite: bool,
+    progress: bool,
+    on_progress: Callable[[float], None] | None,
+    wall_timeout: float | None,
+    domain_id: int | None,
+    split_hosts: bool,
+    observer: Callable[[int], AbstractContextManager] | None,
+    pin_loop: bool,
+    stop: StopRequest,
+) -> RunResult:
+    """The run of :func:`run_experiment`: its directory, its nodes, and ``run.json`` (also when
+    stopped early; nodes are started only if no stop came before)."""
     out = run_files.prepare_output(out, overwrite)
     bag = out / "bag"
     params = node_parameters(
@@ -125,38 +182,20 @@ def run_experiment(
             )
             for name, module in modules.items()
         }
-        interrupted = False
         supervision = Supervision()
         failure: str | None = None
-        previous = signal.getsignal(signal.SIGINT)
-
-        def on_sigint(signum, frame) -> None:
-            nonlocal interrupted
-            interrupted = True
-
-        in_main = threading.current_thread() is threading.main_thread()
-        if in_main:
-            signal.signal(signal.SIGINT, on_sigint)
-
-        def stopping() -> bool:
-            nonlocal interrupted
-            if stop_requested is not None and stop_requested():
-                interrupted = True
-            return interrupted
-
         watching = observer(domain.domain_id) if observer is not None else nullcontext()
         try:
             with watching:
-                for p in procs.values():
-                    p.start()
+                if not stop.interrupted:  # a signal during the set-up: no node to start
+                    for p in procs.values():
+                        p.start()
                 try:
-                    supervision = _supervise(procs, wall_timeout, stopping, bar)
+                    supervision = _supervise(procs, wall_timeout, lambda: stop.interrupted, bar)
                     failure = supervision.failure
                 finally:
                     _stop(procs, exp.driver_nodes)
         finally:
-            if in_main:
-                signal.signal(signal.SIGINT, previous)
             bar.close()
             if hosts is not None:
                 hosts.__exit__()
@@ -169,16 +208,13 @@ def run_experiment(
             started,
             wall,
             mode="ros",
-            interrupted=interrupted,
+            interrupted=stop.interrupted,
             failure=failure,
+            interrupted_by=None if stop.signum is None else termination.name(stop.signum),
         )
         summary["stopped_after_finish"] = supervision.stopped_after_finish
         summary["exit_after_finish_s"] = supervision.exit_after_finish_s
     run_files.write_run_json(out, summary)
-    if interrupted:
-        raise RunError(f"interrupted: nodes stopped, bag closed at {bag}", exit_code=130)
-    if failure:
-        raise RunError(failure)
     return RunResult(out=out, bag=bag, summary=summary)
 
 

@@ -94,8 +94,13 @@ def summary(
     exit_codes: dict | None = None,
     interrupted: bool = False,
     failure: str | None = None,
+    interrupted_by: str | None = None,
 ) -> dict[str, Any]:
-    """The content of ``run.json``: what ran, with which parameters and versions, and counts."""
+    """The content of ``run.json``: what ran, with which parameters and versions, and counts.
+
+    ``interrupted_by`` names the signal that stopped the run early (``"SIGTERM"``); None when
+    it was not stopped, or was stopped by its caller (the lab's Stop button).
+    """
     return {
         "experiment": {
             "name": exp.name,
@@ -119,6 +124,8 @@ def summary(
         "command_timeouts": plant_end.get("command_timeouts"),
         "rejected_commands": plant_end.get("rejected_commands"),
         "clamped_commands": plant_end.get("clamped_commands"),
+        # the drive torque against the gear's continuous rating (motor_sim.torque_rating)
+        "torque_rating": plant_end.get("torque_rating"),
         # realtime runs: steps more than a period late, and the plant's own step wake-up jitter
         "late_steps": plant_end.get("late_steps"),
         "wake_jitter_us": plant_end.get("wake_jitter_us"),
@@ -129,6 +136,7 @@ def summary(
         "recording_complete": recorder_end.get("complete", False),
         "exit_codes": exit_codes or {},
         "interrupted": interrupted,
+        "interrupted_by": interrupted_by,
         "failure": failure,
     }
 
@@ -143,6 +151,7 @@ def summarize(
     mode: str,
     interrupted: bool = False,
     failure: str | None = None,
+    interrupted_by: str | None = None,
 ) -> dict[str, Any]:
     """``run.json`` of a run through ROS processes, from the events the nodes printed."""
 
@@ -162,6 +171,7 @@ def summarize(
         exit_codes={name: p.poll() for name, p in procs.items()},
         interrupted=interrupted,
         failure=failure,
+        interrupted_by=interrupted_by,
     )
 
 

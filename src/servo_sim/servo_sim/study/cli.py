@@ -6,8 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-INTERRUPTED = 130
-
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from servo_sim.study import store
@@ -52,13 +50,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
     result = run_study(req)
     if result.interrupted:
+        from servo_sim import termination
+
         kept = len(list((out / store.CHUNKS).glob("chunk-*.parquet")))
         print(
-            f"servo-sim sweep: interrupted; {kept} of {result.chunks} chunks kept in {out} "
-            f"(servo-sim sweep {out} --resume continues)",
+            f"servo-sim sweep: {termination.describe()}; {kept} of {result.chunks} chunks kept in "
+            f"{out} (servo-sim sweep {out} --resume continues)",
             file=sys.stderr,
         )
-        return INTERRUPTED
+        return termination.exit_code()  # 130, or 143 (SIGTERM), 129 (SIGHUP)
     rate = f", {result.sets_per_s:.0f} sets/s" if result.computed_chunks else ""
     print(
         f"wrote {out / store.RESULTS}: {result.n_sets} sets, {result.passed} passed the "

@@ -2,8 +2,9 @@
 
 Both are ``concurrent.futures.Executor`` s (Dask's client hands out one), so the study loop is
 the same code for either. Pool workers are *spawned* (a fresh interpreter that imports only the
-chunk worker: no rclpy, no inherited ROS state) and ignore SIGINT, so Ctrl-C reaches only the
-study loop, which then keeps the chunks already running.
+chunk worker: no rclpy, no inherited ROS state) and ignore SIGINT, SIGTERM and SIGHUP, so
+Ctrl-C, ``timeout`` (which signals the whole process group too) and a closed terminal reach only
+the study loop, which then keeps the chunks already running.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-from servo_sim import blas_threads
+from servo_sim import blas_threads, termination
 from servo_sim.study.spec import StudyError
 
 _ADDRESS = re.compile(r"^tcp://[^\s:/]+:\d{1,5}$")
@@ -36,7 +37,8 @@ class Where:
 
 
 def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in termination.SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
 
 
 def _started() -> None:
@@ -44,7 +46,8 @@ def _started() -> None:
 
 
 def _spawn_ignoring_sigint(pool: ProcessPoolExecutor, n: int) -> None:
-    """Start the pool's ``n`` workers with SIGINT ignored from their first instruction on.
+    """Start the pool's ``n`` workers with SIGINT (SIGTERM, SIGHUP) ignored from their first
+    instruction on.
 
     The initializer ignores it too, but only once the worker has imported its modules; a
     terminal's Ctrl-C (sent to the whole process group) in those seconds killed a worker and
@@ -53,12 +56,13 @@ def _spawn_ignoring_sigint(pool: ProcessPoolExecutor, n: int) -> None:
     """
     if threading.current_thread() is not threading.main_thread():
         return  # signal handlers can only be set in the main thread; the initializer covers it
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in termination.SIGNALS}
     try:
         for _ in range(n):
             pool.submit(_started)
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def default_workers() -> int:

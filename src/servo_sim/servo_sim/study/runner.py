@@ -8,9 +8,7 @@ finish, records the study as interrupted and returns; ``--resume`` then runs onl
 from __future__ import annotations
 
 import resource
-import signal
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, wait
@@ -22,6 +20,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from servo_sim import termination
 from servo_sim.results.rundir import versions
 from servo_sim.study import criteria as crit
 from servo_sim.study import store
@@ -225,6 +224,7 @@ def run_study(req: StudyRequest) -> StudyResult:
             "computed_chunks": computed,
             "wall_time": wall,
             "interrupted": interrupted,
+            "interrupted_by": termination.name() if interrupted else None,
             "sets_per_s": rate,
             "chunks_done_at": done_at,
         }
@@ -239,23 +239,18 @@ POLL_PERIOD = 0.1
 
 @contextmanager
 def _ctrl_c_presses() -> Iterator[list[float]]:
-    """Ctrl-C as entries in a list the study loop polls, instead of a KeyboardInterrupt.
+    """Ctrl-C (and SIGTERM, SIGHUP: :mod:`servo_sim.termination`) as entries in a list the study
+    loop polls, instead of a KeyboardInterrupt.
 
     An exception raised asynchronously inside concurrent.futures.wait() (between the condition
     locks it takes one by one) leaves a future's lock held; the pool's result thread then
     blocks on it, and the sweep waited forever for chunks whose results were computed. Off the
-    main thread, or with SIGINT ignored (nohup), nothing changes.
+    main thread nothing changes; a signal ignored (SIGINT in a background job, SIGHUP under
+    nohup) stays ignored.
     """
     presses: list[float] = []
-    off_main = threading.current_thread() is not threading.main_thread()
-    if off_main or signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    with termination.flagged(lambda signum: presses.append(time.monotonic())):
         yield presses
-        return
-    previous = signal.signal(signal.SIGINT, lambda *_: presses.append(time.monotonic()))
-    try:
-        yield presses
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _collect(out: Path, pool, tasks, todo, workers, bar, done_at) -> tuple[int, bool]:

@@ -13,7 +13,8 @@ keep-all, volatile; the publication report topic keeps its transient_local ``REP
 Exit codes: 0 done (also Ctrl-C ending ``--loop``); 1 subscribers stopped acknowledging (the
 keep-all history stayed full for 30 s); 2 a user error (not a bag, truncated bag, no
 expected topics, unknown ``--topics`` entry, no subscribers within ``--wait-timeout``), one line
-on stderr, nothing published; 130 interrupted (without ``--loop``).
+on stderr, nothing published; 130 interrupted (without ``--loop``); 143 SIGTERM and 129 SIGHUP,
+with or without ``--loop`` (they take Ctrl-C's path: :mod:`servo_sim.termination`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import argparse
 import contextlib
 import importlib
 import math
+import signal
 import sys
 import time
 from collections import Counter
@@ -30,11 +32,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from servo_sim.errors import ServoSimError
+from servo_sim import termination
+from servo_sim.errors import INTERRUPTED, ServoSimError
 from servo_sim.tools.foxglove_bridge import BridgeError
 
 USER_ERROR = 2
-INTERRUPTED = 130
 MAX_DOMAIN_ID = 232
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -81,11 +83,13 @@ class ReplayResult:
     loops: int = 0
     wall_s: float = 0.0
     interrupted: bool = False
+    #: the signal that interrupted it (SIGINT, SIGTERM, SIGHUP), when known
+    signum: int | None = None
 
     def summary(self, bag: Path) -> str:
         per_topic = ", ".join(f"{t} {n}" for t, n in sorted(self.counts.items())) or "nothing"
         loops = f", {self.loops} loops" if self.loops != 1 else ""
-        note = " (interrupted)" if self.interrupted else ""
+        note = f" ({termination.describe(self.signum)})" if self.interrupted else ""
         return (
             f"replayed {bag}: {sum(self.counts.values())} messages ({per_topic}) "
             f"in {self.wall_s:.2f} s{loops}{note}"
@@ -165,9 +169,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"servo-sim replay: {err}", file=sys.stderr)
         return STALLED
     print(result.summary(plan.bag))
-    if result.interrupted and not args.loop:
-        return INTERRUPTED
-    return 0
+    return exit_code(result, args.loop)
+
+
+def exit_code(result: ReplayResult, loop: bool) -> int:
+    """0, or the code of the signal that interrupted the replay: Ctrl-C ends a ``--loop``
+    normally (0), SIGTERM and SIGHUP never do (143, 129)."""
+    if not result.interrupted:
+        return 0
+    if result.signum in (None, signal.SIGINT):
+        return 0 if loop else INTERRUPTED
+    return termination.exit_code(result.signum)
 
 
 def _bridge(args: argparse.Namespace, plan: ReplayPlan) -> Any:
@@ -398,6 +410,7 @@ def replay(
                     break
         except KeyboardInterrupt:
             result.interrupted = True
+            result.signum = termination.received()  # SIGTERM and SIGHUP come this way too
         result.wall_s = time.monotonic() - start
         if not result.interrupted:
             # Reliable delivery: wait for the acknowledgements before the writers go away.
