@@ -1,4 +1,5 @@
-# Paper Fig 10 with the op-amp PID of Fig 8 as the controller node: the bond graph
+# Paper Fig 10 with the op-amp PID of Fig 8 as the controller node, as a 1 kHz digital drive (the
+# paper's near-continuous setting is pid_speed_bond_graph_paper.yaml): the bond graph
 # config/models/pid_opamp.yaml run by bond_graph_controller, sampled at the plant period with the
 # zero-order-hold rule (the exact c2d of the op-amp circuit). Same loop as pid_speed_ki_sweep.yaml
 # (k_p = 1, k_d = 0.01, T = 1 ms, k_i swept), whose block PID differs only in its sampling rule

@@ -23,6 +23,7 @@ Table = Mapping[str, np.ndarray]
 #: Thresholds of the criteria, in SI units; REPORT.md prints them with each claim.
 TRACKING_TOLERANCE = 1e-3  # rad, Fig 14 after 2 s
 SETTLE_FROM = 2.0  # s, start of the "after the transient" window
+CONTINUOUS_OVERSHOOT_TOLERANCE = 0.3  # percentage points, Fig 10 against the continuous loop
 MOTOR_REACH_BAND, MOTOR_REACH_TIME = 0.05, 1.0  # rad, s: Fig 17 "in a very short period"
 MOTOR_POSITION_TOLERANCE = 0.01  # rad, Fig 17 after 2 s (1 % of the sine's amplitude)
 SPEED_RMS_MAX = 0.02  # rad/s, Fig 17 "no oscillation": 2 % of the reference speed amplitude
@@ -89,6 +90,26 @@ def overshoot_increases(ki: Sequence[float], overshoot: Sequence[float]) -> Clai
         increasing(overshoot),
         ", ".join(f"k_i = {k:g}: {o:.2f} %" for k, o in zip(ki, overshoot, strict=True)),
         "overshoot (python-control step_info) strictly increasing in k_i",
+    )
+
+
+def overshoot_matches_continuous(
+    ki: Sequence[float], overshoot: Sequence[float], continuous: Sequence[float]
+) -> Claim:
+    """Fig 10 at the paper's setting: each sampled overshoot within 0.3 points of the
+    continuous closed loop's (the paper's methods are continuous simulations from rest)."""
+    gaps = [abs(o - c) for o, c in zip(overshoot, continuous, strict=True)]
+    return Claim(
+        "Fig 10",
+        "The two methods (continuous simulations from rest) give these overshoots: the run "
+        "reproduces the continuous loop.",
+        max(gaps) <= CONTINUOUS_OVERSHOOT_TOLERANCE,
+        ", ".join(
+            f"k_i = {k:g}: {o:.2f} % vs {c:.2f} %"
+            for k, o, c in zip(ki, overshoot, continuous, strict=True)
+        ),
+        f"|overshoot - continuous overshoot (python-control)| <= "
+        f"{CONTINUOUS_OVERSHOOT_TOLERANCE:g} points for every k_i",
     )
 
 
@@ -322,6 +343,7 @@ __all__ = [
     "motor_position_tracks",
     "motor_speed_smooth",
     "overshoot_increases",
+    "overshoot_matches_continuous",
     "projection_bounds",
     "same_samples",
     "small_control",

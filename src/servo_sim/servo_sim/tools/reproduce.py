@@ -9,6 +9,7 @@ the paper next to what was measured, judged true or false with the numbers.
 from __future__ import annotations
 
 import dataclasses
+import math
 import functools
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, as_completed
@@ -41,7 +42,9 @@ FIGURES = (
 
 #: Scenario -> (experiment file, overrides). The comparison runs the open-loop step twice.
 SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
-    "pid_speed_ki_sweep": ("pid_speed_ki_sweep.yaml", {}),
+    # Figs 10/11 at the paper's setting (50 kHz from rest), and the 1 kHz drive both ways.
+    "pid_speed_ki_sweep": ("pid_speed_ki_sweep_paper.yaml", {}),
+    "pid_speed_ki_sweep_1khz": ("pid_speed_ki_sweep.yaml", {}),
     "pid_speed_ki_sweep_rest": (
         "pid_speed_ki_sweep.yaml",
         {"controllers.0.gains.derivative_filter_start": "rest"},
@@ -55,9 +58,10 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
 }
 #: Scenarios run in-process even when the others go through ROS: the 10 kHz Figs 17/18 run is
 #: 100k lockstep steps, about 2.5 min through ROS on two cores (its first 0.5 s, run through
-#: ROS as ``arsmc_motor_ros``, is checked sample for sample against it), and the PID side study
-#: of the derivative filter's start only re-runs Fig 10.
-IN_PROCESS = frozenset({"arsmc_motor", "pid_speed_ki_sweep_rest"})
+#: ROS as ``arsmc_motor_ros``, is checked sample for sample against it), the 50 kHz Fig 10 sweep
+#: is 60k (its 1 kHz twin goes through ROS), and the PID side study of the derivative filter's
+#: start only re-runs Fig 10.
+IN_PROCESS = frozenset({"arsmc_motor", "pid_speed_ki_sweep", "pid_speed_ki_sweep_rest"})
 #: Scenarios that only make sense through ROS (left out of ``--in-process``).
 ROS_ONLY = frozenset({"arsmc_motor_ros"})
 QUICK_DURATION = {
@@ -192,6 +196,24 @@ def _overshoot(run: LoadedRun) -> float:
     return run_metrics(run)["overshoot"] or 0.0
 
 
+def _continuous_overshoot(run: LoadedRun) -> float:
+    """The overshoot (%) of the continuous Fig 10 loop with the run's plant and k_i."""
+    from servo_sim.analysis.pid_sampling import continuous_overshoot
+
+    return continuous_overshoot(_model_values(run), _ki(run))
+
+
+def _model_values(run: LoadedRun) -> dict[str, float]:
+    """The plant model's parameter values a run used: its model file's defaults, then the
+    ``model.*`` parameters its run.json records."""
+    from motor_sim import models
+
+    params = run.info["parameters"]["motor_sim"]
+    values = models.load(params["model_file"]).defaults()
+    values.update({k[6:]: float(v) for k, v in params.items() if k.startswith("model.")})
+    return values
+
+
 def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None) -> list[Claim]:
     """The paper's claims for each figure (and ours, marked), judged on the recorded runs."""
     pid = runs["pid_speed_ki_sweep"]
@@ -200,6 +222,9 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
     arsmc, motor = runs["arsmc_general"][0], runs["arsmc_motor"][0]
     found = [
         claims.overshoot_increases(ki, [_overshoot(r) for r in pid]),
+        claims.overshoot_matches_continuous(
+            ki, [_overshoot(r) for r in pid], [_continuous_overshoot(r) for r in pid]
+        ),
         claims.trajectories_converge(tables),
         claims.excursion_increases(ki, tables),
         claims.smc_worse_than_arsmc(runs["smc_general"][0].table, arsmc.table),
@@ -339,32 +364,50 @@ def _rows_table(rows: list[dict[str, Any]]) -> list[str]:
 
 
 def _pid_start_section(rep: Reproduction) -> list[str]:
-    """Fig 10 with the derivative filter charged (the block PID) and at rest (a kick)."""
-    charged = {_ki(r): _overshoot(r) for r in rep.runs["pid_speed_ki_sweep"]}
+    """Fig 10 at the paper's setting against the continuous loop, and the 1 kHz drive: its
+    overshoots both ways and the difference of the two sampled PIDs broken into its causes."""
+    from servo_sim.analysis.pid_sampling import breakdown
+
+    paper = rep.runs["pid_speed_ki_sweep"]
+    charged = {_ki(r): _overshoot(r) for r in rep.runs.get("pid_speed_ki_sweep_1khz", [])}
     rest = {_ki(r): _overshoot(r) for r in rep.runs.get("pid_speed_ki_sweep_rest", [])}
-    if not rest:
-        return []
     rows = [
         {
-            "k_i": f"{k:g}",
-            "overshoot, filter charged [%]": charged[k],
-            "overshoot, filter at rest [%]": rest[k],
+            "k_i": f"{_ki(r):g}",
+            "continuous loop (python-control) [%]": _continuous_overshoot(r),
+            "paper's setting, 50 kHz from rest [%]": _overshoot(r),
+            "1 kHz, filter charged [%]": charged.get(_ki(r), math.nan),
+            "1 kHz, filter at rest [%]": rest.get(_ki(r), math.nan),
         }
-        for k in sorted(charged)
+        for r in paper
     ]
+    causes: list[dict[str, Any]] = []
+    for r in paper:
+        for row in breakdown(_model_values(r), _ki(r), 1e-3):
+            causes.append({"k_i": f"{_ki(r):g}", **row})
     return [
         "",
-        "## Fig 10 at the first sample: the derivative filter charged or at rest",
+        "## Fig 10: the paper's setting, the 1 kHz drive and why they differ",
         "",
-        "The block PID starts its derivative filter charged to e(0) (`derivative_filter_start: "
-        "charged`, the default): no derivative action at t = 0. A continuous PID switched on "
-        "from rest, as the paper's LabVIEW simulation of the op-amp PID of Fig 8 starts, sees "
-        "e jump from 0 to 1 V and gives the kick k_d e(0)/T_f = 10 V decaying with T_f = 1 ms "
-        "(`derivative_filter_start: rest`). The two closed loops do not converge to each other "
-        "as the period shrinks (tests/test_closed_form.py); the figures above use the charged "
-        "start. Overshoot for each k_i both ways (the rest runs are in-process):",
+        "The paper's two methods (20-sim, LabVIEW) are continuous simulations started from rest. "
+        "Figs 10/11 above come from `pid_speed_ki_sweep_paper.yaml`: the loop sampled at 50 kHz "
+        "(T = T_f/50) with the derivative filter and the integrator at rest. Its overshoots are "
+        "compared with the continuous closed loop computed apart (python-control on the motor's "
+        "hand-written ODE, `servo_sim.analysis.pid_sampling`). The 1 kHz digital drive "
+        "(`pid_speed_ki_sweep.yaml`, T = T_f) is a labelled variant; its filter starts charged to "
+        "e(0) (the block PID: no kick) or at rest (`derivative_filter_start: rest`):",
         "",
         *_rows_table(rows),
+        "",
+        "At 1 kHz the op-amp bond-graph node (the zero-order-hold c2d of the circuit) and the "
+        "block pid_controller differ by three sampling choices. Each is measured alone by "
+        "switching that one rule of the block PID to the node's, in the same closed loop (a "
+        "numpy loop on the exact ZOH motor that reproduces both nodes' runs to 1e-15 rad/s, "
+        "`tests/test_pid_sampling.py`): the derivative kick (filter at rest), the integral rule "
+        "(forward rectangles, the ZOH of 1/s) and the derivative's hold (ZOH passes the full "
+        "k_d de/T_f at T = T_f, FOH 63 % of it):",
+        "",
+        *_rows_table(causes),
     ]
 
 

@@ -21,12 +21,16 @@ from servo_sim.experiment import Experiment, load_experiments
 
 #: Scenario -> experiment file; the block-form runs they are compared with come from reproduce.
 SCENARIOS = {
-    "pid_speed_bond_graph": "pid_speed_bond_graph.yaml",
+    "pid_speed_bond_graph": "pid_speed_bond_graph_paper.yaml",
     "arsmc_motor_bond_graph": "arsmc_motor_bond_graph.yaml",
 }
 QUICK_DURATION = {"arsmc_motor_bond_graph": 3.0}
-#: The 10 kHz ARSMC runs in-process, as reproduce runs arsmc_motor (100 000 lockstep steps).
-IN_PROCESS = frozenset({"arsmc_motor_bond_graph"})
+#: The 10 kHz ARSMC and the 50 kHz op-amp PID run in-process, as reproduce runs their block
+#: twins (100 000 and 60 000 lockstep steps).
+IN_PROCESS = frozenset({"arsmc_motor_bond_graph", "pid_speed_bond_graph"})
+#: "The results of the two methods are the same" on the shipped Fig 10: max |omega_node -
+#: omega_block| over the step, rad/s (1 % of the 1 rad/s step; 1 kHz gives 0.44).
+SAME_RESULT_TOLERANCE = 0.01
 DRAWINGS = {
     "fig04_block_diagram.png": ("dc_motor", True),
     "fig08_pid_opamp.png": ("pid_opamp", False),
@@ -120,7 +124,7 @@ def _continuous_loop_difference(ki: float) -> tuple[float, float]:
     return worst, 100.0 * (peak - 1.0)
 
 
-def _zoh_block_pid(ki: float, errors: np.ndarray) -> np.ndarray:
+def _zoh_block_pid(ki: float, errors: np.ndarray, period: float) -> np.ndarray:
     from scipy.signal import cont2discrete
 
     mats = (
@@ -129,7 +133,7 @@ def _zoh_block_pid(ki: float, errors: np.ndarray) -> np.ndarray:
         np.array([[ki, -KD / T]]),
         np.array([[KP + KD / T]]),
     )
-    phi, gamma, c, d, _ = cont2discrete(mats, 1e-3, method="zoh")
+    phi, gamma, c, d, _ = cont2discrete(mats, period, method="zoh")
     z, out = np.zeros(2), np.empty(len(errors))
     for k, e in enumerate(errors):
         if k:
@@ -272,14 +276,17 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
         "block pid_controller overshoot | max abs(omega_node - omega_block PID) |",
         "| --- | --- | --- | --- | --- | --- | --- |",
     ]
-    worst_cont = worst_sampled = 0.0
+    worst_cont = worst_sampled = worst_shipped = 0.0
     for (bg, bl), ki, loop in zip(pairs, kis, continuous, strict=True):
         cont, over = loop.result()
         errors = bg.table["omega_ref"] - bg.table["tach_voltage"]
-        sampled = float(np.max(np.abs(bg.table["voltage_command"] - _zoh_block_pid(ki, errors))))
+        period = float(bg.info["parameters"]["motor_sim"]["period"])
+        zoh = _zoh_block_pid(ki, errors, period)
+        sampled = float(np.max(np.abs(bg.table["voltage_command"] - zoh)))
         worst_cont, worst_sampled = max(worst_cont, cont), max(worst_sampled, sampled)
         m_bg, m_bl = run_metrics(bg), run_metrics(bl)
         dw = float(np.max(np.abs(bg.table["omega"] - bl.table["omega"])))
+        worst_shipped = max(worst_shipped, dw)
         rows.append(
             f"| {ki:g} | {cont:.1e} rad/s | {over:.1f} % | {sampled:.1e} V | "
             f"{m_bg['overshoot']:.1f} % | {m_bl['overshoot']:.1f} % | {dw:.3f} rad/s |"
@@ -293,6 +300,17 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
             f"max abs(du) {worst_sampled:.1e} V",
             "continuous loops within 1e-9 rad/s and the sampled controllers within 1e-11 V, "
             "for every k_i of Fig 10",
+        )
+    )
+    claims.append(
+        Claim(
+            "Fig 10",
+            "the results of the two methods are the same: the op-amp bond-graph PID node and "
+            "the block pid_controller give the shipped Fig 10",
+            worst_shipped <= SAME_RESULT_TOLERANCE,
+            f"max abs(omega_node - omega_block) = {worst_shipped:.2g} rad/s over the four k_i "
+            "(50 kHz from rest)",
+            f"max abs(omega_node - omega_block) <= {SAME_RESULT_TOLERANCE:g} rad/s for every k_i",
         )
     )
     claims.append(
@@ -318,12 +336,12 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
     ]
     lines += [
         "",
-        "Fig 10 with the op-amp PID node next to the block PID. The node samples the "
-        "op-amp circuit by the zero-order-hold rule (the exact c2d of the circuit: an 11 V "
-        "derivative kick on the first sample); pid_controller integrates by backward "
-        "rectangles and applies no derivative action on its first sample. Both are "
-        "sampled versions of the same continuous controller; the table measures how much "
-        "the rule matters.",
+        "Fig 10 with the op-amp PID node next to the block PID, both at the paper's setting "
+        "(50 kHz, from rest). The node samples the op-amp circuit by the zero-order-hold rule "
+        "(the exact c2d of the circuit); pid_controller integrates by backward rectangles and "
+        "filters its derivative exactly for a first-order hold. Both are sampled versions of "
+        "the same continuous controller; at T = T_f/50 the rules differ by the last column, at "
+        "1 kHz by 0.44 rad/s (the breakdown under Fig 10 above).",
         "",
         *rows,
     ]
