@@ -9,8 +9,8 @@ the paper next to what was measured, judged true or false with the numbers.
 from __future__ import annotations
 
 import dataclasses
-import math
 import functools
+import math
 from collections.abc import Callable
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field
