@@ -13,11 +13,8 @@ import subprocess
 import sys
 
 import pytest
-import rclpy
 import yaml
-from rcl_interfaces.msg import ParameterType
-from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
-from rclpy.executors import SingleThreadedExecutor
+from parameter_client import ParameterClient
 from rclpy.parameter import Parameter
 
 from controllers.change_policy import gain_reason
@@ -119,62 +116,6 @@ def test_bad_controller_values_exit_2(start_process) -> None:
 # -- runtime changes through the parameter services ------------------------------------------------
 
 
-class ParameterClient:
-    """set/get/set-atomically on one node's parameter services, from a private Context."""
-
-    def __init__(self, context, node_name: str) -> None:
-        self.node = rclpy.create_node("parameter_test_client", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.node)
-        self.clients = {
-            "set": self.node.create_client(SetParameters, f"/{node_name}/set_parameters"),
-            "get": self.node.create_client(GetParameters, f"/{node_name}/get_parameters"),
-            "atomic": self.node.create_client(
-                SetParametersAtomically, f"/{node_name}/set_parameters_atomically"
-            ),
-        }
-        for name, client in self.clients.items():
-            if not client.wait_for_service(timeout_sec=20.0):
-                pytest.fail(f"{node_name}: {name} parameter service not available within 20 s")
-
-    def _call(self, which: str, request):
-        # A response sent before the server matched this client's response reader is lost
-        # (volatile), which happens when discovery is slow on a loaded machine: ask again.
-        # Every request here is idempotent.
-        for _ in range(3):
-            future = self.clients[which].call_async(request)
-            self.executor.spin_until_future_complete(future, timeout_sec=10.0)
-            if future.done():
-                return future.result()
-            self.clients[which].remove_pending_request(future)
-        pytest.fail(f"no answer to {which} in 3 tries of 10 s")
-
-    def set(self, name: str, value) -> tuple[bool, str]:
-        """Set one parameter; (successful, reason)."""
-        msg = Parameter(name, value=value).to_parameter_msg()
-        (result,) = self._call("set", SetParameters.Request(parameters=[msg])).results
-        return result.successful, result.reason
-
-    def set_atomically(self, **values) -> tuple[bool, str]:
-        msgs = [Parameter(n, value=v).to_parameter_msg() for n, v in values.items()]
-        result = self._call("atomic", SetParametersAtomically.Request(parameters=msgs)).result
-        return result.successful, result.reason
-
-    def get(self, name: str):
-        (value,) = self._call("get", GetParameters.Request(names=[name])).values
-        if value.type == ParameterType.PARAMETER_DOUBLE:
-            return value.double_value
-        if value.type == ParameterType.PARAMETER_STRING:
-            return value.string_value
-        if value.type == ParameterType.PARAMETER_INTEGER:
-            return value.integer_value
-        raise AssertionError(f"{name}: unexpected parameter type {value.type}")
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-
-
 @pytest.fixture
 def parameter_client(rclpy_context):
     made: list[ParameterClient] = []
@@ -266,11 +207,16 @@ def test_plant_parameters_at_runtime(start_process, parameter_client) -> None:
         ("period", 0.002),
         ("timing_mode", "realtime"),
         ("model_file", DC_MOTOR + "x"),
+        ("substeps", 100000),
+        ("command_timeout", 3600.0),
+        ("duration", 5.0),
+        ("initial_position", 1.0),
     ):
         ok, reason = client.set(name, value)
         assert not ok, name
         assert reason == f"{name}: cannot change during a run", reason
     assert client.get("period") == 0.001
+    assert client.get("substeps") == 10
 
     ok, reason = client.set("model.armature_resistance", 0.0)  # inside the declared range [0, 1e6]
     assert not ok
@@ -280,8 +226,66 @@ def test_plant_parameters_at_runtime(start_process, parameter_client) -> None:
     ok, reason = client.set("model.load_inertia", 1e-4)
     assert ok, reason
     assert client.get("model.load_inertia") == 1e-4
+    assert proc.poll() is None
 
+
+def test_a_plant_started_by_hand_takes_a_command_source_that_publishes(
+    start_process, parameter_client, wait_until
+) -> None:
+    """Without ``command_sources`` (a servo-sim run always gives them) the plant takes as a
+    command source only a node that publishes /motor/voltage_command now."""
+    proc = start_process([*PLANT, "-p", "wait_for_subscribers:=0", "-p", "duration:=0.0"])
+    client = parameter_client("motor_sim")
     ok, reason = client.set("command_source", "smc_controller")
-    assert ok, reason
+    assert not ok
+    assert reason == (
+        "command_source: 'smc_controller' is not a command source of this run (none seen; "
+        "empty takes any of them)"
+    ), reason
+    assert client.get("command_source") == ""
+
+    start_process([PYTHON, "-m", CONTROLLER, "smc"])
+    wait_until(
+        lambda: client.set("command_source", "smc_controller")[0],
+        timeout=30,
+        what="the plant to see smc_controller publishing commands",
+    )
+    assert client.get("command_source") == "smc_controller"
+    ok, reason = client.set("command_source", "nope")
+    assert not ok and reason.startswith("command_source: 'nope' is not a command source"), reason
+    assert "(smc_controller; " in reason, reason
+    assert client.set("command_source", "") == (True, "")
+    assert proc.poll() is None
+
+
+def test_a_plant_given_its_command_sources_takes_only_those(
+    start_process, parameter_client
+) -> None:
+    sources = "command_sources:=pid_controller,smc_controller"
+    proc = start_process([*PLANT, "-p", "wait_for_subscribers:=0", "-p", sources])
+    client = parameter_client("motor_sim")
+    assert client.set("command_source", "smc_controller") == (True, "")
+    ok, reason = client.set("command_source", "arsmc_controller")
+    assert not ok
+    assert reason == (
+        "command_source: 'arsmc_controller' is not a command source of this run "
+        "(pid_controller, smc_controller; empty takes any of them)"
+    ), reason
+    ok, reason = client.set("command_sources", "arsmc_controller")
+    assert (ok, reason) == (False, "command_sources: cannot change during a run")
     assert client.get("command_source") == "smc_controller"
     assert proc.poll() is None
+
+
+def test_a_plant_refuses_to_start_with_a_command_source_not_among_its_sources(
+    start_process,
+) -> None:
+    code, stderr = _finish(
+        start_process(
+            [*PLANT, "-p", "command_sources:=voltage_source", "-p", "command_source:=pid"]
+        ),
+        timeout=30,
+    )
+    assert code == 2, stderr
+    assert "command_source: 'pid' is not a command source of this run (voltage_source" in stderr
+    assert "Traceback" not in stderr

@@ -21,6 +21,9 @@ from motor_sim.profiles import load_spec_text
 
 #: Parameters of a controller node fixed for a run, besides the stepping node's own.
 CONTROLLER_FIXED = ("signals", "signal_topics", *STEPPING_NODE_FIXED)
+#: Gains fixed for a run where a law has them: another model file brings other signals than the
+#: node publishes, and RK4 substeps cost each step its time (1e6 of them stall lockstep).
+RUN_FIXED_GAINS = ("model_file", "substeps")
 #: Parameters of the reference generator fixed for a run, besides the stepping node's own.
 REFERENCE_FIXED = ("quantity", "duration", *STEPPING_NODE_FIXED)
 #: rclpy's relative tolerance at the ends of a declared range (``Node.PARAM_REL_TOL``).
@@ -76,13 +79,16 @@ def reference_from_text(profile: str, quantity: str) -> ReferenceGenerator:
 
 class GainChanges:
     """A controller's gains: a change is validated as a whole and applied to the law at once
-    (from its next update); the feedback signal is fixed for the run."""
+    (from its next update); the feedback signal, a model file and substeps are fixed for the
+    run."""
 
     def __init__(self, kind: str, law: ControlLaw, gains: Mapping[str, Any]) -> None:
         self.kind = kind
         self.node = nodes.controller(kind)
         self.law = law
         self.gains = dict(gains)
+        defaults = default_gains(kind)
+        self._fixed_gains = {g: defaults[g] for g in RUN_FIXED_GAINS if g in defaults}
 
     def parameters(self) -> tuple[str, ...]:
         return (*default_gains(self.kind), *CONTROLLER_FIXED)
@@ -91,6 +97,8 @@ class GainChanges:
         proposed = dict(self.gains)
         for name, value in changes.items():
             if name in CONTROLLER_FIXED:
+                return fixed(name)
+            if name in self._fixed_gains and value != self.gains.get(name, self._fixed_gains[name]):
                 return fixed(name)
             if name in proposed:
                 proposed[name] = value

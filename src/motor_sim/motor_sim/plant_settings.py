@@ -5,7 +5,7 @@ ROS node, which declares them with descriptors, and in-process runs, which valid
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -124,7 +124,15 @@ SETTINGS: tuple[Setting, ...] = (
         "command_source",
         "",
         "Node whose voltage commands drive the plant (the command's header.frame_id); empty "
-        "accepts any. Changing it mid-run hot-swaps controllers at a step boundary.",
+        "accepts any. Changing it mid-run hot-swaps controllers at a step boundary; it must "
+        "name one of command_sources (or, without them, a node publishing commands).",
+    ),
+    Setting(
+        "command_sources",
+        "",
+        "The nodes that send this run's commands, comma-separated (servo-sim gives the run's "
+        "controllers, or voltage_source in open loop): command_source must be one of them or "
+        "empty. Empty: the nodes publishing /motor/voltage_command when it changes.",
     ),
     Setting(
         "wait_for_subscribers",
@@ -231,6 +239,9 @@ def resolve_settings(params: Mapping[str, Any], base_dir: Path | None = None) ->
         path = base_dir / path
     values["model_file"] = str(path)
     period_to_ns(values["period"])
+    sources = source_names(values)
+    if sources and command_source_reason(values["command_source"], sources):
+        raise PlantError(command_source_reason(values["command_source"], sources))
     try:
         parse_profile_text("load_torque_profile", values["load_torque_profile"])
     except ProfileError as err:
@@ -238,6 +249,26 @@ def resolve_settings(params: Mapping[str, Any], base_dir: Path | None = None) ->
     model = models.summary(path)
     model_values = models.resolve_values(model, model_overrides, prefix=MODEL_PREFIX)
     return PlantSettings(values=values, model_values=model_values)
+
+
+def source_names(values: Mapping[str, Any]) -> tuple[str, ...]:
+    """The names ``command_sources`` lists (empty: the run did not say)."""
+    return tuple(n.strip() for n in values["command_sources"].split(",") if n.strip())
+
+
+def command_source_reason(source: str, sources: Sequence[str]) -> str:
+    """Why ``source`` cannot drive the plant when ``sources`` send the commands ("" if it can).
+
+    A name no node sends commands under would leave every step to wait out the command timeout
+    (in lockstep) or hold the safe state (in realtime); empty takes whichever source answers.
+    """
+    if not source or source in sources:
+        return ""
+    known = ", ".join(sources) if sources else "none seen"
+    return (
+        f"command_source: {source!r} is not a command source of this run ({known}; "
+        "empty takes any of them)"
+    )
 
 
 def plant_setup(settings: PlantSettings) -> tuple[StateEquations, dict[str, float], float]:

@@ -60,7 +60,7 @@ class MotorSimNode(Node):
         declare_model_parameters(self, self.settings.model_file, MODEL_PREFIX)
         self.settings = resolve_settings(self._all_values())
         self.plant = build_plant(self.settings)
-        self.changes = PlantChanges(self._all_values(), self.settings)
+        self.changes = PlantChanges(self._all_values(), self.settings, self._command_publishers)
         self._accepting_runtime_changes = True
 
         self._counts: dict[str, int] = {}
@@ -157,6 +157,11 @@ class MotorSimNode(Node):
             return self._validate_declaration(params)
         reason = self.changes.set({p.name: p.value for p in params})
         return SetParametersResult(successful=not reason, reason=reason)
+
+    def _command_publishers(self) -> list[str]:
+        """The nodes publishing on /motor/voltage_command now: the command sources a plant
+        started without ``command_sources`` accepts (a servo-sim run always gives them)."""
+        return [i.node_name for i in self.get_publishers_info_by_topic(topics.VOLTAGE_COMMAND)]
 
     def _validate_declaration(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:

@@ -130,6 +130,7 @@ _IGNORED_KEYS = frozenset(
         "wait_for_state_subscribers",
         "use_sim_time",
         "command_source",
+        "command_sources",
     }
 )
 _IGNORED_NODES = frozenset({nodes.RECORDER})

@@ -361,6 +361,10 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
     if not isinstance(name, str) or not name:
         raise doc.error(("name",), "expected a non-empty string")
     params = _plant_params(doc, data)
+    if isinstance(data.get("plant"), dict) and "command_sources" in data["plant"]:
+        raise doc.error(
+            ("plant", "command_sources"), "set by servo-sim from the run's nodes; remove it"
+        )
     events = _events(doc, data, params)
     settings = _settings(doc, params)
 
@@ -382,6 +386,10 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
             raise doc.error(("source",), "missing key 'voltage' (the voltage profile)")
         voltage = _profile(doc, source["voltage"], ("source", "voltage"))
         voltage_spec = source["voltage"]
+        # The nodes that send this run's commands (here the voltage source, else the
+        # controllers): command_source, at the start and after any change, is one of them.
+        params["command_sources"] = nodes.VOLTAGE_SOURCE
+        settings = _settings(doc, params)
     elif "controllers" in data:
         ref = _mapping(doc, data.get("reference"), ("reference",))
         quantity = ref.get("quantity", "theta")
@@ -404,6 +412,7 @@ def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = N
         if active not in names:
             raise doc.error(("active",), f"expected one of {names}, got {active!r}")
         params["command_source"] = active
+        params["command_sources"] = ",".join(names)
         settings = _settings(doc, params)
     else:
         raise doc.error((), "missing 'source' (open loop) or 'controllers' (closed loop)")
