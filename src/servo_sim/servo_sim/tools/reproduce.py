@@ -18,13 +18,14 @@ from pathlib import Path
 from typing import Any
 
 from servo_sim import paths
-from servo_sim.analysis import claims, plots
+from servo_sim.analysis import claims, plots, student_study
 from servo_sim.analysis.claims import Claim
 from servo_sim.analysis.loaded_run import LoadedRun, load_run, run_metrics, write_summary
 from servo_sim.analysis.metrics import compute_metrics, format_table
 from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.progress import Progress
 from servo_sim.results.rundir import prepare_output
+from servo_sim.tools import reproduce_load_step as load_step
 from servo_sim.tools.digital_study import Study, plot_study, submit_study, table_rows
 from servo_sim.tools.parallel import InlineExecutor, executor
 
@@ -38,6 +39,8 @@ FIGURES = (
     "fig18_arsmc_motor_control.png",
     "fig18_digital_rates.png",
     "bond_graph_vs_ode.png",
+    load_step.FIGURE,
+    "fig19_student_results.png",
 )
 
 #: Scenario -> (experiment file, overrides). The comparison runs the open-loop step twice.
@@ -55,13 +58,17 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
     "arsmc_motor_ros": ("arsmc_motor.yaml", {"duration": 0.5}),
     "open_loop_bond_graph": ("open_loop_step.yaml", {"plant.plant_equations": "bond_graph"}),
     "open_loop_ode": ("open_loop_step.yaml", {"plant.plant_equations": "ode"}),
+    **load_step.SCENARIOS,  # disturbance rejection: each with and without its load step
 }
 #: Scenarios run in-process even when the others go through ROS: the 10 kHz Figs 17/18 run is
 #: 100k lockstep steps, about 2.5 min through ROS on two cores (its first 0.5 s, run through
 #: ROS as ``arsmc_motor_ros``, is checked sample for sample against it), the 50 kHz Fig 10 sweep
 #: is 60k (its 1 kHz twin goes through ROS), and the PID side study of the derivative filter's
 #: start only re-runs Fig 10.
-IN_PROCESS = frozenset({"arsmc_motor", "pid_speed_ki_sweep", "pid_speed_ki_sweep_rest"})
+IN_PROCESS = (
+    frozenset({"arsmc_motor", "pid_speed_ki_sweep", "pid_speed_ki_sweep_rest"})
+    | load_step.IN_PROCESS
+)
 #: Scenarios that only make sense through ROS (left out of ``--in-process``).
 ROS_ONLY = frozenset({"arsmc_motor_ros"})
 QUICK_DURATION = {
@@ -69,6 +76,7 @@ QUICK_DURATION = {
     "arsmc_general": 3.0,
     "arsmc_motor": 3.0,
     "arsmc_motor_ros": 0.1,
+    **load_step.QUICK_DURATION,
 }
 #: Duration of the teaching runs in ``--quick`` (the full run: the experiment's 10 s).
 QUICK_STUDY_DURATION = 3.0
@@ -296,6 +304,15 @@ def _figure_specs(out: Path) -> list[FigureSpec]:
 
     specs.append(("fig18_digital_rates.png", ("study",), study_figure))
     specs.append(("bond_graph_vs_ode.png", ("open_loop_bond_graph", "open_loop_ode"), comparison))
+
+    def load_steps(runs: dict[str, list[LoadedRun]], study: Study | None) -> tuple:
+        return load_step.plot, {n: runs[n] for n in load_step.SCENARIOS}, out / load_step.FIGURE
+
+    def fig19(runs: dict[str, list[LoadedRun]], study: Study | None) -> tuple:
+        return student_study.plot_fig19, out / "fig19_student_results.png"
+
+    specs.append((load_step.FIGURE, tuple(load_step.SCENARIOS), load_steps))
+    specs.append(("fig19_student_results.png", (), fig19))  # from the paper's tables
     return specs
 
 
@@ -446,6 +463,25 @@ def _study_section(rep: Reproduction) -> list[str]:
     ]
 
 
+def _readings_section(rep: Reproduction) -> list[str]:
+    """The motor's readings side by side (docs/physics.md), with the runs' Figs 17/18 length."""
+    from servo_sim.analysis.readings import all_readings, report_rows
+
+    duration = float(rep.runs["arsmc_motor"][0].table["t"][-1])
+    return [
+        "",
+        "## Readings of the motor",
+        "",
+        "The paper's eqs (1)-(2) read four ways (docs/physics.md); every figure above uses the "
+        "default. Open loop and Fig 10 (continuous, from rest) from each plant's bond-graph "
+        "transfer function with python-control; Figs 17/18 from an in-process run of "
+        f"arsmc_motor.yaml ({duration:g} s) on that plant. The printed equations behave like the "
+        "physical motor; counting the back-EMF damping twice halves gain and time constant.",
+        "",
+        *_rows_table(report_rows(all_readings(duration))),
+    ]
+
+
 def write_report(rep: Reproduction) -> Path:
     """``REPORT.md``: figures, metrics tables and the claims with their criteria and numbers."""
     lines = [
@@ -464,6 +500,7 @@ def write_report(rep: Reproduction) -> Path:
     for c in rep.claims:
         cells = (c.figure, c.claim, c.criterion, "true" if c.holds else "false", c.measured)
         lines.append("| " + " | ".join(_cell(x) for x in cells) + " |")
+    lines += _readings_section(rep)
     motor_note = (
         "Read as the paper describes it (docs/controllers.md): 10 kHz, near continuous for "
         "these gains, sat(s/phi) with phi = 0.5 rad/s for 'with saturation', the 12 V drive "
@@ -508,6 +545,7 @@ def write_report(rep: Reproduction) -> Path:
             lines += _pid_start_section(rep)
         if scenario == "arsmc_motor":
             lines += _study_section(rep)
+    lines += load_step.report_section(rep.runs) + student_study.report_section()
     path = rep.out / "REPORT.md"
     path.write_text("\n".join(lines) + "\n")
     return path
