@@ -102,7 +102,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from servo_sim.analysis.export import export_csv
 
-    result = export_csv(Path(args.bag), Path(args.csv))
+    result = export_csv(Path(args.bag), Path(args.csv), overwrite=args.overwrite)
     note = " (bag truncated: the recording was cut short)" if result.truncated else ""
     print(f"wrote {result.csv_path}: {result.rows} rows, columns {', '.join(result.columns)}{note}")
     return 0
@@ -129,10 +129,10 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     runs = [load_run(p) for p in args.bags]
     labels = legend_labels([r.info for r in runs]) if len(runs) > 1 else [runs[0].name]
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     results = plot_all(
-        [(label, r.table, r.info) for label, r in zip(labels, runs, strict=True)], out
+        [(label, r.table, r.info) for label, r in zip(labels, runs, strict=True)],
+        Path(args.out),
+        overwrite=args.overwrite,
     )
     for result in results:
         print(f"wrote {result.path}")
@@ -196,9 +196,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     subcommands of other modules are left out unless it is one of them."""
     import importlib
 
+    from servo_sim import cli_options
     from servo_sim.tools import foxglove_options
 
-    parser = argparse.ArgumentParser(prog="servo-sim", description=__doc__.splitlines()[0])
+    # One line for every parse error, as for the other user errors (exit 2).
+    parser = cli_options.ArgumentParser(prog="servo-sim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser(
@@ -209,7 +211,9 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     run.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
     run.add_argument("--in-process", action="store_true", help="run without ROS, same classes")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument("--timeout", type=float, default=None, help="wall-clock limit in s")
+    run.add_argument(
+        "--timeout", type=cli_options.positive_float, default=None, help="wall-clock limit in s"
+    )
     run.add_argument(
         "--split-hosts",
         action="store_true",
@@ -217,7 +221,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--domain-id",
-        type=int,
+        type=cli_options.domain_id,
         default=None,
         help="ROS domain of the run (default: a free one, reserved for the run)",
     )
@@ -233,6 +237,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     export = sub.add_parser("export", help="export a bag to CSV, one row per plant step")
     export.add_argument("bag", help="bag directory (DIR/bag)")
     export.add_argument("--csv", required=True, help="CSV file to write")
+    export.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing CSV (a run's own files are never written)",
+    )
     export.set_defaults(func=_cmd_export)
 
     graph = sub.add_parser("graph", help="render a bond graph model and print its equations")
@@ -248,6 +257,11 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="plot one or more runs (several on one axis)")
     plot.add_argument("bags", nargs="+", help="run directories or their bags")
     plot.add_argument("--out", required=True, help="directory for the PNG files")
+    plot.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace PNG files already there (a run's own files are never written)",
+    )
     plot.set_defaults(func=_cmd_plot)
 
     metrics = sub.add_parser("metrics", help="step and tracking metrics of one or more runs")
@@ -290,9 +304,10 @@ def main(argv: list[str] | None = None) -> int:
     (:mod:`servo_sim.termination`); anything else is a bug and propagates with its traceback
     (exit 1).
     """
+    whole_process = argv is None  # the program itself, not a caller in its own process
     argv = sys.argv[1:] if argv is None else argv
     command = argv[0] if argv and not argv[0].startswith("-") else None
-    with termination.as_ctrl_c():
+    with termination.as_ctrl_c(whole_process):
         try:
             return _main(argv)
         except KeyboardInterrupt:

@@ -4,7 +4,8 @@
 sends SIGHUP. Inside :func:`as_ctrl_c` (``servo-sim``'s ``main`` runs in it from its first line)
 SIGINT, SIGTERM and SIGHUP all raise :class:`KeyboardInterrupt`, so every path that cleans up
 after Ctrl-C (a run stopping its nodes, a replay destroying its node, a server shutting down)
-serves all three. :func:`received` names the first signal and :func:`exit_code` is the shell's
+serves all three. Only the first signal raises; later ones are noted while that cleanup runs.
+:func:`received` names the first signal and :func:`exit_code` is the shell's
 ``128 + signal number``: 130 (SIGINT), 143 (SIGTERM), 129 (SIGHUP).
 
 Code that must take the signal as a flag, not as an exception raised wherever the main thread
@@ -14,14 +15,17 @@ happens to be (``servo-sim run``'s supervision loop, the study loop), wraps that
 A signal ignored when the block is entered stays ignored: ``nohup`` ignores SIGHUP, and a job a
 script starts in the background (``cmd &``) has SIGINT ignored.
 
-Once the interpreter exits (after ``main`` returned), the three signals are ignored: Python's
-finalization puts back the default action, which would end the process by the signal and lose
-the exit code the command decided; its work and cleanup are done by then.
+When the block is the whole process (``servo-sim``'s ``main`` called as the program), the
+three signals are ignored from its end on: the command's work and cleanup are done and its exit
+code decided. Restoring Python's handler there would turn a late Ctrl-C into a KeyboardInterrupt
+outside any ``try`` (a traceback, and the process killed by SIGINT: exit -2), and the
+interpreter's finalization itself puts back the default action (killed by the signal, exit -2 or
+-15, during the seconds a loaded machine takes to finalize ~1600 modules). An ignored signal
+keeps the exit code the command returned.
 """
 
 from __future__ import annotations
 
-import atexit
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -33,7 +37,6 @@ from servo_sim.errors import INTERRUPTED
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 _received: list[int] = []
-_exit_guard = False
 
 
 def received() -> int | None:
@@ -67,8 +70,13 @@ def note(signum: int) -> None:
 
 
 def _raise(signum: int, frame: object) -> None:
+    """The first signal raises KeyboardInterrupt; later ones are only noted, so the cleanup it
+    started runs to its end (each step is bounded) and no second KeyboardInterrupt can escape
+    the handler that catches the first."""
+    first = not _received
     note(signum)
-    raise KeyboardInterrupt
+    if first:
+        raise KeyboardInterrupt
 
 
 def _install(handler: Callable[[int, object], None]) -> dict[int, object]:
@@ -84,37 +92,34 @@ def _install(handler: Callable[[int, object], None]) -> dict[int, object]:
 
 
 def _restore(previous: dict[int, object]) -> None:
-    for sig, handler in previous.items():
-        signal.signal(sig, handler)  # type: ignore[arg-type]
-
-
-def _ignore_while_exiting() -> None:
-    """Ignore the signals during the interpreter's finalization (see the module docstring)."""
-    if threading.current_thread() is threading.main_thread():
-        for sig in SIGNALS:
-            signal.signal(sig, signal.SIG_IGN)
+    """Put ``previous`` back; a signal arriving meanwhile is dropped (its outcome is decided)."""
+    while True:
+        try:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)  # type: ignore[arg-type]
+            return
+        except KeyboardInterrupt:
+            continue
 
 
 @contextmanager
-def as_ctrl_c() -> Iterator[None]:
-    """SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt in the block and are remembered.
+def as_ctrl_c(whole_process: bool = False) -> Iterator[None]:
+    """SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt in the block (the first of them; a
+    signal :func:`flagged` took counts as that first) and are remembered.
 
-    Off the main thread (where no handler can be set) nothing changes. From the interpreter's
-    exit on, the signals are ignored (registered once, at the first entry).
+    ``whole_process``: the block is the program; on leaving it the signals are ignored until
+    the process ends (see the module docstring), else the previous handlers are put back. Off
+    the main thread (where no handler can be set) nothing changes.
     """
-    global _exit_guard
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     _received.clear()
-    if not _exit_guard:
-        atexit.register(_ignore_while_exiting)
-        _exit_guard = True
     previous = _install(_raise)
     try:
         yield
     finally:
-        _restore(previous)
+        _restore(dict.fromkeys(previous, signal.SIG_IGN) if whole_process else previous)
 
 
 @contextmanager

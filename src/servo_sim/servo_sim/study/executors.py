@@ -37,6 +37,7 @@ class Where:
 
 
 def _ignore_sigint() -> None:
+    """A worker's initializer: SIGINT, SIGTERM and SIGHUP are for the study loop only."""
     for sig in termination.SIGNALS:
         signal.signal(sig, signal.SIG_IGN)
 
@@ -45,24 +46,25 @@ def _started() -> None:
     """A no-op task: submitting one spawns a pool worker."""
 
 
-def _spawn_ignoring_sigint(pool: ProcessPoolExecutor, n: int) -> None:
-    """Start the pool's ``n`` workers with SIGINT (SIGTERM, SIGHUP) ignored from their first
-    instruction on.
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Processes started in the block never see SIGINT, SIGTERM or SIGHUP, and this one loses none.
 
-    The initializer ignores it too, but only once the worker has imported its modules; a
-    terminal's Ctrl-C (sent to the whole process group) in those seconds killed a worker and
-    broke the pool. A process started while SIGINT is ignored keeps ignoring it (Python
-    installs its KeyboardInterrupt handler only over the default action).
+    The three are blocked in this thread for the block: a process started meanwhile inherits
+    the mask, so a signal reaches it only as pending until its initializer ignores it (which
+    drops it), also while it imports its modules; a terminal's Ctrl-C (sent to the whole process
+    group) in those seconds killed a worker and broke the pool, and SIGHUP killed the
+    multiprocessing resource tracker started with the pool. Here the signals stay pending and
+    arrive when the block ends. (This is how multiprocessing starts its resource tracker.)
     """
     if threading.current_thread() is not threading.main_thread():
-        return  # signal handlers can only be set in the main thread; the initializer covers it
-    previous = {sig: signal.signal(sig, signal.SIG_IGN) for sig in termination.SIGNALS}
+        yield  # the initializer covers the workers
+        return
+    signal.pthread_sigmask(signal.SIG_BLOCK, termination.SIGNALS)
     try:
-        for _ in range(n):
-            pool.submit(_started)
+        yield
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, termination.SIGNALS)
 
 
 def default_workers() -> int:
@@ -77,12 +79,14 @@ def local(workers: int | None = None) -> Iterator[tuple[Executor, Where]]:
     if n < 1:
         raise StudyError(f"--workers: expected >= 1, got {n}")
     with blas_threads.pinned_for_children():  # workers spawned later (off the main thread) too
-        pool = ProcessPoolExecutor(
-            max_workers=n,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_ignore_sigint,
-        )
-        _spawn_ignoring_sigint(pool, n)
+        with _signals_held():  # the resource tracker, spawned here, and the n workers
+            pool = ProcessPoolExecutor(
+                max_workers=n,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_ignore_sigint,
+            )
+            for _ in range(n):
+                pool.submit(_started)
         try:
             yield pool, Where("local processes", n)
         finally:

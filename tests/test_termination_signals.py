@@ -1,0 +1,247 @@
+"""SIGTERM and SIGHUP stop ``servo-sim run``, ``replay`` and ``sweep`` as Ctrl-C does.
+
+Each test starts the real command, sends the real signal (to the process, or to its whole
+process group as ``timeout`` and a closing terminal do) and checks the exit code (128 + the
+signal), that no process of the command's tree is left, and what it leaves: a readable bag and a
+``run.json`` naming the signal, or the chunks a ``--resume`` continues from. The last tests send
+SIGINT at chosen moments of a replay's start-up and teardown: the exit code is always the one
+the command documents, never -2 (killed by SIGINT's default action).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from process_guard import descendants
+from rosbags.highlevel import AnyReader
+from test_replay import make_bag
+from test_study import INTERRUPTED_CHUNK, INTERRUPTED_SETS, SWEEP, _pool_workers
+
+from servo_sim.recording.bag_reader import jazzy_typestore, read_bag
+from servo_sim.study import store
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "servo_sim.cli"]
+START_TIMEOUT = 120.0  # s: a loaded machine starting the command and its nodes
+STOP_TIMEOUT = 90.0  # s: the nodes' stop sequence, each step bounded
+
+
+def _experiment(tmp_path: Path) -> Path:
+    """A 1 kHz lockstep run of 60 s: still going when the signal comes."""
+    path = tmp_path / "long.yaml"
+    path.write_text(f"""
+name: long
+model: {ROOT / "config" / "models" / "inertia.yaml"}
+duration: 60.0
+plant: {{period: 0.001, saturation_enabled: false, initial_position: 0.3}}
+reference: {{quantity: theta, profile: {{type: sine, amplitude: 1.0, angular_frequency: 1.0}}}}
+controllers:
+  - type: smc
+    gains: {{c: 0.5, k: 0.5, inertia: 1.0}}
+""")
+    return path
+
+
+def _sim_time(out: Path) -> float:
+    try:
+        lines = (out / "logs" / "motor_sim.stdout").read_text().splitlines()
+    except OSError:
+        return 0.0
+    times = [json.loads(ln)["t"] for ln in lines if '"progress"' in ln]
+    return times[-1] if times else 0.0
+
+
+def _alive(pids: set[int]) -> set[int]:
+    """The processes of ``pids`` still running (not gone, not a zombie waiting to be reaped)."""
+    alive = set()
+    for pid in pids:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            continue
+        if stat[stat.rindex(")") + 2] != "Z":
+            alive.add(pid)
+    return alive
+
+
+def _left(pids: set[int], grace: float = 10.0) -> set[int]:
+    """The processes of ``pids`` still running ``grace`` s from now (a process exits a moment
+    after the command, as multiprocessing's resource tracker on reading its pipe's end)."""
+    deadline = time.monotonic() + grace
+    while (alive := _alive(pids)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return alive
+
+
+def _send(proc: subprocess.Popen[str], sig: int, to: str) -> None:
+    """``sig`` to the process, or to its process group as ``timeout`` and a terminal send it."""
+    if to == "group":
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
+
+
+def _finish(proc: subprocess.Popen[str], timeout: float = STOP_TIMEOUT) -> tuple[str, str]:
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+        pytest.fail(f"still running {timeout:g} s after the signal: {err[-2000:]}")
+
+
+def _wait(condition, timeout: float, what: str, proc: subprocess.Popen[str]) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert proc.poll() is None, f"exited {proc.returncode} before {what}: {proc.stderr.read()}"
+        assert time.monotonic() < deadline, f"no {what} within {timeout:g} s"
+        time.sleep(0.05)
+
+
+@pytest.mark.deadline(300)
+@pytest.mark.parametrize(
+    ("sig", "to"),
+    [(signal.SIGTERM, "group"), (signal.SIGTERM, "process"), (signal.SIGHUP, "group")],
+    ids=["SIGTERM-as-timeout-sends-it", "SIGTERM-kill", "SIGHUP-terminal-closed"],
+)
+def test_a_signal_stops_a_run_like_ctrl_c(tmp_path, sig, to) -> None:
+    """No node left, the bag closed and readable, run.json naming the signal, exit 128 + sig
+    (before: the parent died silently, the recorder ran on as an orphan, no run.json)."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [*CLI, "run", str(_experiment(tmp_path)), "--out", str(out), "--no-progress"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    _wait(lambda: _sim_time(out) > 0.5, START_TIMEOUT, "0.5 s of simulated time", proc)
+    tree = descendants(proc.pid)
+    assert len(tree) >= 4, f"the run's node processes: {tree}"
+    _send(proc, sig, to)
+    _, err = _finish(proc)
+    name = signal.Signals(sig).name
+    assert proc.returncode == 128 + sig, err
+    assert f"interrupted by {name}: nodes stopped, bag closed" in err, err
+    assert not (left := _left(tree)), f"processes left after {name}: {left}"
+    info = json.loads((out / "run.json").read_text())
+    assert info["interrupted"] is True and info["interrupted_by"] == name
+    assert info["recording_complete"] is True and info["failure"] is None
+    assert set(info["exit_codes"].values()) == {0}, info["exit_codes"]
+    with AnyReader([out / "bag"], default_typestore=jazzy_typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert sum(1 for _ in reader.messages()) == sum(counts.values())
+    assert counts["/joint_states"] == info["steps"] + 1 > 500
+    assert not read_bag(out / "bag").truncated
+
+
+def _pending(pid: int, sig: int) -> bool:
+    """``sig`` sent to process ``pid`` and not delivered yet (/proc/PID/status, ShdPnd)."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    pending = next(line.split()[1] for line in status.splitlines() if line.startswith("ShdPnd"))
+    return bool(int(pending, 16) & (1 << (sig - 1)))
+
+
+def _subscriber(rclpy_context):
+    """A /joint_states subscription in the test's domain: (executor, node, received)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from motor_sim.ros.qos import RELIABLE_ALL
+
+    node = rclpy.create_node(
+        "termination_probe", context=rclpy_context, start_parameter_services=False
+    )
+    received: list[object] = []
+    node.create_subscription(JointState, "/joint_states", received.append, RELIABLE_ALL)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    return executor, node, received
+
+
+@pytest.mark.deadline(240)
+@pytest.mark.parametrize(
+    ("sig", "loop", "code"),
+    [
+        (signal.SIGTERM, True, 143),
+        (signal.SIGHUP, True, 129),
+        (signal.SIGTERM, False, 143),
+        (signal.SIGINT, True, 0),  # Ctrl-C ends --loop normally, as documented
+        (signal.SIGINT, False, 130),
+    ],
+    ids=["SIGTERM-loop", "SIGHUP-loop", "SIGTERM", "SIGINT-loop", "SIGINT"],
+)
+def test_a_signal_stops_a_replay_like_ctrl_c(
+    tmp_path, ros_env, rclpy_context, sig, loop, code
+) -> None:
+    """A replay publishing to a subscriber stops, destroys its node and exits with the code of
+    the signal (before: SIGTERM and SIGHUP killed it by their default action, -15 and -1)."""
+    from motor_sim.ros.executors import release
+
+    bag = make_bag(tmp_path / "bag", n=200)  # 2 s of log time: 200 s at --rate 0.01
+    executor, node, received = _subscriber(rclpy_context)
+    argv = [*CLI, "replay", str(bag), "--topics", "joint_states", "--no-clock", "--rate", "0.01"]
+    argv += ["--wait-subscribers", "1"]
+    proc = subprocess.Popen(
+        [*argv, *(["--loop"] if loop else [])], env=ros_env, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + START_TIMEOUT
+        while not received:
+            assert proc.poll() is None, f"replay exited {proc.returncode}: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "no /joint_states from the replay"
+            executor.spin_once(timeout_sec=0.1)
+        _send(proc, sig, "group")
+        out, err = _finish(proc)
+    finally:
+        release(executor, node)
+        node.destroy_node()
+    assert proc.returncode == code, f"{err}\nstdout: {out}"
+    assert "Traceback" not in err, err
+    note = "interrupted" if sig == signal.SIGINT else f"interrupted by {signal.Signals(sig).name}"
+    assert out.startswith("replayed ") and f"({note})" in out, out
+
+
+@pytest.mark.deadline(600)
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
+def test_a_signal_stops_a_sweep_and_keeps_what_was_done(tmp_path, sig) -> None:
+    """``timeout``'s SIGTERM (or a closed terminal's SIGHUP) reaches the whole process group:
+    the pool's workers ignore it, the study loop keeps the chunks done, records the signal and
+    exits 128 + sig; no worker is left and --resume completes the study."""
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen(
+        [*SWEEP, "--out", str(cut)], stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    _wait(lambda: list((cut / store.CHUNKS).glob("chunk-*.parquet")), 300, "a kept chunk", proc)
+    workers = set(_pool_workers(proc.pid))
+    tree = descendants(proc.pid)  # the workers and multiprocessing's resource tracker
+    assert workers and workers <= tree
+    for pid in workers:  # paused while the signal lands: the study cannot finish in between
+        os.kill(pid, signal.SIGSTOP)
+    try:
+        os.killpg(proc.pid, sig)
+        _wait(lambda: not _pending(proc.pid, sig), 60, "the study loop taking it", proc)
+    finally:
+        for pid in workers:
+            os.kill(pid, signal.SIGCONT)
+    _, err = proc.communicate(timeout=300)
+    name = signal.Signals(sig).name
+    assert proc.returncode == 128 + sig, err
+    assert f"interrupted by {name}" in err and "--resume continues" in err, err
+    assert "Traceback" not in err, err
+    assert not (left := _left(tree)), f"processes left after {name}: {left}"
+    record = store.read_record(cut)
+    assert record["status"] == "interrupted" and record["runs"][-1]["interrupted_by"] == name
+    kept = len(list((cut / store.CHUNKS).glob("chunk-*.parquet")))
+    n_chunks = INTERRUPTED_SETS // INTERRUPTED_CHUNK
+    assert 0 < kept < n_chunks and not (cut / store.RESULTS).exists()
+    subprocess.run([*SWEEP[:4], str(cut), "--resume", "--no-progress"], check=True, timeout=600)
+    record = store.read_record(cut)
+    assert record["status"] == "complete"
+    assert record["runs"][-1]["computed_chunks"] == n_chunks - kept
