@@ -1,5 +1,9 @@
-"""What the lab page offers: scenarios, each law's gains and the plant's parameters, with the
-ranges and descriptions the nodes declare, and the nodes' own validation of a change.
+"""What the lab page offers: scenarios, model files, each law's gains and the plant's
+parameters, with the ranges and descriptions the nodes declare, and the nodes' own validation
+of a change.
+
+Scenarios and model files are offered by name (``arsmc_motor.yaml``, ``dc_motor.yaml``): a
+request names one and the lab looks its path up here, so no path from a request is opened.
 
 A gain is checked by the controllers' own rule (``controllers.change_policy.gain_reason``:
 the declared range in rclpy's words, then the law's validation of the whole gain set), so
@@ -17,6 +21,7 @@ from controllers.registry import GAIN_RANGES, LAWS, default_gains, gain_descript
 from motor_sim import nodes
 from motor_sim.change_policy import no_parameter
 from servo_sim.experiment import Experiment, load_experiments
+from servo_sim.lab.inputs import LabError, expression, known
 from servo_sim.paths import config_dir
 
 #: Scenario file -> the figures it reproduces (the paper's views).
@@ -32,12 +37,51 @@ SCENARIOS = {
 #: The scenario whose controller settings a bond-graph controller starts from when picked on
 #: another scenario (the op-amp PID of Fig 8: its defaults name no model file).
 BOND_GRAPH_PRESET = "pid_speed_bond_graph.yaml"
+#: The gain that names a model file (the bond-graph controller's): a catalog name on the page.
+MODEL_GAIN = "model_file"
 
 
 def scenario_files() -> dict[str, Path]:
     """Name -> experiment file of the shipped paper scenarios."""
     base = config_dir() / "experiments"
     return {name: base / name for name in SCENARIOS if (base / name).is_file()}
+
+
+def model_files(config: Path | None = None) -> dict[str, Path]:
+    """File name -> path of the shipped model files (``config/models/*.yaml``): what the lab
+    draws and what a bond-graph controller may run. Regular files only: a symbolic link in
+    the directory is not offered, so nothing outside it can be reached through a name."""
+    base = (config or config_dir()) / "models"
+    return {
+        p.name: p.resolve()
+        for p in sorted(base.glob("*.yaml"))
+        if p.is_file() and not p.is_symlink()
+    }
+
+
+def model_path(name: str, models: dict[str, Path]) -> Path:
+    """The model file named ``name`` (``dc_motor`` or ``dc_motor.yaml``) in ``models``."""
+    key = name if name.endswith(".yaml") else f"{name}.yaml"
+    if key not in models:
+        known(name, {n.removesuffix(".yaml"): p for n, p in models.items()}, "model file")
+    return models[key]
+
+
+def page_value(name: str, value: Any) -> Any:
+    """A gain as the page shows it: a model file by its name, other values as JSON carries them."""
+    if name == MODEL_GAIN and isinstance(value, str) and value:
+        return Path(value).name
+    return _json(value)
+
+
+def run_value(name: str, value: Any, models: dict[str, Path]) -> Any:
+    """A gain from the page as the law takes it: a model file's name becomes its path, other
+    text is held to the lab's expression grammar (:func:`servo_sim.lab.inputs.expression`)."""
+    if name != MODEL_GAIN:
+        return expression(value, name) if isinstance(value, str) else value
+    if not isinstance(value, str):
+        raise LabError(f"{MODEL_GAIN} must name a model file, got {value!r}")
+    return str(model_path(value, models))
 
 
 def load_scenario(path: str | Path, overrides: dict[str, Any] | None = None) -> Experiment:
@@ -65,7 +109,7 @@ def gain_fields(kind: str) -> list[dict[str, Any]]:
         low, high = GAIN_RANGES.get(name, (None, None))
         field: dict[str, Any] = {
             "name": name,
-            "default": _json(default),
+            "default": page_value(name, default),
             "description": texts.get(name, ""),
             "type": type(default).__name__,
         }
@@ -102,13 +146,17 @@ def describe_scenario(name: str, path: Path) -> dict[str, Any]:
     return {
         "name": name,
         "title": SCENARIOS.get(name, name),
-        "file": str(path),
         "description": exp.description,
         "duration": exp.duration,
         "closed_loop": exp.closed_loop,
-        "model_file": str(Path(exp.plant_settings.model_file).resolve()),
+        "model_file": Path(exp.plant_settings.model_file).name,
         "controllers": [
-            {"kind": c.kind, "node": c.node, "gains": _json(c.gains)} for c in exp.controllers
+            {
+                "kind": c.kind,
+                "node": c.node,
+                "gains": {k: page_value(k, v) for k, v in c.gains.items()},
+            }
+            for c in exp.controllers
         ],
         "plant": plant_fields(exp),
     }

@@ -4,6 +4,8 @@ outputs (bag, CSV, metrics) when it ends, and parameter changes while it goes.
 A ROS run is the ``servo-sim run`` of the same experiment, with a monitor node subscribed
 best-effort to the plotted topics (a slow page never slows the loop), and a slider change is
 ``servo-sim param set`` on the running node. The plotted values after the end are the bag's.
+A lab runs at most ``max_runs`` at once; any run can be stopped (an in-process one at its next
+step, a ROS one as on Ctrl-C).
 """
 
 from __future__ import annotations
@@ -20,12 +22,21 @@ from typing import Any
 
 from servo_sim.experiment import Experiment
 from servo_sim.lab.catalog import check_gain
+from servo_sim.lab.inputs import LabError
 
 #: Samples shown per run at most (the bag keeps every step).
 MAX_POINTS = 2000
 BASE_COLUMNS = ("t", "theta", "omega", "theta_ref", "omega_ref", "voltage")
 #: Controller signals plotted, by their published names.
 PLOTTED_SIGNALS = ("error", "error_rate", "sliding_surface", "inertia_estimate")
+#: Runs going at once per lab by default (two cores: a ROS run is five processes).
+MAX_RUNS = 2
+#: Steps of a lab run at most (an in-process run holds its whole trace in memory, ~100 B/step).
+MAX_STEPS = 1_000_000
+
+
+class RunStoppedError(Exception):
+    """Raised inside an in-process run's loop when its stop was asked for."""
 
 
 @dataclass
@@ -112,23 +123,45 @@ def _finite(value: float) -> float | None:
 class Runner:
     """Starts runs in threads and keeps them (the page's run history)."""
 
-    def __init__(self, out_dir: Path) -> None:
+    def __init__(self, out_dir: Path, max_runs: int = MAX_RUNS) -> None:
         self.out_dir = out_dir
+        self.max_runs = max_runs
         self.runs: dict[int, LabRun] = {}
         self._ids = itertools.count(1)
         self._threads: list[threading.Thread] = []
+        self._lock = threading.Lock()
 
     def start(self, exp: Experiment, mode: str, label: str) -> LabRun:
-        run_id = next(self._ids)
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        out = self.out_dir / f"{stamp}-{run_id:03d}-{exp.name}"
-        run = LabRun(run_id, label, mode, exp, out, columns_of(exp))
-        self.runs[run_id] = run
-        target = self._in_process if mode == "in-process" else self._ros
-        thread = threading.Thread(target=self._guard, args=(target, run), daemon=True)
-        self._threads.append(thread)
-        thread.start()
+        """Start ``exp`` in a thread; a :class:`LabError` (429) while ``max_runs`` are going."""
+        if exp.steps > MAX_STEPS:
+            raise LabError(
+                f"duration {exp.duration:g} s is {exp.steps} steps of "
+                f"{exp.plant_settings.period:g} s: the lab runs at most {MAX_STEPS} "
+                "(servo-sim run has no such limit)"
+            )
+        with self._lock:
+            self._threads = [t for t in self._threads if t.is_alive()]
+            if len(self._threads) >= self.max_runs:
+                going = ", ".join(str(r.id) for r in self.runs.values() if r.status == "running")
+                raise LabError(
+                    f"{len(self._threads)} runs are going (run {going}), the most this lab runs "
+                    "at once: wait for one to end or stop it",
+                    429,
+                )
+            run_id = next(self._ids)
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            out = self.out_dir / f"{stamp}-{run_id:03d}-{exp.name}"
+            run = LabRun(run_id, label, mode, exp, out, columns_of(exp))
+            self.runs[run_id] = run
+            target = self._in_process if mode == "in-process" else self._ros
+            thread = threading.Thread(target=self._guard, args=(target, run), daemon=True)
+            self._threads.append(thread)
+            thread.start()
         return run
+
+    def stop(self, run: LabRun) -> None:
+        """Ask ``run`` to stop (it ends as ``stopped``; a run that ended stays as it was)."""
+        run.stop.set()
 
     def stop_all(self) -> None:
         """Stop running ROS runs (their nodes stop as on Ctrl-C) and wait for their threads to
@@ -155,6 +188,8 @@ class Runner:
             self._finish(run)
         except RunError as err:
             run.status, run.message = ("stopped" if err.exit_code == 130 else "failed"), str(err)
+        except RunStoppedError:
+            run.status, run.message = "stopped", f"stopped at t = {_latest_t(run) or 0.0:g} s"
         except Exception as err:  # shown on the page: a failed run must not take the lab down
             run.status, run.message = "failed", f"{type(err).__name__}: {err}"
 
@@ -167,6 +202,8 @@ class Runner:
         every = run.every
 
         def observe(k: int, trace) -> None:
+            if run.stop.is_set():
+                raise RunStoppedError
             if k % every and k != run.exp.steps:
                 return
             p, r = trace.plant, trace.reference
@@ -257,5 +294,3 @@ PARAM_TIMEOUT = 20.0
 def _latest_t(run: LabRun) -> float | None:
     with run.lock:
         return run.rows[-1][0] if run.rows else None
-
-

@@ -61,14 +61,25 @@ def message_definition(msgtype: str) -> str:
     return text
 
 
-def warn_if_exposed(host: str, what: str) -> None:
-    """One line on stderr when a server is bound beyond loopback."""
-    if host not in (LOOPBACK, "localhost", "::1"):
+def warn_if_exposed(host: str, what: str, exposes: str) -> None:
+    """One line on stderr when a server is bound beyond loopback, saying what it exposes."""
+    import ipaddress
+
+    try:
+        loopback = ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        loopback = host == "localhost"
+    if not loopback:
         print(
-            f"warning: {what} listens on {host}: anyone who can reach this machine can watch "
-            "the run and change its parameters",
+            f"warning: {what} listens on {host}: anyone who can reach this machine can {exposes}",
             file=sys.stderr,
         )
+
+
+#: What a bridge bound beyond loopback lets anyone do (its warning's words).
+BRIDGE_EXPOSES = (
+    "watch every topic of the run and set the parameters of its nodes (no password, no TLS)"
+)
 
 
 class FoxgloveBridge:
@@ -158,7 +169,7 @@ class FoxgloveBridge:
                     f"--foxglove: cannot listen on {self.host}:{self.port}: {err}"
                 ) from err
             self.port = self._server.port
-            warn_if_exposed(self.host, "the Foxglove bridge")
+            warn_if_exposed(self.host, "the Foxglove bridge", BRIDGE_EXPOSES)
             for args in pending:
                 if args is not None:
                     self._subscribe(*args)

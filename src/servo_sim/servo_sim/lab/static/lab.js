@@ -14,7 +14,7 @@ const LABELS = { theta: "θ", theta_ref: "θ_d (reference)", omega: "ω", omega_
   voltage: "u", error: "e", error_rate: "e'", sliding_surface: "s", inertia_estimate: "Ĵ" };
 
 const state = { catalog: null, scenario: null, kind: null, gains: {}, invalid: {},
-  current: null, runs: [], plots: {} };
+  busy: false, form: 0, current: null, runs: [], plots: {} };
 
 const $ = (id) => document.getElementById(id);
 
@@ -56,6 +56,7 @@ function renderGains() {
   const box = $("gains");
   box.innerHTML = "";
   state.invalid = {};
+  state.form += 1;
   if (!state.kind) { box.innerHTML = "<p class='note'>open loop: no controller</p>"; return; }
   for (const f of state.catalog.controllers[state.kind]) {
     const value = state.gains[f.name];
@@ -93,8 +94,15 @@ async function changeGain(f, text, div) {
   const value = f.type === "float" || f.type === "int" ? number(text) : text;
   const msg = div.querySelector(".message");
   const running = state.current && state.current.status === "running" ? state.current.id : null;
-  const answer = await api("/api/gain", { kind: state.kind, gains: state.gains, name: f.name,
-    value, run_id: running });
+  const form = state.form;
+  let answer;
+  try {
+    answer = await api("/api/gain", { kind: state.kind, gains: state.gains, name: f.name,
+      value: Number.isNaN(value) ? text : value, run_id: running });
+  } catch (err) {
+    answer = { ok: false, message: err.message };
+  }
+  if (form !== state.form) return;  // the scenario or controller changed meanwhile
   if (answer.ok) {
     state.gains[f.name] = value;
     if (f.name === "model_file") showController();
@@ -108,7 +116,34 @@ async function changeGain(f, text, div) {
     msg.className = "message error";
     msg.textContent = answer.message;
   }
-  $("run").disabled = Object.keys(state.invalid).length > 0;
+  validateForm();
+}
+
+// Why Run cannot start now ("" when it can): a refused gain, a bad duration or plant value,
+// or an in-process run still going. Called after every change of the form, so the button never
+// keeps a reason that no longer holds.
+function blockers() {
+  const out = [];
+  if (state.busy) out.push("a run is going (in-process runs one at a time)");
+  const bad = Object.keys(state.invalid);
+  if (bad.length) out.push(`refused gain${bad.length > 1 ? "s" : ""}: ${bad.join(", ")}`);
+  const duration = Number($("duration").value);
+  if (!(Number.isFinite(duration) && duration > 0)) out.push("the duration must be a number > 0");
+  const plant = state.scenario ? state.scenario.plant.filter((p) => {
+    const input = document.querySelector(`#plant input[name="${p.name}"]`);
+    return input && !Number.isFinite(Number(input.value));
+  }).map((p) => p.name.replace("model.", "")) : [];
+  if (plant.length) out.push(`plant parameter${plant.length > 1 ? "s" : ""} not a number: ${plant.join(", ")}`);
+  return out.join("; ");
+}
+
+function validateForm() {
+  const reason = blockers();
+  const button = $("run");
+  button.disabled = reason !== "";
+  button.title = reason ? `Run is disabled: ${reason}` : "start a run of this scenario";
+  $("run-reason").textContent = reason ? `Run is disabled: ${reason}` : "";
+  document.body.dataset.runBlocked = reason ? "1" : "0";
 }
 
 function renderPlant() {
@@ -120,6 +155,7 @@ function renderPlant() {
     label.innerHTML = `${p.name.replace("model.", "")} [${p.unit}]`;
     const input = document.createElement("input");
     input.type = "number"; input.step = "any"; input.name = p.name; input.value = p.value;
+    input.addEventListener("input", validateForm);
     label.appendChild(input);
     box.appendChild(label);
   }
@@ -151,13 +187,16 @@ function selectScenario(name) {
   renderPlant();
   showModel("", state.scenario.model_file);
   showController();
+  validateForm();
 }
 
 function showModel(prefix, file) {
   const q = `model=${encodeURIComponent(file)}`;
   $(`${prefix}graph`).src = `/api/diagram.png?${q}&view=bond_graph`;
   $(`${prefix}block-diagram`).src = `/api/diagram.png?${q}&view=block_diagram`;
-  fetch(`/api/equations?${q}`).then((r) => r.text()).then((t) => { $(`${prefix}equations`).textContent = t; });
+  fetch(`/api/equations?${q}`)
+    .then(async (r) => (r.ok ? r.text() : `no equations: ${(await r.json()).error}`))
+    .then((t) => { $(`${prefix}equations`).textContent = t; });
 }
 
 function showController() {
@@ -254,7 +293,8 @@ async function poll(run) {
   }
   $("status").textContent = `${snap.status}: ${snap.message}`;
   $("status").className = snap.status === "done" ? "note" : "error";
-  $("run").disabled = false;
+  if (run === state.current) { state.busy = false; $("stop").hidden = true; }
+  validateForm();
   document.body.dataset.runStatus = snap.status;
   renderHistory();
 }
@@ -276,7 +316,9 @@ async function startRun() {
     state.current = run;
     buildPlots(run);
     renderHistory();
-    $("run").disabled = mode === "in-process";
+    state.busy = mode === "in-process";
+    $("stop").hidden = false;
+    validateForm();
     poll(run);
   } catch (err) {
     $("status").textContent = err.message;
@@ -292,8 +334,13 @@ async function main() {
   select.addEventListener("change", () => selectScenario(select.value));
   $("kind").addEventListener("change", () => {
     state.kind = $("kind").value; state.gains = scenarioGains(); renderGains(); showController();
+    validateForm();
   });
   $("run").addEventListener("click", startRun);
+  $("stop").addEventListener("click", () => {
+    if (state.current) api(`/api/runs/${state.current.id}/stop`, {}).catch(() => {});
+  });
+  $("duration").addEventListener("input", validateForm);
   selectScenario(select.value);
   document.body.dataset.ready = "1";
 }
