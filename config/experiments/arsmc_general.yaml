@@ -7,6 +7,7 @@ plant:
   period: 0.001
   substeps: 10
   saturation_enabled: false
+  output_torque_rating: 0.0    # no rated gear (Table 2 rates the motor's gearhead)
   initial_position: 0.25
   initial_velocity: 0.0
   model:

@@ -8,6 +8,7 @@ plant:
   period: 0.001                # s, 1 kHz control
   substeps: 10
   saturation_enabled: false    # the general model has no voltage limit
+  output_torque_rating: 0.0    # nor a rated gear (Table 2 rates the motor's gearhead)
   initial_position: 0.3        # rad
   initial_velocity: 1.0        # rad/s
   model:

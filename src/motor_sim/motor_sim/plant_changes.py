@@ -50,6 +50,7 @@ READ_AT_START = (
     "initial_velocity",
     "initial_current",
     "load_torque_profile",
+    "output_torque_rating",  # the gear fitted: its report covers the whole run
 )
 #: Every plant setting that cannot change during a run (refused with :func:`fixed`).
 FIXED_FOR_RUN = (*STRUCTURAL, *STEP_TIMING, *READ_AT_START)

@@ -89,6 +89,15 @@ SETTINGS: tuple[Setting, ...] = (
         minimum_exclusive=True,
     ),
     Setting("saturation_enabled", True, "Clamp commands to +-voltage_max."),
+    Setting(
+        "output_torque_rating",
+        1.8,
+        "Continuous torque rating of the gear output in N m (Table 2: 1.8 N m for gearhead "
+        "110396); the drive torque past it is reported on /diagnostics and in run.json "
+        "(motor_sim.torque_rating); 0 turns the report off (a model without a rated gear).",
+        0.0,
+        1e6,
+    ),
     Setting("initial_position", 0.0, "Initial output-shaft angle in rad.", -1e9, 1e9),
     Setting("initial_velocity", 0.0, "Initial output-shaft speed in rad/s.", -1e6, 1e6),
     Setting(

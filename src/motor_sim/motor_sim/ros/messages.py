@@ -54,18 +54,27 @@ def event_record(stamp_ns: int, node: str, event, result: str) -> DiagnosticArra
 
 
 def diagnostics(
-    stamp_ns: int, node: str, level: int, message: str, values: dict[str, str]
+    stamp_ns: int,
+    node: str,
+    level: int,
+    message: str,
+    values: dict[str, str],
+    more: tuple[tuple[str, int, str, dict[str, str]], ...] = (),
 ) -> DiagnosticArray:
-    """A /diagnostics message with one status of ``node``."""
+    """A /diagnostics message with the drive's status of ``node`` first, then one status per
+    ``(label, level, message, values)`` of ``more`` (named ``"<node>: <label>"``)."""
     from diagnostic_msgs.msg import KeyValue
 
     msg = DiagnosticArray()
     set_stamp(msg.header.stamp, stamp_ns)
-    status = DiagnosticStatus()
-    status.level = bytes([level])
-    status.name = f"{node}: drive"
-    status.hardware_id = node
-    status.message = message
-    status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-    msg.status = [status]
+    statuses = []
+    for label, lvl, text, kv in (("drive", level, message, values), *more):
+        status = DiagnosticStatus()
+        status.level = bytes([lvl])
+        status.name = f"{node}: {label}"
+        status.hardware_id = node
+        status.message = text
+        status.values = [KeyValue(key=k, value=v) for k, v in kv.items()]
+        statuses.append(status)
+    msg.status = statuses
     return msg

@@ -18,7 +18,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from motor_sim import nodes, realtime_loop, run_events, topics
+from motor_sim import nodes, realtime_loop, run_events, topics, torque_rating
 from motor_sim.drive import CommandMailbox, Deadlines, PeerGate, Watchdog, wait_for
 from motor_sim.drive_status import DriveStatus
 from motor_sim.events import Schedule, from_parameter
@@ -91,6 +91,9 @@ class MotorSimNode(Node):
         ]
         self._pub_diag = self._publisher(messages.DiagnosticArray, topics.DIAGNOSTICS)
         self.status = DriveStatus(safe_state=self.settings.safe_state)
+        self.rating = torque_rating.rating_for(
+            self.settings.output_torque_rating, self.plant.period, self.plant.has_output("torque")
+        )
         self.stop_requested = False
         self._pub_report = self.create_publisher(
             messages.DiagnosticStatus, REPORT_TOPIC, REPORT_QOS
@@ -225,6 +228,10 @@ class MotorSimNode(Node):
                 self._state_fields, self._voltage_source
             )
         values = sample._asdict()
+        if self.rating is not None:  # the gear's rating: reported at once when crossed
+            self.rating.add(sample.torque)
+            if self.rating.changed():
+                self.publish_diagnostics()
         row = [values[f] for f in self._state_fields]
         backpressure.publish(self._pub_state, state.pack(ns, *row))
         counts = self._counts
@@ -357,7 +364,11 @@ class MotorSimNode(Node):
         level, message, values = self.status.report(
             self.plant.rejected_commands, self.plant.clamped_commands, self.plant.voltage_max
         )
-        msg = messages.diagnostics(self.plant.stamp_ns, self.get_name(), level, message, values)
+        rating = self.rating
+        more = () if rating is None else ((torque_rating.STATUS_LABEL, *rating.report()),)
+        msg = messages.diagnostics(
+            self.plant.stamp_ns, self.get_name(), level, message, values, more
+        )
         backpressure.publish(self._pub_diag, msg)
         self._counts[topics.DIAGNOSTICS] += 1
 
@@ -460,6 +471,7 @@ class MotorSimNode(Node):
             stopped=self.stop_requested,
             rejected_commands=self.plant.rejected_commands,
             clamped_commands=self.plant.clamped_commands,
+            torque_rating=None if self.rating is None else self.rating.summary(),
             late_steps=self.late_steps,
             wake_jitter_us=realtime_loop.jitter_us(self._wake_times, self.plant.period),
             realtime_priority=self.realtime_priority_applied,

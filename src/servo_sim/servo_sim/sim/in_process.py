@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from motor_sim import nodes, topics
+from motor_sim import nodes, topics, torque_rating
+from motor_sim.plant import period_to_ns
 from servo_sim.experiment import Experiment
 from servo_sim.experiment.topology import published_signals, recorded_topics
 from servo_sim.progress import Progress
@@ -247,6 +248,11 @@ def run_in_process(
             "command_timeouts": 0,
             "rejected_commands": trace.rejected_commands,
             "clamped_commands": trace.clamped_commands,
+            "torque_rating": torque_rating.run_summary(
+                trace.plant["torque"],
+                exp.plant_settings.output_torque_rating,
+                period_to_ns(exp.plant_settings.period) * 1e-9,
+            ),
             "counts": reported[nodes.PLANT],
         },
         recorder_end={"counts": recorded, "complete": True},
