@@ -244,7 +244,7 @@ def test_csv_write_is_atomic(tmp_path):
     target = tmp_path / "run.csv"
     target.write_text("old\n")
     with pytest.raises(BagError):
-        export_csv(tmp_path / "nope", target)
+        export_csv(tmp_path / "nope", target, overwrite=True)
     assert target.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv"]
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import argparse
 import math
 import re
 import sys
 
 import pytest
 
+from servo_sim import cli_options
 from servo_sim.tools import param as param_tool
 
 NODE = "smc_controller"
@@ -17,11 +17,15 @@ START_TIMEOUT = "20"  # s: the first call also waits for the node process to com
 
 
 def invoke(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
-    """Run ``servo-sim param ARGV`` through a parser built with ``add_subparser``."""
-    parser = argparse.ArgumentParser(prog="servo-sim")
+    """Run ``servo-sim param ARGV`` through a parser built with ``add_subparser`` (the CLI's
+    parser class: a bad option is one line and exit 2)."""
+    parser = cli_options.ArgumentParser(prog="servo-sim")
     param_tool.add_subparser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["param", *argv])
-    code = args.func(args)
+    try:
+        args = parser.parse_args(["param", *argv])
+        code = args.func(args)
+    except SystemExit as exit_:
+        code = exit_.code
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -100,8 +104,12 @@ def test_bad_value_and_options_are_user_errors(capsys):
         (["set", NODE, "c", "{a: 1}"], "is a mapping"),
         (["set", NODE, "c", "[1"], "is not valid YAML"),
         (["set", NODE, "c", "[1, x]"], "one type"),
-        (["get", NODE, "c", "--domain-id", "300"], "--domain-id must be in 0..232"),
-        (["get", NODE, "c", "--timeout", "0"], "--timeout must be a positive"),
+        (
+            ["get", NODE, "c", "--domain-id", "300"],
+            "--domain-id: expected a ROS domain id in 0..232",
+        ),
+        (["get", NODE, "c", "--timeout", "0"], "--timeout: expected a number > 0, got '0'"),
+        (["set", NODE, "c", "1.0", "--timeout", "-5"], "--timeout: expected a number > 0"),
     ):
         code, out, err = invoke(capsys, *argv)
         assert (code, out) == (2, ""), argv

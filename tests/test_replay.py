@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 import struct
@@ -15,6 +14,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from servo_sim import cli_options
 from servo_sim.recording.bag_reader import BagError, read_bag
 from servo_sim.tools import replay as replay_mod
 
@@ -81,11 +81,15 @@ def bag_messages(path: Path) -> list[tuple[str, int, bytes]]:
 
 
 def invoke(capsys, *argv: str) -> tuple[int, str, str]:
-    """Run ``servo-sim replay ARGV`` through a parser built with ``add_subparser``."""
-    parser = argparse.ArgumentParser(prog="servo-sim")
+    """Run ``servo-sim replay ARGV`` through a parser built with ``add_subparser`` (the CLI's
+    parser class: a bad option is one line and exit 2)."""
+    parser = cli_options.ArgumentParser(prog="servo-sim")
     replay_mod.add_subparser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(["replay", *argv])
-    code = args.func(args)
+    try:
+        args = parser.parse_args(["replay", *argv])
+        code = args.func(args)
+    except SystemExit as exit_:
+        code = exit_.code
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -238,7 +242,8 @@ def test_bad_inputs_are_one_line_user_errors(tmp_path, capsys, no_publishing):
             [str(bag), "--topics", "/joint_states", "/x"],
             f"topic '/x' is not in bag {bag} (topics: /clock, /joint_states, /motor/voltage)",
         ),
-        ([str(bag), "--rate", "-1"], "--rate must be >= 0"),
+        ([str(bag), "--rate", "-1"], "argument --rate: expected a number >= 0, got '-1'"),
+        ([str(bag), "--wait-timeout", "0"], "argument --wait-timeout: expected a number > 0"),
     ]
     for argv, message in cases:
         code, out, err = invoke(capsys, *argv)

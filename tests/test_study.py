@@ -331,3 +331,77 @@ def test_study_plot_of_monte_carlo_and_grid(reference, tmp_path, capsys):
     assert cli.main(["study-plot", str(grid), "--metric", "chattering"]) == 0
     assert (grid / "plots" / "map_chattering.png").stat().st_size > 0
     assert "map_chattering.png" in capsys.readouterr().out
+
+
+def test_a_grid_with_invalid_sets_reports_them_in_its_line_and_study_json(tmp_path, capsys):
+    """k = -1 and -2 are invalid ARSMC gains: the study runs the valid set and says which sets
+    errored and why (it used to say only "1 passed the criteria")."""
+    out = tmp_path / "study"
+    argv = ["sweep", str(ARSMC), "--duration", "0.05", "--out", str(out), "--workers", "1"]
+    argv += ["--grid", "controllers.0.gains.k=-1,5,-2", "--criterion", "iae<=1", "--no-progress"]
+    assert cli.main(argv) == 0
+    line = capsys.readouterr().out
+    assert line.startswith(
+        f"wrote {out / store.RESULTS}: 3 sets: 1 passed the criteria, 0 failed them, 2 errored "
+        "(set 0: ArsmcGains.k = -1.0: must be >= 0; set 2: ArsmcGains.k = -2.0: must be >= 0) ("
+    ), line
+    assert line.count("\n") == 1
+    record = store.read_record(out)
+    assert (record["passed"], record["errored"]) == (1, 2)
+    assert record["errors"] == [
+        {"set_id": 0, "error": "ArsmcGains.k = -1.0: must be >= 0"},
+        {"set_id": 2, "error": "ArsmcGains.k = -2.0: must be >= 0"},
+    ]
+    table = pq.read_table(out / store.RESULTS)
+    assert table.column("error").to_pylist() == [
+        "ArsmcGains.k = -1.0: must be >= 0",
+        None,
+        "ArsmcGains.k = -2.0: must be >= 0",
+    ]
+
+
+def test_verdicts_line_lists_at_most_three_errors():
+    from servo_sim.study.cli import verdicts
+
+    errors = tuple((i, f"bad {i}") for i in range(5))
+    result = runner.StudyResult(Path("s"), 9, 1, 1, 1.0, False, 3, 5, errors)
+    assert verdicts(result) == (
+        "3 passed the criteria, 1 failed them, 5 errored "
+        "(set 0: bad 0; set 1: bad 1; set 2: bad 2; 2 more in study.json)"
+    )
+    clean = runner.StudyResult(Path("s"), 4, 1, 1, 1.0, False, 4, 0, ())
+    assert verdicts(clean) == "4 passed the criteria, 0 failed them, 0 errored"
+
+
+def test_study_outputs_never_overwrite_inputs(reference, tmp_path, capsys):
+    study = reference.parent
+    out = tmp_path / "figures"
+    assert cli.main(["study-plot", str(study), "--out", str(out)]) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert cli.main(["study-plot", str(study), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"servo-sim study-plot: --out {out}: hist_iae.png (and ")
+    assert err.count("\n") == 1 and "--overwrite" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert cli.main(["study-plot", str(study), "--out", str(out), "--overwrite"]) == 0
+    capsys.readouterr()
+
+    # A study's own files and a run's are never written, even with --overwrite.
+    run = tmp_path / "run"
+    (run / "params").mkdir(parents=True)
+    (run / "run.json").write_text("{}\n")
+    recorded = store.read_record(study)
+    results = (study / store.RESULTS).read_bytes()
+    for argv in (
+        ["study-plot", str(study), "--out", str(study / store.STUDY_JSON), "--overwrite"],
+        ["study-plot", str(study), "--out", str(run / "params"), "--overwrite"],
+        ["sweep", str(ARSMC), "--grid", "controllers.0.gains.k=1,2", "--out", str(run / "bag")],
+        ["sweep", str(study), "--replay-set", "1", "--out", str(run / "params" / "set-1")],
+    ):
+        assert cli.main([*argv, "--overwrite"] if argv[0] == "sweep" else argv) == 2, argv
+        err = capsys.readouterr().err
+        assert "never written, even with --overwrite" in err and err.count("\n") == 1, err
+    assert sorted(p.name for p in run.rglob("*")) == ["params", "run.json"]
+    assert store.read_record(study) == recorded
+    assert (study / store.RESULTS).read_bytes() == results

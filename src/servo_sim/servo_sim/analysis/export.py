@@ -4,7 +4,8 @@ Columns are declared in :data:`COLUMNS` (name -> topic, field, join rule), so la
 line each. A column whose topic has no message in the bag is omitted; ``t``, ``theta`` and
 ``omega`` are required. Values are written with ``repr`` (shortest round-trip form), so reading the
 CSV back with ``float()`` gives the recorded float64 exactly; a step without a matching sample is
-``nan``. The file is written to a temporary file beside the target and renamed into place.
+``nan``. The file is written to a temporary file beside the target and renamed into place; a
+run's own files and an existing file (without ``overwrite``) are refused before anything is read.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from motor_sim.topics import (
     VOLTAGE_COMMAND,
 )
 from servo_sim.recording.bag_reader import BagError, RunData, read_bag
+from servo_sim.results.outputs import check_output_file
 
 
 class Join(Enum):
@@ -203,19 +205,27 @@ def _join(t_ns: np.ndarray, stamp_ns: np.ndarray, values: np.ndarray, join: Join
 
 
 def export_csv(
-    bag_path: str | Path, csv_path: str | Path, columns: tuple[Column, ...] = COLUMNS
+    bag_path: str | Path,
+    csv_path: str | Path,
+    columns: tuple[Column, ...] = COLUMNS,
+    overwrite: bool = False,
 ) -> ExportResult:
     """Write the per-step CSV of the bag at ``bag_path`` to ``csv_path`` atomically.
 
+    ``csv_path`` is checked before the bag is read: never a run's own file or a path in a bag
+    (:func:`servo_sim.results.outputs.protected`), an existing file only with ``overwrite``.
+
     Raises
     ------
+    OutputError
+        ``csv_path`` may not be written. Nothing is read or written then.
     BagError
         The bag cannot be read (see :func:`servo_sim.recording.bag_reader.read_bag`) or lacks
         ``/joint_states``. Nothing is written then.
     """
+    csv_path = check_output_file(csv_path, overwrite, "--csv")
     run = read_bag(bag_path)
     table = build_table(run, columns)
-    csv_path = Path(csv_path)
     write_csv_atomic(csv_path, table)
     rows = len(next(iter(table.values())))
     return ExportResult(csv_path, tuple(table), rows, run.truncated)

@@ -16,9 +16,8 @@ import numpy as np
 from servo_sim.analysis.export import build_table
 from servo_sim.analysis.metrics import compute_metrics
 from servo_sim.recording.bag_reader import BagError, RunData, read_bag
+from servo_sim.results.outputs import SUMMARY_JSON
 from servo_sim.results.rundir import RUN_JSON, write_json_atomic
-
-SUMMARY_JSON = "summary.json"
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 from motor_sim import nodes
 from servo_sim.analysis import metrics
 from servo_sim.errors import ServoSimError
+from servo_sim.results.outputs import check_output_dir
 
 Run = tuple[str, Mapping[str, np.ndarray], Mapping[str, Any]]
 
@@ -771,10 +772,14 @@ def applies(runs: Sequence[Run], needs: Sequence[Sequence[str]]) -> bool:
     )
 
 
-def plot_all(runs: Sequence[Run], out_dir: str | Path) -> list[PlotResult]:
-    """Every plot of ``PLOTS`` that applies to the runs, written into ``out_dir``."""
-    out_dir = Path(out_dir)
+def plot_all(runs: Sequence[Run], out_dir: str | Path, overwrite: bool = True) -> list[PlotResult]:
+    """Every plot of ``PLOTS`` that applies to the runs, written into ``out_dir``.
+
+    ``out_dir`` and the files are checked first (``servo_sim.results.outputs``): never inside
+    a run's own files or a bag; an existing PNG is replaced only with ``overwrite`` (the
+    library's default; ``servo-sim plot`` passes its ``--overwrite``).
+    """
+    planned = [(name, function) for name, function, needs in PLOTS if applies(runs, needs)]
+    out_dir = check_output_dir(out_dir, [name for name, _ in planned], overwrite, "--out")
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [
-        function(runs, out_dir / name) for name, function, needs in PLOTS if applies(runs, needs)
-    ]
+    return [function(runs, out_dir / name) for name, function in planned]

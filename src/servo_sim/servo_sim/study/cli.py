@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from servo_sim.cli_options import non_negative_int, positive_float, positive_int
+
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from servo_sim.study import store
@@ -61,18 +63,38 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         return termination.exit_code()  # 130, or 143 (SIGTERM), 129 (SIGHUP)
     rate = f", {result.sets_per_s:.0f} sets/s" if result.computed_chunks else ""
     print(
-        f"wrote {out / store.RESULTS}: {result.n_sets} sets, {result.passed} passed the "
-        f"criteria ({result.computed_chunks} of {result.chunks} chunks computed in "
+        f"wrote {out / store.RESULTS}: {result.n_sets} sets: {verdicts(result)} "
+        f"({result.computed_chunks} of {result.chunks} chunks computed in "
         f"{result.wall_time:.1f} s{rate})"
     )
     return 0
+
+
+#: Errored sets whose errors the summary line quotes.
+ERRORS_SHOWN = 3
+
+
+def verdicts(result) -> str:
+    """``P passed the criteria, F failed them, E errored (set 3: why; ...)``."""
+    errored = result.errored or 0
+    failed = result.n_sets - (result.passed or 0) - errored
+    text = f"{result.passed} passed the criteria, {failed} failed them, {errored} errored"
+    if errored:
+        shown = "; ".join(f"set {i}: {e}" for i, e in result.errors[:ERRORS_SHOWN])
+        more = f"; {errored - ERRORS_SHOWN} more in study.json" if errored > ERRORS_SHOWN else ""
+        text += f" ({shown}{more})"
+    return text
 
 
 def _cmd_study_plot(args: argparse.Namespace) -> int:
     from servo_sim.study.plot import plot_study
 
     for path in plot_study(
-        Path(args.study), Path(args.out) if args.out else None, args.metric, args.worst
+        Path(args.study),
+        Path(args.out) if args.out else None,
+        args.metric,
+        args.worst,
+        overwrite=args.overwrite,
     ):
         print(f"wrote {path}")
     return 0
@@ -101,9 +123,13 @@ def add_subparsers(sub) -> None:
         metavar="KEY=DIST",
         help="uniform(A,B), normal(MU,SIGMA) or lognormal(MU,SIGMA); repeatable",
     )
-    sweep.add_argument("--samples", type=int, default=None, help="Monte-Carlo sets")
-    sweep.add_argument("--seed", type=int, default=None, help="Monte-Carlo seed (default 0)")
-    sweep.add_argument("--duration", type=float, default=None, help="override the duration in s")
+    sweep.add_argument("--samples", type=positive_int, default=None, help="Monte-Carlo sets")
+    sweep.add_argument(
+        "--seed", type=non_negative_int, default=None, help="Monte-Carlo seed (default 0)"
+    )
+    sweep.add_argument(
+        "--duration", type=positive_float, default=None, help="override the duration in s"
+    )
     sweep.add_argument(
         "--criterion",
         action="append",
@@ -112,20 +138,20 @@ def add_subparsers(sub) -> None:
         help="pass/fail bound (also criteria: in the experiment); repeatable",
     )
     sweep.add_argument("--out", default=None, help="study directory to create (replay: run dir)")
-    sweep.add_argument("--chunk-size", type=int, default=None, help="sets per chunk")
+    sweep.add_argument("--chunk-size", type=positive_int, default=None, help="sets per chunk")
     sweep.add_argument(
         "--scheduler",
         default=None,
         metavar="tcp://HOST:PORT",
         help="run the chunks on this Dask cluster (default: this machine's cores)",
     )
-    sweep.add_argument("--workers", type=int, default=None, help="local worker processes")
+    sweep.add_argument("--workers", type=positive_int, default=None, help="local worker processes")
     sweep.add_argument("--resume", action="store_true", help="continue an interrupted study")
     sweep.add_argument("--overwrite", action="store_true", help="replace an existing study")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.add_argument(
         "--replay-set",
-        type=int,
+        type=non_negative_int,
         default=None,
         metavar="ID",
         help="re-run set ID of a study as a single in-process run with its bag",
@@ -140,5 +166,8 @@ def add_subparsers(sub) -> None:
     plot.add_argument(
         "--metric", default=None, help="metric to map (default: the first criterion's, else iae)"
     )
-    plot.add_argument("--worst", type=int, default=5, help="worst cases to list")
+    plot.add_argument("--worst", type=non_negative_int, default=5, help="worst cases to list")
+    plot.add_argument(
+        "--overwrite", action="store_true", help="replace figures and worst_cases.csv already there"
+    )
     plot.set_defaults(func=_cmd_study_plot)

@@ -20,9 +20,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from servo_sim.analysis.metrics import METRIC_UNITS
+from servo_sim.results.outputs import check_output_dir
 from servo_sim.study import store
 from servo_sim.study.criteria import LABEL_METRICS
 from servo_sim.study.spec import StudyError
+
+WORST_CASES = "worst_cases.csv"
 
 
 def _column(table, name: str) -> np.ndarray:
@@ -112,8 +115,24 @@ def worst_cases(study: Path, table, keys, metric: str, count: int) -> list[dict]
     return rows
 
 
-def plot_study(study: Path, out: Path | None, metric: str | None, worst: int = 5) -> list[Path]:
-    """Write the study's figures and worst_cases.csv; returns their paths."""
+def figure_names(record: dict, metric: str) -> list[str]:
+    """The files :func:`plot_study` writes for a study (``record``: its study.json)."""
+    keys = record["keys"]
+    if record["spec"]["mode"] == "grid" and len(keys) >= 2:
+        names = [f"map_{metric}.png"]
+    else:
+        names = [f"hist_{metric}.png", *(f"scatter_{metric}_{k}.png" for k in keys)]
+    return [*names, WORST_CASES]
+
+
+def plot_study(
+    study: Path, out: Path | None, metric: str | None, worst: int = 5, overwrite: bool = False
+) -> list[Path]:
+    """Write the study's figures and worst_cases.csv; returns their paths.
+
+    Every file is checked before any is written: never into a run's or a study's own files, an
+    existing one replaced only with ``overwrite``.
+    """
     record = store.read_record(study)
     table = store.read_results(study)
     keys = record["keys"]
@@ -121,7 +140,7 @@ def plot_study(study: Path, out: Path | None, metric: str | None, worst: int = 5
         metric = record["criteria"][0]["metric"] if record["criteria"] else "iae"
     if metric not in METRIC_UNITS or metric in LABEL_METRICS:
         raise StudyError(f"--metric {metric!r}: not a numeric metric of the study")
-    out = out or study / "plots"
+    out = check_output_dir(out or study / "plots", figure_names(record, metric), overwrite, "--out")
     out.mkdir(parents=True, exist_ok=True)
     passed = table.column("passed").to_numpy(zero_copy_only=False).astype(bool)
     paths = []
@@ -131,7 +150,7 @@ def plot_study(study: Path, out: Path | None, metric: str | None, worst: int = 5
         paths.append(_histogram(out, table, metric, passed))
         paths += [_scatter(out, k, table, metric, passed) for k in keys]
     rows = worst_cases(study, table, keys, metric, worst)
-    path = out / "worst_cases.csv"
+    path = out / WORST_CASES
     with path.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]) if rows else ["set_id"])
         writer.writeheader()

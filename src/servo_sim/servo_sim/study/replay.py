@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from servo_sim.results.outputs import check_output_dir
 from servo_sim.study import store
 from servo_sim.study.chunks import base_experiment
 from servo_sim.study.sets import set_experiment
@@ -39,6 +40,7 @@ def replay_set(study: Path, set_id: int, out: Path | None, overwrite: bool = Fal
     spec = spec_from_dict(base, record["spec"])
     exp = set_experiment(base, spec.parameters, values)
     target = out or study / "replays" / f"set-{set_id}"
+    check_output_dir(target, (), overwrite=True, option="--out")  # never into a run or a bag
     result = run_in_process(exp, target, overwrite, progress=False)
     run = load_run(result.out)
     write_summary(run, run_metrics(run))

@@ -21,6 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from servo_sim import termination
+from servo_sim.results.outputs import check_output_dir
 from servo_sim.results.rundir import versions
 from servo_sim.study import criteria as crit
 from servo_sim.study import store
@@ -59,9 +60,14 @@ class StudyRequest:
     progress: bool = True
 
 
+#: Errored sets whose errors study.json lists (all of them are in results.parquet's ``error``).
+ERRORS_LISTED = 100
+
+
 @dataclass(frozen=True)
 class StudyResult:
-    """What a sweep did."""
+    """What a sweep did: ``passed`` sets met every criterion, ``errored`` could not run (their
+    values were invalid); ``errors`` holds ``(set_id, error)`` of the first of those."""
 
     out: Path
     n_sets: int
@@ -70,6 +76,8 @@ class StudyResult:
     wall_time: float
     interrupted: bool
     passed: int | None = None
+    errored: int | None = None
+    errors: tuple[tuple[int, str], ...] = ()
 
     @property
     def sets_per_s(self) -> float:
@@ -167,6 +175,7 @@ def run_study(req: StudyRequest) -> StudyResult:
     before the directory is created or touched.
     """
     out = req.out
+    check_output_dir(out, (), overwrite=True, option="--out")  # never into a run or a bag
     record = store.prepare(out, req.resume, req.overwrite) if req.resume else None
     plan = _plan(req, record)
     _, spec, _ = plan["_objects"]
@@ -207,7 +216,8 @@ def run_study(req: StudyRequest) -> StudyResult:
             bar.close()
     wall = time.perf_counter() - started
     record_out["worker_peak_rss_mb"] = workers
-    passed = None
+    passed = errored = None
+    errors: list[tuple[int, str]] = []
     if interrupted:
         record_out["status"] = "interrupted"
     else:
@@ -215,7 +225,13 @@ def run_study(req: StudyRequest) -> StudyResult:
             store.merge(out, len(tasks), table_schema)
         results = store.read_results(out)
         passed = int(np.count_nonzero(results.column("passed").to_numpy(zero_copy_only=False)))
-        record_out.update(status="complete", passed=passed)
+        errored, errors = errored_sets(results)
+        record_out.update(
+            status="complete",
+            passed=passed,
+            errored=errored,
+            errors=[{"set_id": i, "error": e} for i, e in errors],
+        )
     rate = (
         sum(tasks[i].size for i in todo) / wall if todo and wall > 0 and not interrupted else None
     )
@@ -230,7 +246,19 @@ def run_study(req: StudyRequest) -> StudyResult:
         }
     )
     store.write_record(out, record_out)
-    return StudyResult(out, spec.samples, len(tasks), computed, wall, interrupted, passed)
+    return StudyResult(
+        out, spec.samples, len(tasks), computed, wall, interrupted, passed, errored, tuple(errors)
+    )
+
+
+def errored_sets(results) -> tuple[int, list[tuple[int, str]]]:
+    """How many sets of a results table have an error, and ``(set_id, error)`` of the first
+    :data:`ERRORS_LISTED` of them."""
+    error = results.column("error")
+    rows = np.flatnonzero(error.is_valid().to_numpy(zero_copy_only=False))
+    ids = results.column("set_id").take(rows[:ERRORS_LISTED]).to_pylist()
+    texts = error.take(rows[:ERRORS_LISTED]).to_pylist()
+    return len(rows), list(zip(ids, texts, strict=True))
 
 
 #: s between two looks at Ctrl-C while the study loop waits for chunks.

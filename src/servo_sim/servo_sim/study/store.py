@@ -17,12 +17,13 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from servo_sim.results import outputs
 from servo_sim.results.rundir import write_json_atomic
 from servo_sim.study.spec import StudyError
 
-STUDY_JSON = "study.json"
-RESULTS = "results.parquet"
-CHUNKS = "chunks"
+STUDY_JSON = outputs.STUDY_JSON
+RESULTS = outputs.STUDY_RESULTS
+CHUNKS = outputs.STUDY_CHUNKS
 #: Rows per Parquet row group of results.parquet (fixed: the bytes must not depend on chunks).
 ROW_GROUP = 65536
 
@@ -42,6 +43,8 @@ def prepare(out: Path, resume: bool, overwrite: bool) -> dict[str, Any] | None:
             return json.loads(record.read_text())
         except json.JSONDecodeError as err:
             raise StudyError(f"{record}: not valid JSON ({err.msg} at line {err.lineno})") from err
+    if out.exists() and not out.is_dir():
+        raise StudyError(f"{out}: exists and is not a directory")
     if out.exists() and any(out.iterdir()):
         if not overwrite:
             raise StudyError(

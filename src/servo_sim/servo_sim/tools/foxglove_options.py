@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from servo_sim.cli_options import port
+
 DEFAULT_PORT = 8765
 LOOPBACK = "127.0.0.1"
 
@@ -14,7 +16,7 @@ def add_argument(parser: Any) -> None:
     parser.add_argument(
         "--foxglove",
         nargs="?",
-        type=int,
+        type=port,
         const=DEFAULT_PORT,
         default=None,
         metavar="PORT",

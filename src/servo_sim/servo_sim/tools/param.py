@@ -22,11 +22,11 @@ from typing import Any
 import yaml
 
 from motor_sim import fast_yaml
+from servo_sim.cli_options import domain_id, positive_float
 from servo_sim.errors import ServoSimError
 
 USER_ERROR = 2
 REJECTED = 1
-MAX_DOMAIN_ID = 232  # Fast DDS: ports of higher ids overflow
 
 
 class ParamToolError(ServoSimError):
@@ -51,13 +51,13 @@ def add_subparser(subparsers: Any) -> None:
         p.add_argument("node", help="node name, e.g. smc_controller or /ns/node")
         p.add_argument(
             "--timeout",
-            type=float,
+            type=positive_float,
             default=DEFAULT_TIMEOUT,
             help=f"seconds to wait for the node to answer (default {DEFAULT_TIMEOUT:g})",
         )
         p.add_argument(
             "--domain-id",
-            type=int,
+            type=domain_id,
             default=None,
             help="ROS domain id (default: ROS_DOMAIN_ID of the environment, else 0)",
         )
@@ -82,12 +82,6 @@ def add_subparser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``servo-sim param``: returns the exit code, never raises a user error."""
     try:
-        if args.timeout <= 0 or not math.isfinite(args.timeout):
-            raise ParamToolError(
-                f"--timeout must be a positive number of seconds, got {args.timeout}"
-            )
-        if args.domain_id is not None and not 0 <= args.domain_id <= MAX_DOMAIN_ID:
-            raise ParamToolError(f"--domain-id must be in 0..{MAX_DOMAIN_ID}, got {args.domain_id}")
         value = parse_value(args.value) if args.param_action == "set" else None
         with Session(args.node, args.timeout, args.domain_id) as session:
             if args.param_action == "list":

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from servo_sim import termination
+from servo_sim.cli_options import domain_id, non_negative_float, non_negative_int, positive_float
 from servo_sim.errors import INTERRUPTED, ServoSimError
 from servo_sim.tools.foxglove_bridge import BridgeError
 
@@ -106,7 +107,7 @@ def add_subparser(subparsers: Any) -> None:
     p.add_argument("bag", help="bag directory (or its .mcap / .db3 file)")
     p.add_argument(
         "--rate",
-        type=float,
+        type=non_negative_float,
         default=1.0,
         help="simulation seconds per wall second (default 1; 0 = as fast as possible)",
     )
@@ -122,20 +123,20 @@ def add_subparser(subparsers: Any) -> None:
     )
     p.add_argument(
         "--wait-subscribers",
-        type=int,
+        type=non_negative_int,
         default=0,
         metavar="N",
         help="before starting, wait until every publisher has N matched subscribers (default 0)",
     )
     p.add_argument(
         "--wait-timeout",
-        type=float,
+        type=positive_float,
         default=30.0,
         help="seconds to wait for --wait-subscribers (default 30)",
     )
     p.add_argument(
         "--domain-id",
-        type=int,
+        type=domain_id,
         default=None,
         help="ROS domain id (default: ROS_DOMAIN_ID of the environment, else 0)",
     )
