@@ -182,6 +182,50 @@ def test_an_invalid_gain_is_refused_with_the_nodes_message(page, scenario, name,
     assert page.is_disabled("#run")
 
 
+def _refuse(page, name: str, value: str) -> None:
+    """Type a refused value for gain ``name`` and wait for the node's message."""
+    field = page.locator(f".gain[data-name='{name}'] input[type=text]")
+    field.fill(value)
+    field.dispatch_event("change")
+    page.locator(f".gain[data-name='{name}'] .message.error").wait_for()
+
+
+@pytest.mark.parametrize("change", ["scenario", "controller"])
+def test_run_says_why_it_is_disabled_and_a_new_form_enables_it(page, tmp_path, change) -> None:
+    """A refused gain disables Run and says so (visible text and the button's tooltip); a
+    change of scenario or controller renders a new form, which is valid, so Run is enabled
+    again and the reason gone (it stayed disabled for good, without a word, before)."""
+    page.select_option("#scenario", "pid_speed_ki_sweep.yaml")
+    _refuse(page, "ki", "-1")
+    assert page.is_disabled("#run")
+    reason = "Run is disabled: refused gain: ki"
+    assert page.inner_text("#run-reason") == reason
+    assert page.get_attribute("#run", "title") == reason
+    page.screenshot(path=str(tmp_path / "run-disabled.png"), full_page=True)
+    if change == "scenario":
+        page.select_option("#scenario", "smc_general.yaml")
+    else:
+        page.select_option("#kind", "smc")
+    page.wait_for_function("document.body.dataset.runBlocked === '0'")
+    assert page.is_enabled("#run")
+    assert page.inner_text("#run-reason") == ""
+    assert not page.locator(".gain.invalid").count()
+    # The new form's own refusals and fixes still count: refused, then accepted again.
+    _refuse(page, "c", "0")
+    assert page.inner_text("#run-reason") == "Run is disabled: refused gain: c"
+    field = page.locator(".gain[data-name='c'] input[type=text]")
+    field.fill("1.5")
+    field.dispatch_event("change")
+    page.wait_for_function("document.body.dataset.runBlocked === '0'")
+    page.fill("#duration", "-1")
+    page.dispatch_event("#duration", "input")
+    assert page.inner_text("#run-reason") == "Run is disabled: the duration must be a number > 0"
+    page.fill("#duration", "0.2")
+    page.dispatch_event("#duration", "input")
+    assert page.is_enabled("#run")
+    _run(page)
+
+
 def test_the_bond_graph_picture_and_equations_are_shown(page) -> None:
     page.select_option("#scenario", "arsmc_motor.yaml")
     page.wait_for_function("document.getElementById('graph').naturalWidth > 200")

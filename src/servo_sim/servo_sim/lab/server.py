@@ -121,11 +121,13 @@ def create_app(out_dir: Path, max_runs: int = MAX_RUNS) -> Any:
         inputs.query(request.query_params, ())
         return FileResponse(inputs.known(request.path_params["name"], static, "static file"))
 
+    offer = JSONResponse(
+        {"scenarios": list(scenarios.values()), "controllers": catalog.controllers()}
+    ).body
+
     async def api_catalog(request: Request) -> Response:
         inputs.query(request.query_params, ())
-        return JSONResponse(
-            {"scenarios": list(scenarios.values()), "controllers": catalog.controllers()}
-        )
+        return Response(offer, media_type="application/json")
 
     async def api_gain(request: Request) -> Response:
         body = inputs.json_object(await request.body(), GAIN_FIELDS)
@@ -145,6 +147,8 @@ def create_app(out_dir: Path, max_runs: int = MAX_RUNS) -> Any:
             value = catalog.run_value(name, inputs.scalar(body["value"], name), models)
         except LabError as err:
             return JSONResponse({"ok": False, "message": str(err)})
+        if run is None or run.mode != "ros":  # the law's check, here: well under a millisecond
+            return JSONResponse(runner.set_gain(run, kind, gains, name, value))
         # In a worker thread: a change during a ROS run waits for the node (seconds under load),
         # which must not hold up the live plots' requests.
         answer = await run_in_threadpool(runner.set_gain, run, kind, gains, name, value)

@@ -18,6 +18,14 @@ const state = { catalog: null, scenario: null, kind: null, gains: {}, invalid: {
 
 const $ = (id) => document.getElementById(id);
 
+// An element with a class and children (text as text: never parsed as HTML).
+function element(tag, className, ...children) {
+  const e = document.createElement(tag);
+  if (className) e.className = className;
+  e.append(...children);
+  return e;
+}
+
 async function api(path, body) {
   const init = body === undefined ? {} : { method: "POST", body: JSON.stringify(body),
     headers: { "Content-Type": "application/json" } };
@@ -64,8 +72,10 @@ function renderGains() {
     div.className = "gain";
     div.dataset.name = f.name;
     const range = f.min !== undefined ? `declared range [${f.min} .. ${f.max}]` : "";
-    div.innerHTML = `<div><span class="name">${f.name}</span> <span class="range">${range}</span></div>
-      <div class="note" title="${f.description.replaceAll('``', '')}">${f.description.replaceAll('``', '')}</div>`;
+    const text = f.description.replaceAll("``", "");
+    div.append(element("div", "", element("span", "name", f.name), " ", element("span", "range", range)),
+      element("div", "note", text));
+    div.lastChild.title = text;
     const field = document.createElement("input");
     field.type = "text";
     field.name = f.name;
@@ -152,7 +162,7 @@ function renderPlant() {
   for (const p of state.scenario.plant) {
     const label = document.createElement("label");
     label.title = p.description;
-    label.innerHTML = `${p.name.replace("model.", "")} [${p.unit}]`;
+    label.textContent = `${p.name.replace("model.", "")} [${p.unit}]`;
     const input = document.createElement("input");
     input.type = "number"; input.step = "any"; input.name = p.name; input.value = p.value;
     input.addEventListener("input", validateForm);
@@ -268,8 +278,8 @@ function renderMetrics(run) {
 }
 
 function renderHistory() {
-  $("history").innerHTML = state.runs.slice().reverse().map((r) =>
-    `<li>run ${r.id}: ${r.label} (${r.mode}) – ${r.status}</li>`).join("");
+  $("history").replaceChildren(...state.runs.slice().reverse().map((r) =>
+    element("li", "", `run ${r.id}: ${r.label} (${r.mode}) – ${r.status}`)));
 }
 
 async function poll(run) {
