@@ -103,7 +103,7 @@ def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None
     np.testing.assert_allclose(marked, expected)
     report = (rep.out / "REPORT.md").read_text()
     assert "why sliding mode chatters" in report
-    assert "overshoot, filter at rest [%]" in report
+    assert "1 kHz, filter at rest [%]" in report and "derivative kick alone" in report
     for claim in rep.claims:
         assert claim.criterion and claim.criterion.replace("|", "\\|") in report
 
@@ -117,10 +117,12 @@ def test_bond_graph_controllers_are_drawn_run_and_judged(rep) -> None:
     judged = {c.figure: c for c in rep.claims if c.figure in ("Fig 8", "Fig 9/10", "Fig 16-18")}
     assert set(judged) == {"Fig 8", "Fig 9/10", "Fig 16-18"}
     assert all(c.holds for c in judged.values()), judged
-    # the op-amp node's first command is the zoh derivative kick k_p + k_d/T, the block PID's k_p
+    # at the paper's setting both start from rest: the first command is the kick k_p + k_d/T_f
     bg = rep.runs["pid_speed_bond_graph"][0].table["voltage_command"]
     block = rep.runs["pid_speed_ki_sweep"][0].table["voltage_command"]
-    assert bg[0] == pytest.approx(11.0, rel=1e-12) and block[0] == pytest.approx(1.0, rel=1e-12)
+    assert bg[0] == pytest.approx(11.0, rel=1e-12) and block[0] == pytest.approx(11.0, rel=1e-12)
+    # the 1 kHz block PID starts charged: k_p alone
+    assert rep.runs["pid_speed_ki_sweep_1khz"][0].table["voltage_command"][0] == pytest.approx(1.0)
     assert "Controllers as bond graphs" in (rep.out / "REPORT.md").read_text()
 
 

@@ -71,7 +71,6 @@ def measure(file: str, overrides: dict[str, Any], name: str, description: str,
     from servo_sim.experiment import load_experiments
     from servo_sim.paths import config_dir
     from servo_sim.sim.loop import simulate
-    from servo_sim.tools.digital_study import trace_table
 
     experiments = config_dir() / "experiments"
     plant_overrides = {f"plant.{k}": v for k, v in overrides.items()}
@@ -85,8 +84,14 @@ def measure(file: str, overrides: dict[str, Any], name: str, description: str,
     arsmc = load_experiments(
         experiments / "arsmc_motor.yaml", {**base, **({"duration": duration} if duration else {})}
     )[0]
-    table = trace_table(simulate(arsmc), arsmc.controllers[0].node)
-    u = np.asarray(table["voltage"], dtype=float)
+    trace = simulate(arsmc)
+    omega = np.asarray(trace.plant["omega"], dtype=float)
+    table = {
+        "t": np.arange(len(omega)) * arsmc.plant_settings.period,
+        "omega": omega,
+        "omega_ref": np.asarray(trace.reference["omega"], dtype=float),
+    }
+    u = np.asarray(trace.plant["voltage"], dtype=float)
     return Reading(
         name,
         description,
