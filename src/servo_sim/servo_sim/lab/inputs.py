@@ -16,6 +16,9 @@ from typing import Any
 
 from servo_sim.errors import ServoSimError
 
+#: Runs a lab keeps going at once (``servo-sim lab --max-runs``); more are refused with 429.
+MAX_RUNS = 2
+
 #: Bytes of a request body at most (the page's largest, a run with every gain, is ~2 KiB).
 MAX_BODY = 64 * 1024
 #: Characters of a name, a label or a text gain at most.

@@ -22,7 +22,7 @@ from typing import Any
 
 from servo_sim.experiment import Experiment
 from servo_sim.lab.catalog import check_gain
-from servo_sim.lab.inputs import LabError
+from servo_sim.lab.inputs import MAX_RUNS, LabError
 
 #: Samples shown per run at most (the bag keeps every step).
 MAX_POINTS = 2000
@@ -30,8 +30,8 @@ BASE_COLUMNS = ("t", "theta", "omega", "theta_ref", "omega_ref", "voltage")
 #: Controller signals plotted, by their published names.
 PLOTTED_SIGNALS = ("error", "error_rate", "sliding_surface", "inertia_estimate")
 #: Runs going at once per lab by default (two cores: a ROS run is five processes).
-MAX_RUNS = 2
-#: Steps of a lab run at most (an in-process run holds its whole trace in memory, ~100 B/step).
+#: Steps of an in-process lab run at most (it holds its whole trace in memory, ~100 B/step;
+#: a ROS run's recorder writes the bag as it goes).
 MAX_STEPS = 1_000_000
 
 
@@ -133,11 +133,11 @@ class Runner:
 
     def start(self, exp: Experiment, mode: str, label: str) -> LabRun:
         """Start ``exp`` in a thread; a :class:`LabError` (429) while ``max_runs`` are going."""
-        if exp.steps > MAX_STEPS:
+        if mode == "in-process" and exp.steps > MAX_STEPS:
             raise LabError(
                 f"duration {exp.duration:g} s is {exp.steps} steps of "
                 f"{exp.plant_settings.period:g} s: the lab runs at most {MAX_STEPS} "
-                "(servo-sim run has no such limit)"
+                "in-process (a run through ROS or servo-sim run has no such limit)"
             )
         with self._lock:
             self._threads = [t for t in self._threads if t.is_alive()]

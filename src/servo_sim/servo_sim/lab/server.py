@@ -21,8 +21,7 @@ from typing import Any
 
 from servo_sim import termination
 from servo_sim.lab import inputs
-from servo_sim.lab.inputs import LabError
-from servo_sim.lab.runner import MAX_RUNS
+from servo_sim.lab.inputs import MAX_RUNS, LabError
 from servo_sim.tools.foxglove_bridge import LOOPBACK, warn_if_exposed
 
 STATIC = Path(__file__).parent / "static"
