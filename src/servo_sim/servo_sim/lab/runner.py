@@ -29,7 +29,6 @@ MAX_POINTS = 2000
 BASE_COLUMNS = ("t", "theta", "omega", "theta_ref", "omega_ref", "voltage")
 #: Controller signals plotted, by their published names.
 PLOTTED_SIGNALS = ("error", "error_rate", "sliding_surface", "inertia_estimate")
-#: Runs going at once per lab by default (two cores: a ROS run is five processes).
 #: Steps of an in-process lab run at most (it holds its whole trace in memory, ~100 B/step;
 #: a ROS run's recorder writes the bag as it goes).
 MAX_STEPS = 1_000_000
