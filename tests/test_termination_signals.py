@@ -88,7 +88,16 @@ def _send(proc: subprocess.Popen[str], sig: int, to: str) -> None:
         proc.send_signal(sig)
 
 
-def _finish(proc: subprocess.Popen[str], timeout: float = STOP_TIMEOUT) -> tuple[str, str]:
+def _finish(
+    proc: subprocess.Popen[str], timeout: float = STOP_TIMEOUT, again: int | None = None
+) -> tuple[str, str]:
+    """Wait for the exit; with ``again``, send that signal every 20 ms meanwhile (a user
+    pressing Ctrl-C repeatedly, a supervisor insisting)."""
+    if again is not None:
+        deadline = time.monotonic() + timeout
+        while proc.poll() is None and time.monotonic() < deadline:
+            _send(proc, again, "process")
+            time.sleep(0.02)
     try:
         return proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -107,26 +116,32 @@ def _wait(condition, timeout: float, what: str, proc: subprocess.Popen[str]) -> 
 
 @pytest.mark.deadline(300)
 @pytest.mark.parametrize(
-    ("sig", "to"),
-    [(signal.SIGTERM, "group"), (signal.SIGTERM, "process"), (signal.SIGHUP, "group")],
-    ids=["SIGTERM-as-timeout-sends-it", "SIGTERM-kill", "SIGHUP-terminal-closed"],
+    ("sig", "to", "repeated"),
+    [
+        (signal.SIGTERM, "group", False),
+        (signal.SIGTERM, "process", True),
+        (signal.SIGHUP, "group", False),
+    ],
+    ids=["SIGTERM-as-timeout-sends-it", "SIGTERM-kill-repeated", "SIGHUP-terminal-closed"],
 )
-def test_a_signal_stops_a_run_like_ctrl_c(tmp_path, sig, to) -> None:
-    """No node left, the bag closed and readable, run.json naming the signal, exit 128 + sig
-    (before: the parent died silently, the recorder ran on as an orphan, no run.json)."""
+def test_a_signal_stops_a_run_like_ctrl_c(tmp_path, start_process, sig, to, repeated) -> None:
+    """No node left, the bag closed and readable, run.json naming the signal, exit 128 + sig,
+    also when the signal keeps coming during the stop (before: the parent died silently, the
+    recorder ran on as an orphan, no run.json)."""
     out = tmp_path / "run"
-    proc = subprocess.Popen(
+    proc = start_process(
         [*CLI, "run", str(_experiment(tmp_path)), "--out", str(out), "--no-progress"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-    )  # fmt: skip
+        start_new_session=True,
+    )
     _wait(lambda: _sim_time(out) > 0.5, START_TIMEOUT, "0.5 s of simulated time", proc)
     tree = descendants(proc.pid)
     assert len(tree) >= 4, f"the run's node processes: {tree}"
     _send(proc, sig, to)
-    _, err = _finish(proc)
+    _, err = _finish(proc, again=sig if repeated else None)
     name = signal.Signals(sig).name
     assert proc.returncode == 128 + sig, err
     assert f"interrupted by {name}: nodes stopped, bag closed" in err, err
+    assert "Traceback" not in err, err
     assert not (left := _left(tree)), f"processes left after {name}: {left}"
     info = json.loads((out / "run.json").read_text())
     assert info["interrupted"] is True and info["interrupted_by"] == name
@@ -177,7 +192,7 @@ def _subscriber(rclpy_context):
     ids=["SIGTERM-loop", "SIGHUP-loop", "SIGTERM", "SIGINT-loop", "SIGINT"],
 )
 def test_a_signal_stops_a_replay_like_ctrl_c(
-    tmp_path, ros_env, rclpy_context, sig, loop, code
+    tmp_path, start_process, rclpy_context, sig, loop, code
 ) -> None:
     """A replay publishing to a subscriber stops, destroys its node and exits with the code of
     the signal (before: SIGTERM and SIGHUP killed it by their default action, -15 and -1)."""
@@ -187,10 +202,7 @@ def test_a_signal_stops_a_replay_like_ctrl_c(
     executor, node, received = _subscriber(rclpy_context)
     argv = [*CLI, "replay", str(bag), "--topics", "joint_states", "--no-clock", "--rate", "0.01"]
     argv += ["--wait-subscribers", "1"]
-    proc = subprocess.Popen(
-        [*argv, *(["--loop"] if loop else [])], env=ros_env, text=True,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
-    )  # fmt: skip
+    proc = start_process([*argv, *(["--loop"] if loop else [])], start_new_session=True)
     try:
         deadline = time.monotonic() + START_TIMEOUT
         while not received:
@@ -210,14 +222,12 @@ def test_a_signal_stops_a_replay_like_ctrl_c(
 
 @pytest.mark.deadline(600)
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=lambda s: s.name)
-def test_a_signal_stops_a_sweep_and_keeps_what_was_done(tmp_path, sig) -> None:
+def test_a_signal_stops_a_sweep_and_keeps_what_was_done(tmp_path, start_process, sig) -> None:
     """``timeout``'s SIGTERM (or a closed terminal's SIGHUP) reaches the whole process group:
     the pool's workers ignore it, the study loop keeps the chunks done, records the signal and
     exits 128 + sig; no worker is left and --resume completes the study."""
     cut = tmp_path / "cut"
-    proc = subprocess.Popen(
-        [*SWEEP, "--out", str(cut)], stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
+    proc = start_process([*SWEEP, "--out", str(cut)], start_new_session=True)
     _wait(lambda: list((cut / store.CHUNKS).glob("chunk-*.parquet")), 300, "a kept chunk", proc)
     workers = set(_pool_workers(proc.pid))
     tree = descendants(proc.pid)  # the workers and multiprocessing's resource tracker
@@ -245,3 +255,77 @@ def test_a_signal_stops_a_sweep_and_keeps_what_was_done(tmp_path, sig) -> None:
     record = store.read_record(cut)
     assert record["status"] == "complete"
     assert record["runs"][-1]["computed_chunks"] == n_chunks - kept
+
+
+def _takes_sigterm(pid: int) -> bool:
+    """Whether process ``pid`` has a handler for SIGTERM: servo-sim's main has begun (only
+    :func:`servo_sim.termination.as_ctrl_c` sets one; before, the interpreter starts and
+    imports ``servo_sim.cli``, where Ctrl-C is Python's own: a traceback, exit -2)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) & (1 << (signal.SIGTERM - 1)))
+    return False
+
+
+@pytest.mark.deadline(240)
+@pytest.mark.parametrize(
+    ("moment", "codes"),
+    [
+        ("as main begins", {130}),
+        ("as the bridge is announced", {0, 130}),  # replay() may not have reached its loop
+        ("in the loop, 0.5 s", {0}),
+        ("in the loop, 1.0 s", {0}),
+        ("in the loop, 1.5 s", {0}),
+        ("in the loop, 1.0 s, then every 20 ms until it exits", {0}),
+    ],
+)
+def test_ctrl_c_at_any_moment_of_a_looping_replay_exits_as_documented(
+    start_process, tmp_path, moment, codes
+) -> None:
+    """``replay --loop --foxglove``: Ctrl-C ends the loop normally (0), or the start-up (130);
+    never -2, the process killed by SIGINT. It came two ways: a KeyboardInterrupt raised inside
+    an exec'd string (rosbags makes its message classes so for every bag it opens, once per
+    loop at --rate 0) made CPython 3.11 end the process by SIGINT after main had returned 0
+    (3 of 12 single Ctrl-C here); and a second Ctrl-C during the teardown or the interpreter's
+    finalization (-2, or -6 from a C++ thread torn down half-way)."""
+    bag = make_bag(tmp_path / "bag", n=200)
+    proc = start_process(
+        [*CLI, "replay", str(bag), "--topics", "joint_states", "--no-clock", "--rate", "0",
+         "--loop", "--foxglove", "0"]
+    )  # fmt: skip
+    again = None
+    if moment == "as main begins":
+        _wait(lambda: _takes_sigterm(proc.pid), START_TIMEOUT, "servo-sim's main", proc)
+    else:
+        deadline = time.monotonic() + START_TIMEOUT
+        while not (line := proc.stderr.readline()).startswith("Foxglove bridge on"):
+            assert line and time.monotonic() < deadline, f"no bridge announced ({proc.poll()})"
+        if moment.startswith("in the loop"):
+            time.sleep(float(moment.split()[3]))  # "in the loop, 1.0 s"
+            again = signal.SIGINT if "every 20 ms" in moment else None
+    proc.send_signal(signal.SIGINT)
+    out, err = _finish(proc, again=again)
+    assert proc.returncode in codes, f"exit {proc.returncode}: {err}\nstdout: {out}"
+    assert "Traceback" not in err, err
+    if proc.returncode == 0:
+        assert out.startswith("replayed ") and "(interrupted)" in out, out
+    else:
+        assert "servo-sim replay: interrupted" in err, err
+
+
+HELPERS = Path(__file__).parent / "helpers"
+
+
+@pytest.mark.parametrize(("extra", "code"), [([], 0), (["--reraise"], 130)], ids=["caught", "main"])
+def test_a_caught_ctrl_c_from_an_exec_keeps_the_exit_code(extra, code) -> None:
+    """The exit code is the one main returns, also when the KeyboardInterrupt that the command
+    (or main) caught passed through an exec'd string: CPython 3.11 marks it unhandled and, for
+    ``python -m``, ends the process by SIGINT (-2) instead."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        p for p in (str(HELPERS), os.environ.get("PYTHONPATH")) if p))  # fmt: skip
+    done = subprocess.run(
+        [sys.executable, "-m", "exec_interrupt", *extra],
+        capture_output=True, text=True, timeout=120, env=env,
+    )  # fmt: skip
+    assert done.returncode == code, done.stderr
+    assert "Traceback" not in done.stderr, done.stderr

@@ -21,7 +21,9 @@ code decided. Restoring Python's handler there would turn a late Ctrl-C into a K
 outside any ``try`` (a traceback, and the process killed by SIGINT: exit -2), and the
 interpreter's finalization itself puts back the default action (killed by the signal, exit -2 or
 -15, during the seconds a loaded machine takes to finalize ~1600 modules). An ignored signal
-keeps the exit code the command returned.
+keeps the exit code the command returned, and so does a KeyboardInterrupt the command caught
+(:func:`_keep_exit_code`: CPython would otherwise end the process by SIGINT when that
+KeyboardInterrupt had passed through an ``exec`` of a string).
 """
 
 from __future__ import annotations
@@ -91,6 +93,24 @@ def _install(handler: Callable[[int, object], None]) -> dict[int, object]:
     return previous
 
 
+def _keep_exit_code() -> None:
+    """Make the process end with the code ``main`` returns, also after a caught KeyboardInterrupt.
+
+    CPython 3.11 marks a KeyboardInterrupt that propagates out of an ``exec()`` or ``eval()``
+    of a string as unhandled even when a caller catches it, and then ends the process by SIGINT
+    (exit -2, nothing printed) instead of with its exit code. Strings are exec'd all the time:
+    every dataclass and namedtuple, and rosbags' generated message classes for each bag it opens
+    (each loop of ``replay --loop``), so a Ctrl-C landing in one made a clean exit a -2.
+    """
+    import ctypes
+
+    try:
+        flag = ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt")
+    except (AttributeError, ValueError):  # another interpreter, or the flag moved (3.12+)
+        return
+    flag.value = 0
+
+
 def _restore(previous: dict[int, object]) -> None:
     """Put ``previous`` back; a signal arriving meanwhile is dropped (its outcome is decided)."""
     while True:
@@ -120,6 +140,8 @@ def as_ctrl_c(whole_process: bool = False) -> Iterator[None]:
         yield
     finally:
         _restore(dict.fromkeys(previous, signal.SIG_IGN) if whole_process else previous)
+        if whole_process:
+            _keep_exit_code()
 
 
 @contextmanager
