@@ -320,6 +320,63 @@ def test_ctrl_c_stops_the_lab_and_its_ros_run_with_no_orphan(browser, tmp_path) 
         assert s.connect_ex(("127.0.0.1", port)) != 0, f"port {port} still accepts connections"
 
 
+def _post(url: str, payload: dict) -> dict:
+    """POST ``payload`` as JSON to the lab; its JSON answer."""
+    import json
+    import urllib.request
+
+    request = urllib.request.Request(
+        url, json.dumps(payload).encode(), {"Content-Type": "application/json"}
+    )
+    with urllib.request.urlopen(request, timeout=60) as answer:
+        return json.loads(answer.read())
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_sigterm_and_sighup_stop_the_lab_and_its_ros_run_with_no_orphan(
+    tmp_path, sig, code
+) -> None:
+    """What ``timeout``, systemd or a closed terminal send: the lab stops its ROS run as on
+    Ctrl-C (the run ends ``stopped`` with its run.json, its bag readable), exits 128 + the
+    signal, and leaves no node process and no listening port (SIGHUP killed it at once, its
+    nodes orphaned, before)."""
+    from rosbags.highlevel import AnyReader
+
+    url, proc = _start_lab(tmp_path)
+    try:
+        started = _post(
+            f"{url.rstrip('/')}/api/runs",
+            {"scenario": "arsmc_motor.yaml", "mode": "ros", "duration": 600.0},
+        )
+        deadline = time.monotonic() + START_TIMEOUT
+        while len(_children(proc.pid)) < 4:
+            assert time.monotonic() < deadline, "the ROS run started no nodes"
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.1)
+        nodes = _children(proc.pid)
+    finally:
+        proc.send_signal(sig)
+    try:
+        out, err = proc.communicate(timeout=STOP_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"servo-sim lab still running {STOP_TIMEOUT:g} s after {sig.name}")
+    assert proc.returncode == code, err
+    assert f"servo-sim lab: stopped by {sig.name}" in out, out
+    assert "servo-sim lab: stopping 1 run(s)" in err, err
+    alive = [p for p in nodes if Path(f"/proc/{p}").exists()]
+    assert not alive, f"orphan processes after {sig.name}: {alive}"
+    port = int(url.rstrip("/").rsplit(":", 1)[1])
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", port)) != 0, f"port {port} still accepts connections"
+    (run_dir,) = [
+        p for p in tmp_path.iterdir() if p.name.endswith(f"{started['id']:03d}-arsmc_motor")
+    ]
+    assert (run_dir / "run.json").is_file(), sorted(p.name for p in run_dir.iterdir())
+    with AnyReader([run_dir / "bag"]) as reader:
+        assert reader.message_count > 0
+
+
 def _surface_slopes(bag_zip: bytes, tmp: Path) -> list[tuple[float, float]]:
     """(t, c) of every step of the downloaded bag, c recomputed from the recorded signals:
     ``s = c e + e'`` on /smc_controller/signals gives ``c = (s - e') / e``."""
