@@ -23,8 +23,10 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
     "pid_speed_load_step": ("pid_speed_load_step.yaml", {}),
     "arsmc_motor_load_step": ("arsmc_motor_load_step.yaml", {}),
 }
-#: The 10 kHz ARSMC runs are 160k lockstep steps each: in-process, as arsmc_motor.
-IN_PROCESS = frozenset({"arsmc_motor_load_step"})
+#: In-process, as the other 10 kHz scenarios: the ARSMC runs are 160k lockstep steps each, the
+#: PID runs 6k (about 45 s each through ROS on two busy cores). tests/test_torque_rating.py runs
+#: a load step through ROS and checks it gives the same run.json numbers.
+IN_PROCESS = frozenset(SCENARIOS)
 #: ``--quick``: the step (at 7.85 s) and a little of its aftermath.
 QUICK_DURATION = {"arsmc_motor_load_step": 10.0}
 FIGURE = "load_step_rejection.png"
