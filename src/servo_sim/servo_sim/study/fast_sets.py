@@ -7,15 +7,17 @@ gains: ~4 ms a set, more than stepping it. Here each of those is one array opera
 chunk with the same arithmetic per set, so a set's numbers are the per-set path's
 (``tests/test_study_fast.py`` compares both bit for bit). A set that fails a check gets its
 error message from the per-set path itself; anything this module does not cover (hand-written
-ODE plants, static nonlinear laws, a model-defined initial state, a singular initial state,
-Coulomb friction) makes :func:`prepare` return None and the chunk takes the per-set path.
+ODE plants, static nonlinear laws, a model-defined initial state, a singular initial state)
+makes :func:`prepare` return None and the chunk takes the per-set path. A set whose Coulomb
+friction is above zero is not the batch's (:mod:`servo_sim.study.engines`): it is left out of
+the plan and listed in ``scalar``, for the scalar loop.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -38,13 +40,16 @@ SET_ERRORS = (GainError, PlantError, ValueError, TypeError)
 
 @dataclass
 class PreparedChunk:
-    """The chunk's valid sets as one :class:`BatchPlan`, each set's error (None when valid)
-    and the run.json parts each valid set's metrics read (``run_infos``, in plan order)."""
+    """The chunk's valid batch sets as one :class:`BatchPlan` (``valid``: their indices, in
+    plan order), each set's error (None when valid), the run.json parts each planned set's
+    metrics read (``run_infos``, in plan order) and the valid sets the batch cannot run
+    (``scalar``: Coulomb friction above zero)."""
 
     plan: BatchPlan | None
     valid: list[int]
     errors: list[str | None]
     run_infos: list[dict[str, Any]]
+    scalar: list[int] = field(default_factory=list)
 
 
 def _in_range(values: np.ndarray, low, high, exclusive: bool) -> np.ndarray:
@@ -117,8 +122,22 @@ def prepare(
     stack = equation_stack(
         settings.model_file, settings.plant_equations, model_values, m, settings.model_values
     )
-    if stack is None or stack.eqs.initial_state is not None or np.any(stack.coulomb_levels):
+    if stack is None or stack.eqs.initial_state is not None:
         return None
+    # As plan_batch's check: a Coulomb level above zero is not the batch's (stick/slip).
+    friction = np.any(stack.coulomb_levels > 0.0, axis=1)
+    scalar = [valid[b] for b in np.flatnonzero(friction)]
+    mats = stack.matrices
+    if scalar:
+        keep = ~friction
+        valid = [valid[b] for b in np.flatnonzero(keep)]
+        if not valid:
+            return PreparedChunk(None, [], errors, [], scalar)
+        m = len(valid)
+        mats = {k: v[keep] for k, v in mats.items()}
+        model = {k: v[keep] for k, v in model.items()}
+        plant = {k: v[keep] for k, v in plant.items()}
+        model_values = {**model_values, **model}
     eqs = stack.eqs
     setting = {
         k: np.broadcast_to(np.asarray(plant.get(k, settings.values[k]), dtype=float), (m,))
@@ -129,7 +148,7 @@ def prepare(
     initial = {"theta": setting["initial_position"], "omega": setting["initial_velocity"]}
     if "current" in eqs.output_names:
         initial["current"] = setting["initial_current"]
-    x0 = _initial_states(eqs, stack.matrices["C"], initial, m)
+    x0 = _initial_states(eqs, mats["C"], initial, m)
     if x0 is None:
         return None
     vmax = (
@@ -137,13 +156,12 @@ def prepare(
         if settings.saturation_enabled
         else np.full(m, math.inf)
     )
-    mats = stack.matrices
     plan = BatchPlan(
         template=base, kind=kind, eqs=eqs, A=mats["A"], B=mats["B"], G=mats["G"],
         C=mats["C"], D=mats["D"], x0=x0, vmax=vmax, gains=[gains[j] for j in valid],
     )  # fmt: skip
     infos = _run_infos(base, params, values, valid, model_values, model)
-    return PreparedChunk(plan, valid, errors, infos)
+    return PreparedChunk(plan, valid, errors, infos, scalar)
 
 
 def _initial_states(eqs, C: np.ndarray, initial: Mapping[str, np.ndarray], m: int):

@@ -24,7 +24,7 @@ from servo_sim import termination
 from servo_sim.results.outputs import check_output_dir
 from servo_sim.results.rundir import versions
 from servo_sim.study import criteria as crit
-from servo_sim.study import store
+from servo_sim.study import engines, store
 from servo_sim.study.chunks import (
     ChunkTask,
     base_experiment,
@@ -110,7 +110,9 @@ def _plan(req: StudyRequest, record: dict[str, Any] | None) -> dict[str, Any]:
     if record is not None and not req.criteria:
         criteria = crit.from_dicts(record["criteria"])
     chunk_size = (
-        req.chunk_size or (record or {}).get("chunk_size") or default_chunk_size(base.steps)
+        req.chunk_size
+        or (record or {}).get("chunk_size")
+        or default_chunk_size(base.steps, engines.engine_of(base))
     )
     if chunk_size < 1:
         raise StudyError(f"--chunk-size: expected >= 1, got {chunk_size}")
@@ -171,8 +173,8 @@ def run_chunk_with_rss(task: ChunkTask):
 def run_study(req: StudyRequest) -> StudyResult:
     """Run (or resume) a study into ``req.out``.
 
-    Everything that can be refused (the spec, the batch's structure, the scheduler) is checked
-    before the directory is created or touched.
+    Everything that can be refused (the spec, a first set that cannot run, the scheduler) is
+    checked before the directory is created or touched.
     """
     out = req.out
     check_output_dir(out, (), overwrite=True, option="--out")  # never into a run or a bag
@@ -180,7 +182,7 @@ def run_study(req: StudyRequest) -> StudyResult:
     plan = _plan(req, record)
     _, spec, _ = plan["_objects"]
     tasks = _tasks(plan)
-    check_runnable(tasks[0])  # the batch's refusals (friction, structure) before any worker
+    check_runnable(tasks[0])  # a set that cannot run at all fails before any worker
     table_schema = schema(spec.keys)
     done = store.done_chunks(out, len(tasks), table_schema) if req.resume else set()
     if req.resume and (out / store.RESULTS).is_file() and not (out / store.CHUNKS).is_dir():
@@ -231,6 +233,7 @@ def run_study(req: StudyRequest) -> StudyResult:
             passed=passed,
             errored=errored,
             errors=[{"set_id": i, "error": e} for i, e in errors],
+            engines=engine_counts(results),
         )
     rate = (
         sum(tasks[i].size for i in todo) / wall if todo and wall > 0 and not interrupted else None
@@ -259,6 +262,12 @@ def errored_sets(results) -> tuple[int, list[tuple[int, str]]]:
     ids = results.column("set_id").take(rows[:ERRORS_LISTED]).to_pylist()
     texts = error.take(rows[:ERRORS_LISTED]).to_pylist()
     return len(rows), list(zip(ids, texts, strict=True))
+
+
+def engine_counts(results) -> dict[str, int]:
+    """How many sets of a results table each engine ran (``batch``, ``scalar``)."""
+    ran = results.column("engine").to_pylist()
+    return {name: ran.count(name) for name in (engines.BATCH, engines.SCALAR)}
 
 
 #: s between two looks at Ctrl-C while the study loop waits for chunks.

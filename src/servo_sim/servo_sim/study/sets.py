@@ -52,15 +52,19 @@ def set_experiment(
         model=by_kind["model"] or None,
         plant=by_kind["plant"] or None,
     )
-    spec = exp.controllers[0]
-    design = (base.raw.get("controllers") or [{}])[0].get("design") or {}
-    if design.get("voltage_referred") and by_kind["model"]:
-        try:
-            true = voltage_referred_model(exp.plant_settings.model_values).inertia
-        except MotorParameterError:
-            true = None
-        exp = dataclasses.replace(exp, controllers=(dataclasses.replace(spec, true_inertia=true),))
-    return exp
+    if not by_kind["model"]:
+        return exp
+    raw = base.raw.get("controllers") or []
+    controllers = list(exp.controllers)
+    for i, spec in enumerate(controllers):
+        design = (raw[i] if i < len(raw) else {}).get("design") or {}
+        if design.get("voltage_referred"):
+            try:
+                true = voltage_referred_model(exp.plant_settings.model_values).inertia
+            except MotorParameterError:
+                true = None
+            controllers[i] = dataclasses.replace(spec, true_inertia=true)
+    return dataclasses.replace(exp, controllers=tuple(controllers))
 
 
 def run_info(exp: Experiment) -> dict[str, Any]:
