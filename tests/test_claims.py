@@ -80,13 +80,32 @@ def test_arsmc_tracking_claim_is_false_for_the_simple_smc() -> None:
     assert not claims.arsmc_tracks(smc).holds
 
 
-def test_projection_claim_is_false_when_the_estimate_leaves_the_bounds(fig15) -> None:
-    """J_hat with bounds [0.1, 3] reaches 0.1 in the transient: outside [0.5, 1.5]."""
+def test_projection_claim_is_decided_by_running_the_law_without_it(fig15) -> None:
+    """Fig 15 beside eq 19 as printed (no clip) and eq 18 with no projection (3 s each)."""
+    paper = {"inertia_min": 0.5, "inertia_max": 1.5}
+    eq19 = run("arsmc_general.yaml", {"duration": 3.0, "controllers.0.gains.projection": "eq19"})
+    none = run("arsmc_general.yaml", {"duration": 3.0, "controllers.0.gains.projection": "none"})
+    claim = claims.projection_bounds(fig15[0], paper, eq19[0][0], none[0][0])
+    assert claim.holds, claim.measured
+    # A reproduction that integrates eq 19 without the clip: J_hat leaves [0.5, 1.5], false.
+    assert not claims.projection_bounds(eq19[0][0], paper, eq19[0][0], none[0][0]).holds
+    # Wider bounds [0.1, 3] let the estimate leave the paper's [0.5, 1.5]: false.
     wide = {"controllers.0.gains.inertia_min": 0.1, "controllers.0.gains.inertia_max": 3.0}
     table = run("arsmc_general.yaml", {"duration": 3.0, **wide})[0][0]
-    paper = {"inertia_min": 0.5, "inertia_max": 1.5}
-    assert not claims.projection_bounds(table, paper).holds
-    assert claims.projection_bounds(fig15[0], paper).holds
+    assert not claims.projection_bounds(table, paper, eq19[0][0], none[0][0]).holds
+
+
+def test_eq19_as_printed_crosses_the_bounds_and_no_projection_diverges() -> None:
+    # The fidelity review's independent run: eq 19 unclipped at 1 kHz lets J_hat reach about
+    # -7 and +9 from J_hat(0) = 1 with max |u| near 600-900; without projection the loop diverges.
+    (eq19, _), = run("arsmc_general.yaml", {"controllers.0.gains.projection": "eq19"})
+    (none, _), = run("arsmc_general.yaml", {"controllers.0.gains.projection": "none"})
+    j = np.asarray(eq19["inertia_estimate"])
+    assert np.nanmin(j) < -5.0 and np.nanmax(j) > 5.0
+    assert 300.0 < np.nanmax(np.abs(eq19["voltage_command"])) < 2000.0
+    assert not np.all(np.isfinite(none["voltage_command"])) or np.nanmax(
+        np.abs(none["voltage_command"])
+    ) > 1e6
 
 
 def test_fig17_position_claim_is_false_for_the_1khz_drive_on_the_double_damping_motor() -> None:

@@ -83,9 +83,12 @@ def test_pid_arrays_equal_the_scalar_pid(antiwindup, derivative_on, feedback):
     _assert_same(_run_scalar([Pid(g) for g in gains], data), _run_arrays(PidArrays(gains), data, 3))
 
 
-@pytest.mark.parametrize("boundary_layer", ["sign", "sat", "tanh"])
-def test_arsmc_arrays_equal_the_scalar_arsmc(boundary_layer):
-    common = {"boundary_layer": boundary_layer, "boundary_width": 0.05}
+@pytest.mark.parametrize(
+    ("boundary_layer", "projection"),
+    [("sign", "clip"), ("sat", "clip"), ("tanh", "clip"), ("sign", "eq19"), ("sat", "none")],
+)
+def test_arsmc_arrays_equal_the_scalar_arsmc(boundary_layer, projection):
+    common = {"boundary_layer": boundary_layer, "boundary_width": 0.05, "projection": projection}
     gains = [
         ArsmcGains(
             c=15.0, k_s=15.0, gamma=200.0, k=6.0, inertia_min=5.0, inertia_max=15.0, **common
@@ -98,7 +101,10 @@ def test_arsmc_arrays_equal_the_scalar_arsmc(boundary_layer):
     arrays = _run_arrays(ArsmcArrays(gains), data, 3)
     _assert_same(scalar, arrays)
     j_hat = scalar["J_hat"][np.isfinite(scalar["J_hat"][:, 2]), 2]
-    assert j_hat.min() == pytest.approx(9.9) or j_hat.max() == pytest.approx(10.1)  # projected
+    if projection == "clip":
+        assert j_hat.min() == pytest.approx(9.9) or j_hat.max() == pytest.approx(10.1)  # projected
+    else:  # eq 19 unclipped or no projection: a step crosses the narrow bounds
+        assert j_hat.min() < 9.9 - 1e-6 or j_hat.max() > 10.1 + 1e-6
 
 
 def test_string_options_must_agree_between_sets():

@@ -4,7 +4,9 @@
 paper's section 4.3) and ``J_hat' = -gamma s (theta_d'' - c e')`` (eq 18) with the projection
 of eq 19. In discrete time each update first computes ``u`` with the current ``J_hat`` and then
 advances ``J_hat`` by the backward rectangle ``dt * J_hat'`` over the interval just elapsed,
-clipped to ``[J_min, J_max]``, so the estimate never leaves its bounds at any step.
+clipped to ``[J_min, J_max]``, so the estimate never leaves its bounds at any step. Two other
+rules run beside it for the Fig 15 claim (``projection``): eq 19 as printed (stop integrating at
+a bound, no clip: a discrete step can cross a bound) and no projection at all (eq 18 alone).
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ from dataclasses import dataclass
 
 from controllers.base import ControlLaw, GainError, Gains, Measurement, Reference, clamp
 from controllers.smc import BOUNDARY_LAYERS, sliding_surface, switching, tracking_inputs
+
+#: How J_hat is kept: eq 19 and a clip to the bounds (default), eq 19 as printed, or eq 18 alone.
+PROJECTIONS = ("clip", "eq19", "none")
 
 
 def projected_rate(rate: float, estimate: float, low: float, high: float) -> float:
@@ -48,6 +53,9 @@ class ArsmcGains(Gains):
         with gain k_s + k/phi (mind the sampled-data bound, controllers.sampling).
     u_min, u_max
         Output clamp, ``u_min < u_max`` (infinite allowed).
+    projection
+        How J_hat is bounded: ``"clip"`` (eq 19, then clipped to the bounds), ``"eq19"`` (eq 19 as
+        printed: a step may cross a bound) or ``"none"`` (eq 18 alone, no bounds).
     """
 
     c: float = 15.0
@@ -61,6 +69,7 @@ class ArsmcGains(Gains):
     boundary_width: float = 0.05
     u_min: float = -math.inf
     u_max: float = math.inf
+    projection: str = "clip"
 
     def validate(self) -> None:
         """Raise :class:`GainError` naming the first parameter out of its range."""
@@ -84,6 +93,7 @@ class ArsmcGains(Gains):
         self._choice("boundary_layer", BOUNDARY_LAYERS)
         self._positive("boundary_width")
         self._ordered("u_min", "u_max")
+        self._choice("projection", PROJECTIONS)
 
     @property
     def initial_estimate(self) -> float:
@@ -108,7 +118,8 @@ class Arsmc(ControlLaw[ArsmcGains]):
         self._j_hat = self._gains.initial_estimate
 
     def _gains_changed(self, old: ArsmcGains) -> None:
-        self._j_hat = clamp(self._j_hat, self._gains.inertia_min, self._gains.inertia_max)
+        if self._gains.projection == "clip":
+            self._j_hat = clamp(self._j_hat, self._gains.inertia_min, self._gains.inertia_max)
 
     @property
     def inertia_estimate(self) -> float:
@@ -136,11 +147,15 @@ class Arsmc(ControlLaw[ArsmcGains]):
         u_s2 = -g.k * switching(s, g.boundary_layer, g.boundary_width)
         u_unsat = u_a + u_s1 + u_s2
         u = clamp(u_unsat, g.u_min, g.u_max)
-        rate = projected_rate(-g.gamma * s * w, j_hat, g.inertia_min, g.inertia_max)
+        rate = -g.gamma * s * w
+        if g.projection != "none":
+            rate = projected_rate(rate, j_hat, g.inertia_min, g.inertia_max)
         advanced = j_hat + dt * rate
-        if not math.isnan(advanced):  # an overflow to +-inf still clips to a bound
+        if g.projection != "clip":
+            self._j_hat = advanced
+        elif not math.isnan(advanced):  # an overflow to +-inf still clips to a bound
             self._j_hat = clamp(advanced, g.inertia_min, g.inertia_max)
         return u, (e, e_dot, s, j_hat, rate, u_a, u_s1, u_s2, u_unsat, u)
 
 
-__all__ = ["Arsmc", "ArsmcGains", "GainError", "projected_rate"]
+__all__ = ["PROJECTIONS", "Arsmc", "ArsmcGains", "GainError", "projected_rate"]

@@ -120,7 +120,7 @@ class ArsmcArrays:
     SIGNALS = Arsmc.SIGNALS
 
     def __init__(self, gains: Sequence[ArsmcGains]) -> None:
-        self.g = gain_arrays(gains, ("boundary_layer",))
+        self.g = gain_arrays(gains, ("boundary_layer", "projection"))
         self.j_hat = np.array([g.initial_estimate for g in gains])
 
     def _switching(self, s: np.ndarray) -> np.ndarray:
@@ -146,10 +146,15 @@ class ArsmcArrays:
         u = clamp_arrays(u_unsat, g["u_min"], g["u_max"])
         rate = -g["gamma"] * s * w
         lo, hi = g["inertia_min"], g["inertia_max"]
-        rate = np.where(((j_hat >= hi) & (rate > 0.0)) | ((j_hat <= lo) & (rate < 0.0)), 0.0, rate)
+        if g["projection"] != "none":
+            outward = ((j_hat >= hi) & (rate > 0.0)) | ((j_hat <= lo) & (rate < 0.0))
+            rate = np.where(outward, 0.0, rate)
         advanced = j_hat + dt * rate
-        keep = ~ok | np.isnan(advanced)
-        self.j_hat = np.where(keep, j_hat, clamp_arrays(advanced, lo, hi))
+        if g["projection"] == "clip":
+            keep = ~ok | np.isnan(advanced)
+            self.j_hat = np.where(keep, j_hat, clamp_arrays(advanced, lo, hi))
+        else:
+            self.j_hat = np.where(~ok, j_hat, advanced)
         return {
             "e": e, "e_dot": e_dot, "s": s, "J_hat": j_hat, "J_hat_dot": rate, "u_a": u_a,
             "u_s1": u_s1, "u_s2": u_s2, "u_unsat": u_unsat, "u": u,

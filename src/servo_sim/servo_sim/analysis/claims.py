@@ -170,19 +170,35 @@ def arsmc_tracks(table: Table) -> Claim:
     )
 
 
-def projection_bounds(table: Table, gains: Mapping[str, Any]) -> Claim:
-    """Fig 15: J_hat stays in [J_min, J_max] at every sample."""
-    j_hat = np.asarray(table["inertia_estimate"])
+def projection_bounds(
+    table: Table, gains: Mapping[str, Any], printed: Table, unprojected: Table
+) -> Claim:
+    """Fig 15: "u can be limited by the adaptive law". The same law runs three ways: with the
+    projection and its clip (the figure), with eq 19 as printed (no clip) and with no projection
+    (eq 18 alone); the claim holds when only the clipped one keeps J_hat within its bounds and it
+    has the smallest max |u|."""
     low, high = gains["inertia_min"], gains["inertia_max"]
-    within = bool(np.all((j_hat >= low) & (j_hat <= high)))
-    u_max = float(np.nanmax(np.abs(table["voltage_command"])))
+
+    def numbers(t: Table) -> tuple[float, float, float]:
+        j = np.asarray(t["inertia_estimate"], dtype=float)
+        u = np.asarray(t["voltage_command"], dtype=float)
+        return float(np.nanmin(j)), float(np.nanmax(j)), float(np.nanmax(np.abs(u)))
+
+    clip, eq19, none = numbers(table), numbers(printed), numbers(unprojected)
+    within = low <= clip[0] and clip[1] <= high
+    smallest = clip[2] < eq19[2] and clip[2] < none[2]
+
+    def text(name: str, n: tuple[float, float, float]) -> str:
+        return f"{name}: J_hat in [{n[0]:.3g}, {n[1]:.3g}], max |u| = {n[2]:.3g}"
+
     return Claim(
         "Fig 15",
-        "The projection keeps J_hat within [J_min, J_max], which bounds u.",
-        within,
-        f"J_hat in [{np.nanmin(j_hat):.3f}, {np.nanmax(j_hat):.3f}] within "
-        f"[{low}, {high}]; max |u| = {u_max:.1f}",
-        "J_min <= J_hat <= J_max at every sample",
+        "u can be limited by the adaptive law: the projection keeps J_hat within [J_min, J_max], "
+        "which bounds u.",
+        within and smallest,
+        "; ".join((text("projected", clip), text("eq 19 unclipped", eq19), text("none", none))),
+        "J_hat within the bounds with the projection, and its max |u| below both eq 19 as "
+        "printed (no clip) and eq 18 with no projection, in the same loop",
     )
 
 

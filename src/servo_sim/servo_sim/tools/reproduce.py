@@ -54,6 +54,9 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     "smc_general": ("smc_general.yaml", {}),
     "arsmc_general": ("arsmc_general.yaml", {}),
+    # Fig 15's claim: the same law with eq 19 as printed (no clip) and with no projection.
+    "arsmc_general_eq19": ("arsmc_general.yaml", {"controllers.0.gains.projection": "eq19"}),
+    "arsmc_general_none": ("arsmc_general.yaml", {"controllers.0.gains.projection": "none"}),
     "arsmc_motor": ("arsmc_motor.yaml", {}),
     "arsmc_motor_ros": ("arsmc_motor.yaml", {"duration": 0.5}),
     "open_loop_bond_graph": ("open_loop_step.yaml", {"plant.plant_equations": "bond_graph"}),
@@ -66,7 +69,15 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
 #: is 60k (its 1 kHz twin goes through ROS), and the PID side study of the derivative filter's
 #: start only re-runs Fig 10.
 IN_PROCESS = (
-    frozenset({"arsmc_motor", "pid_speed_ki_sweep", "pid_speed_ki_sweep_rest"})
+    frozenset(
+        {
+            "arsmc_motor",
+            "pid_speed_ki_sweep",
+            "pid_speed_ki_sweep_rest",
+            "arsmc_general_eq19",
+            "arsmc_general_none",
+        }
+    )
     | load_step.IN_PROCESS
 )
 #: Scenarios that only make sense through ROS (left out of ``--in-process``).
@@ -74,6 +85,8 @@ ROS_ONLY = frozenset({"arsmc_motor_ros"})
 QUICK_DURATION = {
     "smc_general": 3.0,
     "arsmc_general": 3.0,
+    "arsmc_general_eq19": 3.0,
+    "arsmc_general_none": 3.0,
     "arsmc_motor": 3.0,
     "arsmc_motor_ros": 0.1,
     **load_step.QUICK_DURATION,
@@ -237,7 +250,12 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
         claims.excursion_increases(ki, tables),
         claims.smc_worse_than_arsmc(runs["smc_general"][0].table, arsmc.table),
         claims.arsmc_tracks(arsmc.table),
-        claims.projection_bounds(arsmc.table, arsmc.info["controller"]["gains"]),
+        claims.projection_bounds(
+            arsmc.table,
+            arsmc.info["controller"]["gains"],
+            runs["arsmc_general_eq19"][0].table,
+            runs["arsmc_general_none"][0].table,
+        ),
         claims.motor_position_tracks(motor.table),
         claims.motor_speed_smooth(motor.table),
         claims.less_oscillation(motor.table, arsmc.table),
