@@ -229,3 +229,15 @@ def test_metrics_cli_reports_over_9s_at_the_limit_for_the_1khz_drive(tmp_path) -
     assert m["time_at_limit"] > 9.0 and m["time_at_law_limit"] > 9.0
     assert m["saturation_time"] == 0.0  # what the old metric saw
     assert np.isclose(m["max_abs_voltage"], 12.0)
+
+
+def test_fig13_sliding_decay_holds_at_c_and_fails_for_another_slope() -> None:
+    (smc, _), = run("smc_general.yaml", {"duration": 8.0})
+    claim = claims.sliding_decay(smc, 0.5)
+    assert claim.holds, claim.measured
+    # A reproduction with another surface slope (c = 1) decays twice as fast: false at c = 0.5.
+    (fast, _), = run("smc_general.yaml", {"duration": 8.0, "controllers.0.gains.c": 1.0})
+    assert not claims.sliding_decay(fast, 0.5).holds
+    # Without switching (k = 0) the friction keeps it off the surface: false.
+    (off, _), = run("smc_general.yaml", {"duration": 8.0, "controllers.0.gains.k": 0.0})
+    assert not claims.sliding_decay(off, 0.5).holds

@@ -24,6 +24,8 @@ Table = Mapping[str, np.ndarray]
 TRACKING_TOLERANCE = 1e-3  # rad, Fig 14 after 2 s
 SETTLE_FROM = 2.0  # s, start of the "after the transient" window
 CONTINUOUS_OVERSHOOT_TOLERANCE = 0.3  # percentage points, Fig 10 against the continuous loop
+SLIDING_BAND = 0.01  # rad/s: |s| on the surface, Fig 13 (the sign(s) chatter is ~1e-3)
+SLIDING_RATE_TOLERANCE = 0.1  # Fig 13: decay rate of e within 10 % of c
 MOTOR_REACH_BAND, MOTOR_REACH_TIME = 0.05, 1.0  # rad, s: Fig 17 "in a very short period"
 MOTOR_POSITION_TOLERANCE = 0.01  # rad, Fig 17 after 2 s (1 % of the sine's amplitude)
 SPEED_RMS_MAX = 0.02  # rad/s, Fig 17 "no oscillation": 2 % of the reference speed amplitude
@@ -155,6 +157,43 @@ def smc_worse_than_arsmc(smc: Table, arsmc: Table) -> Claim:
         f"max |e| after 2 s: SMC {e_smc:.3g} rad vs ARSMC {e_arsmc:.3g} rad; speed error "
         f"SMC {w_smc:.3g} vs ARSMC {w_arsmc:.3g} rad/s",
         "after 2 s, max |theta - theta_d| and max |omega - omega_d| both larger for the SMC",
+    )
+
+
+def sliding_decay(table: Table, c: float) -> Claim:
+    """Fig 13: once on the surface s = c e + e' = 0 the error follows e' = -c e. The reaching time
+    is the first sample with |s| <= SLIDING_BAND; the decay rate is the least-squares slope of
+    ln|e| over the next 3/c seconds (where e is still far above the chattering floor)."""
+    t = np.asarray(table["t"], dtype=float)
+    e = np.abs(position_error(table))
+    s = np.abs(np.asarray(table["sliding_surface"], dtype=float))
+    on = np.flatnonzero(s <= SLIDING_BAND)
+    if not len(on):
+        return Claim("Fig 13", SLIDING_CLAIM, False, "never reaches |s| <= "
+                     f"{SLIDING_BAND:g} rad/s", _sliding_criterion())
+    reach = float(t[on[0]])
+    window = (t >= reach) & (t <= reach + 3.0 / c) & (e > 0.0)
+    rate = -float(np.polyfit(t[window], np.log(e[window]), 1)[0])
+    return Claim(
+        "Fig 13",
+        SLIDING_CLAIM,
+        abs(rate - c) <= SLIDING_RATE_TOLERANCE * c,
+        f"reaches |s| <= {SLIDING_BAND:g} rad/s at t = {reach:.3f} s; then |e| decays at "
+        f"{rate:.3f} 1/s (c = {c:g} 1/s, {100 * (rate / c - 1):+.1f} %)",
+        _sliding_criterion(),
+    )
+
+
+SLIDING_CLAIM = (
+    "The simple SMC reaches the sliding surface and then the error follows the surface's "
+    "dynamics e' = -c e (c = 0.5): slow tracking by design."
+)
+
+
+def _sliding_criterion() -> str:
+    return (
+        f"after the first |s| <= {SLIDING_BAND:g} rad/s, the fitted decay rate of |e| over 3/c s "
+        f"within {SLIDING_RATE_TOLERANCE:.0%} of the paper's c"
     )
 
 
@@ -362,6 +401,7 @@ __all__ = [
     "overshoot_matches_continuous",
     "projection_bounds",
     "same_samples",
+    "sliding_decay",
     "small_control",
     "smc_worse_than_arsmc",
     "trajectories_converge",

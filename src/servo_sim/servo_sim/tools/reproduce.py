@@ -80,6 +80,8 @@ IN_PROCESS = (
     )
     | load_step.IN_PROCESS
 )
+#: The paper's surface slope of Fig 13 (section 4.2: c = 0.5), which its criterion checks against.
+FIG13_C = 0.5
 #: Scenarios that only make sense through ROS (left out of ``--in-process``).
 ROS_ONLY = frozenset({"arsmc_motor_ros"})
 QUICK_DURATION = {
@@ -249,6 +251,7 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
         claims.trajectories_converge(tables),
         claims.excursion_increases(ki, tables),
         claims.smc_worse_than_arsmc(runs["smc_general"][0].table, arsmc.table),
+        claims.sliding_decay(runs["smc_general"][0].table, FIG13_C),
         claims.arsmc_tracks(arsmc.table),
         claims.projection_bounds(
             arsmc.table,
