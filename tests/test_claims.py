@@ -64,9 +64,14 @@ def test_convergence_claim_is_false_without_integral_action() -> None:
     assert not claim.holds and f"{1.0 / (1.0 + dc_gain):.2e}" in claim.measured
 
 
-def test_excursion_claim_is_false_when_the_error_never_crosses_zero() -> None:
-    ki, tables = pid_sweep([10.0, 20.0, 40.0])
-    assert not claims.excursion_increases(ki, tables).holds
+def test_fig11_read_literally_is_false_the_lag_falls_with_ki() -> None:
+    # The paper: "the position error increases with k_i". The angle lag of the speed step falls
+    # with k_i (more integral action catches up sooner): false, and reported as false.
+    ki, tables = pid_sweep([100.0, 200.0, 400.0, 800.0])
+    claim = claims.position_error_increases(ki, tables)
+    assert not claim.holds, claim.measured
+    # The criterion can hold: ordered by -k_i the same lags increase.
+    assert claims.position_error_increases([-k for k in ki], tables).holds
 
 
 def test_smc_worse_claim_is_false_with_the_laws_swapped(fig15) -> None:

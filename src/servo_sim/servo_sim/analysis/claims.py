@@ -128,18 +128,27 @@ def trajectories_converge(tables: Sequence[Table]) -> Claim:
     )
 
 
-def excursion_increases(ki: Sequence[float], tables: Sequence[Table]) -> Claim:
-    """Fig 11: the error's excursion past zero grows with k_i."""
+def position_error_increases(ki: Sequence[float], tables: Sequence[Table]) -> Claim:
+    """Fig 11, the paper's words read literally: "the position error increases with k_i". For
+    the speed step the ideal angle is theta_d = integral of omega_d; the position error at the end
+    of the run is theta_d - theta. (Read as e's overshoot past zero it would only restate Fig 10's
+    overshoot, so that re-reading is not a claim of its own.)"""
     order = np.argsort(ki)
-    ki = [ki[i] for i in order]
-    excursion = [max(0.0, float(-np.nanmin(tables[i]["error"]))) for i in order]
+    lags = []
+    for i in order:
+        t = np.asarray(tables[i]["t"], dtype=float)
+        w_ref = np.asarray(tables[i]["omega_ref"], dtype=float)
+        theta_d = float(np.sum(np.diff(t) * 0.5 * (w_ref[1:] + w_ref[:-1])))
+        lags.append(theta_d - float(np.asarray(tables[i]["theta"], dtype=float)[-1]))
+    sorted_ki = [ki[i] for i in order]
     return Claim(
         "Fig 11",
-        "The error excursion increases with k_i (the paper: 'the position error "
-        "increases with k_i'; for this speed loop, the overshoot of e past zero).",
-        increasing(excursion),
-        ", ".join(f"k_i = {k:g}: {x:.3f} V" for k, x in zip(ki, excursion, strict=True)),
-        "max(0, -min e) strictly increasing in k_i",
+        "The position error increases with k_i (read literally: the angle lag theta_d - theta "
+        "of the speed step at the end of the run).",
+        increasing(lags),
+        ", ".join(f"k_i = {k:g}: {x * 1e3:.2f} mrad" for k, x in zip(sorted_ki, lags, strict=True)),
+        "theta_d - theta at the last sample (theta_d = integral of omega_d) strictly increasing "
+        "in k_i",
     )
 
 
@@ -393,12 +402,12 @@ __all__ = [
     "arsmc_tracks",
     "bond_graph_equals_ode",
     "bound_predicts_chattering",
-    "excursion_increases",
     "less_oscillation",
     "motor_position_tracks",
     "motor_speed_smooth",
     "overshoot_increases",
     "overshoot_matches_continuous",
+    "position_error_increases",
     "projection_bounds",
     "same_samples",
     "sliding_decay",

@@ -249,7 +249,7 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
             ki, [_overshoot(r) for r in pid], [_continuous_overshoot(r) for r in pid]
         ),
         claims.trajectories_converge(tables),
-        claims.excursion_increases(ki, tables),
+        claims.position_error_increases(ki, tables),
         claims.smc_worse_than_arsmc(runs["smc_general"][0].table, arsmc.table),
         claims.sliding_decay(runs["smc_general"][0].table, FIG13_C),
         claims.arsmc_tracks(arsmc.table),
