@@ -359,27 +359,65 @@ class FoxgloveBridge:
     def on_get_parameters(
         self, client: Any, param_names: list[str], request_id: str | None = None
     ) -> list[Any]:
-        wanted = _by_node(param_names, self.parameter_nodes)
-        return [p for node, names in wanted.items() for p in self._get(node, names)]
+        wanted, unknown = _by_node(param_names, self.parameter_nodes)
+        if unknown:
+            self._status(self._not_offered(unknown))
+        out = []
+        for node, names in wanted.items():
+            values = self._get(node, names)
+            got = {p.name for p in values}
+            missing = [n for n in names or () if f"/{node}.{n}" not in got]
+            if missing:
+                shown = ", ".join(repr(n[:80]) for n in missing[:5])
+                self._status(f"{node} has no parameter {shown} (or it did not answer)")
+            out += values
+        return out
 
     def on_set_parameters(
         self, client: Any, parameters: list[Any], request_id: str | None = None
     ) -> list[Any]:
-        import foxglove
-
+        """Each change as ``servo-sim param set`` makes it; a name the bridge does not offer,
+        a value no parameter can hold or the node's refusal comes back as a warning status,
+        the old value staying. The answer holds the current values of the named parameters."""
         out = []
         changes: dict[str, list[tuple[str, Any]]] = {}
+        unknown = []
         for p in parameters:
             node, _, name = p.name.lstrip("/").partition(".")
             if node in self.parameter_nodes and name:
                 changes.setdefault(node, []).append((name, p.get_value()))
+            else:
+                unknown.append(p.name)
+        if unknown:
+            self._status(self._not_offered(unknown))
         for node, items in changes.items():
             for name, value in items:
                 reason = self.set_parameter(node, name, value)
                 if reason is not None:
-                    self._server.publish_status(reason, foxglove.StatusLevel.Warning)
+                    self._status(reason)
             out.extend(self._get(node, [name for name, _ in items]))
         return out
+
+    def on_parameters_subscribe(self, param_names: list[str]) -> None:
+        """Nothing to start: values go out on every get and after every set (the SDK sends them
+        to the clients subscribed to them)."""
+        return None
+
+    def on_parameters_unsubscribe(self, param_names: list[str]) -> None:
+        return None
+
+    def _not_offered(self, names: list[str]) -> str:
+        shown = ", ".join(repr(n[:80]) for n in names[:5]) + (" ..." if len(names) > 5 else "")
+        offered = ", ".join(f"/{n}.<name>" for n in self.parameter_nodes) or "none"
+        return f"no parameter {shown} on this bridge (it offers {offered})"
+
+    def _status(self, message: str) -> None:
+        """A warning status to the clients (one line; nothing once the server stopped)."""
+        import foxglove
+
+        server = self._server
+        if server is not None:
+            server.publish_status(message, foxglove.StatusLevel.Warning)
 
     # -- parameters --------------------------------------------------------------------------------
     def _client(self, node: str) -> Any:
@@ -431,14 +469,16 @@ class FoxgloveBridge:
         """Set one parameter as ``servo-sim param set`` does; None, or the refusal line."""
         from servo_sim.tools.param import ParamToolError, coerced_parameter, format_value
 
+        if value is None:  # an unset value would undeclare the parameter
+            return f"{node} {name}: a value is needed"
         client = self._client(node)
         current = self._call(lambda: client.get_parameters([name]))
         if current is None or not current.values or current.values[0].type == 0:
-            return f"{node} has no parameter {name!r}"
+            return f"{node} has no parameter {name[:80]!r}"
         try:
             param, value = coerced_parameter(name, value, current.values[0].type)
-        except ParamToolError as err:
-            return str(err)
+        except (ParamToolError, OverflowError) as err:
+            return f"{node} {name}: {err}"
         result = self._call(lambda: client.set_parameters([param]))
         if result is None:
             return f"{node} did not answer within {PARAMETER_TIMEOUT:g} s"
@@ -447,18 +487,24 @@ class FoxgloveBridge:
         return f"{node} rejected {name} = {format_value(value)}: {result.results[0].reason}"
 
 
-def _by_node(param_names: list[str], nodes: list[str]) -> dict[str, list[str] | None]:
-    """Requested ``/<node>.<name>`` grouped by node; an empty request means everything."""
+def _by_node(
+    param_names: list[str], nodes: list[str]
+) -> tuple[dict[str, list[str] | None], list[str]]:
+    """Requested ``/<node>.<name>`` grouped by node (an empty request means everything), and
+    the names that are not of that form for one of ``nodes``."""
     if not param_names:
-        return dict.fromkeys(nodes)
+        return dict.fromkeys(nodes), []
     out: dict[str, list[str] | None] = {}
+    unknown = []
     for full in param_names:
         node, _, name = full.lstrip("/").partition(".")
         if node in nodes and name:
             names = out.setdefault(node, [])
             assert names is not None
             names.append(name)
-    return out
+        else:
+            unknown.append(full)
+    return out, unknown
 
 
 def _fox_parameter(name: str, value: Any) -> Any:
