@@ -128,8 +128,27 @@ def test_fig17_speed_claim_is_false_for_the_1khz_drive(digital_motor) -> None:
     assert not claim.holds
 
 
-def test_fig18_less_oscillation_claim_is_false_for_the_1khz_drive(digital_motor, fig15) -> None:
-    assert not claims.less_oscillation(digital_motor[0], fig15[0]).holds
+@pytest.fixture(scope="module")
+def motor_sat_and_sign():
+    sat = run("arsmc_motor.yaml", {"duration": 3.0})[0]
+    sign = run("arsmc_motor.yaml", {"duration": 3.0, "controllers.0.gains.boundary_layer": "sign"})
+    return sat, sign[0]
+
+
+def test_fig18_less_oscillation_compares_the_same_motor_with_sign(motor_sat_and_sign) -> None:
+    (sat, _), (sign, _) = motor_sat_and_sign
+    assert claims.less_oscillation(sat, sign).holds
+    assert not claims.less_oscillation(sign, sat).holds  # the sign(s) drive oscillates more
+
+
+def test_figs17_18_run_inside_the_boundary_layer_and_sign_does_not(motor_sat_and_sign) -> None:
+    (sat, sat_info), (sign, sign_info) = motor_sat_and_sign
+    claim = claims.inside_boundary_layer(sat, sat_info["controller"]["gains"])
+    assert claim.holds, claim.measured
+    assert not claims.inside_boundary_layer(sign, sign_info["controller"]["gains"]).holds
+    # A layer much thinner than |s| ever gets (1e-4 rad/s): the criterion says false.
+    thin = {**sat_info["controller"]["gains"], "boundary_width": 1e-4}
+    assert not claims.inside_boundary_layer(sat, thin).holds
 
 
 def test_fig18_small_control_claim_is_false_for_the_1khz_drive(digital_motor) -> None:

@@ -289,15 +289,58 @@ def chattering(table: Table, info: Mapping[str, Any] | None = None) -> float:
     return math.nan if value is None else float(value)
 
 
-def less_oscillation(motor: Table, general: Table) -> Claim:
-    """Fig 18 vs Fig 15: less oscillation of the control signal."""
-    tv_motor, tv_general = chattering(motor), chattering(general)
+def less_oscillation(motor: Table, sign_motor: Table) -> Claim:
+    """Fig 18 vs Fig 15: less oscillation of the control signal. Fig 15 is another model in
+    other units, so the comparison that means something is the same motor at the same rate with
+    eq 15's sign(s), the switching of Fig 15, in place of the boundary layer."""
+    tv_motor, tv_sign = chattering(motor), chattering(sign_motor)
     return Claim(
         "Fig 18",
-        "Compared with Fig 15, the motor's control signal has less oscillation.",
-        tv_motor < tv_general,
-        f"TV(u)/T = {tv_motor:.3g} V/s vs {tv_general:.3g} in Fig 15",
-        "total variation of u per second below Fig 15's",
+        "Compared with Fig 15's law (sign(s)), the motor's control signal has less oscillation.",
+        tv_motor < tv_sign,
+        f"TV(u)/T = {tv_motor:.3g} V/s with sat(s/phi) vs {tv_sign:.3g} V/s with sign(s), "
+        "same motor, same 10 kHz",
+        "total variation of u per second below that of the same drive with sign(s)",
+    )
+
+
+def regime(table: Table, gains: Mapping[str, Any], t0: float = SETTLE_FROM) -> dict[str, float]:
+    """What an ARSMC run did after ``t0``: time with |s| beyond the boundary layer (s; NaN for
+    sign(s)), time with J_hat at a bound (s), max |u| (V), rms speed error (rad/s) and TV(u)/T."""
+    t = np.asarray(table["t"], dtype=float)
+    mask = t >= t0
+    dt = float(np.median(np.diff(t)))
+    s = np.abs(np.asarray(table["sliding_surface"], dtype=float))[mask]
+    j = np.asarray(table["inertia_estimate"], dtype=float)[mask]
+    low, high = gains["inertia_min"], gains["inertia_max"]
+    at_bound = (j <= low * (1 + 1e-9)) | (j >= high * (1 - 1e-9))
+    outside = math.nan
+    if gains.get("boundary_layer", "sign") != "sign":
+        outside = float(np.sum(s > gains["boundary_width"]) * dt)
+    return {
+        "time |s| > phi [s]": outside,
+        "time J_hat at a bound [s]": float(np.sum(at_bound) * dt),
+        "max abs(u) [V]": float(np.nanmax(np.abs(np.asarray(table["voltage"], dtype=float)))),
+        "rms(omega - omega_d) [rad/s]": rms_after(speed_error(table), table, t0),
+        "TV(u)/T [V/s]": chattering(table),
+    }
+
+
+def inside_boundary_layer(table: Table, gains: Mapping[str, Any]) -> Claim:
+    """Ours, Figs 17/18: the smooth u is the linear regime of sat(s/phi), not sliding."""
+    r = regime(table, gains)
+    duration = float(np.asarray(table["t"])[-1]) - SETTLE_FROM
+    outside = r["time |s| > phi [s]"]
+    return Claim(
+        "Figs 17/18 (ours)",
+        "The smooth u of Figs 17/18 comes from the linear regime of sat(s/phi): after the "
+        "transient |s| stays inside the layer, so u = J_hat w - (k_s + k/phi) s; J_hat sits on "
+        "a bound much of the time.",
+        outside == 0.0,
+        f"after {SETTLE_FROM:g} s: |s| > phi for {outside:.3g} s of {duration:.3g} s; J_hat at a "
+        f"bound {r['time J_hat at a bound [s]']:.3g} s "
+        f"({r['time J_hat at a bound [s]'] / duration:.0%})",
+        f"after {SETTLE_FROM:g} s, |s| <= phi at every sample (false for sign(s): no layer)",
     )
 
 
@@ -402,6 +445,7 @@ __all__ = [
     "arsmc_tracks",
     "bond_graph_equals_ode",
     "bound_predicts_chattering",
+    "inside_boundary_layer",
     "less_oscillation",
     "motor_position_tracks",
     "motor_speed_smooth",
@@ -409,6 +453,7 @@ __all__ = [
     "overshoot_matches_continuous",
     "position_error_increases",
     "projection_bounds",
+    "regime",
     "same_samples",
     "sliding_decay",
     "small_control",

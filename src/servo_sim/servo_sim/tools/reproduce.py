@@ -58,6 +58,9 @@ SCENARIOS: dict[str, tuple[str, dict[str, Any]]] = {
     "arsmc_general_eq19": ("arsmc_general.yaml", {"controllers.0.gains.projection": "eq19"}),
     "arsmc_general_none": ("arsmc_general.yaml", {"controllers.0.gains.projection": "none"}),
     "arsmc_motor": ("arsmc_motor.yaml", {}),
+    # Figs 17/18's sensitivity: a ten times thinner layer, and eq 15's sign(s) at the same rate.
+    "arsmc_motor_phi005": ("arsmc_motor.yaml", {"controllers.0.gains.boundary_width": 0.05}),
+    "arsmc_motor_sign": ("arsmc_motor.yaml", {"controllers.0.gains.boundary_layer": "sign"}),
     "arsmc_motor_ros": ("arsmc_motor.yaml", {"duration": 0.5}),
     "open_loop_bond_graph": ("open_loop_step.yaml", {"plant.plant_equations": "bond_graph"}),
     "open_loop_ode": ("open_loop_step.yaml", {"plant.plant_equations": "ode"}),
@@ -76,6 +79,8 @@ IN_PROCESS = (
             "pid_speed_ki_sweep_rest",
             "arsmc_general_eq19",
             "arsmc_general_none",
+            "arsmc_motor_phi005",
+            "arsmc_motor_sign",
         }
     )
     | load_step.IN_PROCESS
@@ -90,6 +95,8 @@ QUICK_DURATION = {
     "arsmc_general_eq19": 3.0,
     "arsmc_general_none": 3.0,
     "arsmc_motor": 3.0,
+    "arsmc_motor_phi005": 3.0,
+    "arsmc_motor_sign": 3.0,
     "arsmc_motor_ros": 0.1,
     **load_step.QUICK_DURATION,
 }
@@ -261,7 +268,8 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
         ),
         claims.motor_position_tracks(motor.table),
         claims.motor_speed_smooth(motor.table),
-        claims.less_oscillation(motor.table, arsmc.table),
+        claims.less_oscillation(motor.table, runs["arsmc_motor_sign"][0].table),
+        claims.inside_boundary_layer(motor.table, motor.info["controller"]["gains"]),
         claims.small_control(motor.table, motor.info),
     ]
     if study is not None:
@@ -484,6 +492,29 @@ def _study_section(rep: Reproduction) -> list[str]:
     ]
 
 
+def _motor_regime_section(rep: Reproduction) -> list[str]:
+    """Figs 17/18: which regime the law ran in, and how it changes with phi and with sign(s)."""
+    cases = {
+        "sat(s/phi), phi = 0.5 rad/s (the figures)": "arsmc_motor",
+        "sat(s/phi), phi = 0.05 rad/s": "arsmc_motor_phi005",
+        "sign(s) (eq 15)": "arsmc_motor_sign",
+    }
+    rows = []
+    for label, name in cases.items():
+        run = rep.runs[name][0]
+        rows.append({"law": label, **claims.regime(run.table, run.info["controller"]["gains"])})
+    return [
+        "",
+        "Which regime produced the smooth u: after 2 s, time with |s| beyond the boundary layer, "
+        "time with J_hat at a bound, and the drive's numbers, for the figures' layer, a layer "
+        "ten times thinner and eq 15's sign(s), all at 10 kHz on the same motor (in-process). "
+        "Inside the layer the law is linear, u = J_hat w - (k_s + k/phi) s; with sign(s) the "
+        "switching gain k = 15.01 V exceeds the 12 V limit and u is bang-bang:",
+        "",
+        *_rows_table(rows),
+    ]
+
+
 def _readings_section(rep: Reproduction) -> list[str]:
     """The motor's readings side by side (docs/physics.md), with the runs' Figs 17/18 length."""
     from servo_sim.analysis.readings import all_readings, report_rows
@@ -565,6 +596,7 @@ def write_report(rep: Reproduction) -> Path:
         if scenario == "pid_speed_ki_sweep":
             lines += _pid_start_section(rep)
         if scenario == "arsmc_motor":
+            lines += _motor_regime_section(rep)
             lines += _study_section(rep)
     lines += load_step.report_section(rep.runs) + student_study.report_section()
     path = rep.out / "REPORT.md"
