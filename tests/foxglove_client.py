@@ -34,6 +34,8 @@ class FoxgloveClient:
         self.statuses: list[dict[str, Any]] = []
         self.replies: dict[str, dict[str, Any]] = {}
         self.times: list[int] = []
+        #: whether the server closed the connection (or it was closed here)
+        self.closed = False
         self._subs: dict[int, str] = {}
         self._cond = threading.Condition()
         self._thread = threading.Thread(target=self._read, daemon=True)
@@ -54,6 +56,9 @@ class FoxgloveClient:
                     self._cond.notify_all()
         except ConnectionClosed:
             pass
+        with self._cond:
+            self.closed = True
+            self._cond.notify_all()
 
     def _handle(self, frame: str | bytes) -> None:
         if isinstance(frame, bytes):

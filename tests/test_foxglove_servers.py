@@ -1,6 +1,7 @@
 """The Foxglove bridge as the CLI starts it: ``servo-sim replay --foxglove`` seen by a protocol
 client (what it decodes equals the bag), and both ``run --foxglove`` and ``replay --foxglove``
-stopped by Ctrl-C: a clean exit, no process left of the tree, the port free again.
+stopped by Ctrl-C, SIGTERM and SIGHUP: a clean exit, no process left of the tree, the port
+free again.
 """
 
 from __future__ import annotations
@@ -52,26 +53,27 @@ def _listening(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-def _catches_sigint(pid: int) -> bool:
-    """Whether process ``pid`` has a handler for SIGINT (its SigCgt mask in /proc)."""
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (its SigCgt mask in /proc)."""
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
         if line.startswith("SigCgt:"):
-            return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+            return bool(int(line.split()[1], 16) & (1 << (sig - 1)))
     return False
 
 
-def _stop(proc: subprocess.Popen[str]) -> tuple[int, str]:
-    """Ctrl-C, as a terminal sends it; the exit code and what the process said after it (the
-    rest of stderr, then stdout, and whether it still caught SIGINT when it was sent)."""
-    assert proc.poll() is None, f"exited {proc.returncode} before Ctrl-C"
-    caught = _catches_sigint(proc.pid)
-    proc.send_signal(signal.SIGINT)
+def _stop(proc: subprocess.Popen[str], sig: int = signal.SIGINT) -> tuple[int, str]:
+    """Ctrl-C as a terminal sends it (or ``sig``); the exit code and what the process said
+    after it (the rest of stderr, then stdout, and whether it still caught it when sent)."""
+    name = signal.Signals(sig).name
+    assert proc.poll() is None, f"exited {proc.returncode} before {name}"
+    caught = _catches(proc.pid, sig)
+    proc.send_signal(sig)
     try:
         out, err = proc.communicate(timeout=STOP_TIMEOUT)
     except subprocess.TimeoutExpired:
         proc.kill()
-        pytest.fail(f"still running {STOP_TIMEOUT:g} s after Ctrl-C")
-    return proc.returncode, f"{err}\nstdout: {out}\nSIGINT caught when sent: {caught}"
+        pytest.fail(f"still running {STOP_TIMEOUT:g} s after {name}")
+    return proc.returncode, f"{err}\nstdout: {out}\n{name} caught when sent: {caught}"
 
 
 def _long_run(tmp: Path) -> Path:
@@ -111,8 +113,8 @@ def test_a_replay_through_the_bridge_decodes_equal_to_the_bag(speed_bag, start_p
             timeout=120.0,
         )
         received = [_joint(m) for _, m in client.decoded("/joint_states")]
-    code, err = _stop(proc)
-    assert code == 0, err
+    exit_code, err = _stop(proc)
+    assert exit_code == 0, err
     assert not _listening(_port(url)), "the bridge's port still accepts connections"
     first = bag.index(received[0])
     expected = [bag[(first + n) % len(bag)] for n in range(len(received))]
@@ -120,12 +122,16 @@ def test_a_replay_through_the_bridge_decodes_equal_to_the_bag(speed_bag, start_p
 
 
 @pytest.mark.parametrize("command", ["run", "replay"])
-def test_ctrl_c_stops_the_bridge_with_no_orphan(
-    command, speed_bag, start_process, tmp_path
+@pytest.mark.parametrize(
+    ("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)]
+)
+def test_a_signal_stops_the_bridge_with_no_orphan(
+    command, sig, code, speed_bag, start_process, tmp_path
 ) -> None:
-    """With a viewer connected and the run (its node processes) or replay going, Ctrl-C:
-    the CLI exits as it documents (run 130, a replay without --loop 130), every process of
-    its tree is gone and the bridge's port accepts no connection any more."""
+    """With a viewer connected and the run (its node processes) or replay going, Ctrl-C,
+    SIGTERM (timeout, systemd, docker) or SIGHUP (a closed terminal): the CLI exits as it
+    documents (130, 143, 129), every process of its tree is gone, the viewer's connection is
+    closed and the bridge's port accepts no connection any more."""
     if command == "run":
         args = ["run", str(_long_run(tmp_path)), "--out", str(tmp_path / "run"), "--no-progress"]
     else:
@@ -138,8 +144,9 @@ def test_ctrl_c_stops_the_bridge_with_no_orphan(
         tree = descendants(proc.pid)
         if command == "run":
             assert len(tree) >= 3, f"the run's node processes: {tree}"
-        code, err = _stop(proc)
-    assert code == 130, err
+        exit_code, err = _stop(proc, sig)
+        client.wait(lambda: client.closed, "close of the viewer's connection", timeout=30.0)
+    assert exit_code == code, err
     alive = {p for p in tree if Path(f"/proc/{p}").exists()}
     assert not alive, f"orphan processes after Ctrl-C: {alive}"
     assert not _listening(_port(url)), "the bridge's port still accepts connections"
