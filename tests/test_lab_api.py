@@ -217,6 +217,21 @@ def test_a_client_mistake_is_a_4xx_with_an_error(lab, method, target, body, stat
     assert isinstance(error, str) and error and "\n" not in error
 
 
+def test_list_gains_are_taken(lab) -> None:
+    """An LTI law's coefficients are lists on the page: taken as such, checked by the law."""
+    gains = {"numerator": [1.0], "denominator": [1.0, 0.5]}
+    answer = lab.post(
+        "/api/gain", {"kind": "lti", "name": "numerator", "value": [2.0], "gains": gains}
+    )
+    assert answer.status == 200 and answer.json() == {"ok": True, "message": "numerator = [2.0]"}
+    refused = lab.post(
+        "/api/gain", {"kind": "lti", "name": "numerator", "value": [1, 2, 3], "gains": gains}
+    )
+    assert refused.json()["ok"] is False and "must be proper" in refused.json()["message"]
+    too_long = lab.post("/api/gain", {"kind": "lti", "name": "numerator", "value": [1.0] * 65})
+    assert too_long.json()["ok"] is False and "at most 64 numbers" in too_long.json()["message"]
+
+
 def test_since_is_checked_on_a_run(lab) -> None:
     """``since=abc`` and ``since=-1`` on a run that exists: 400; a ``since`` past the rows: none."""
     run_id = lab.post("/api/runs", {"scenario": "pid_speed_ki_sweep.yaml"}).json()["id"]

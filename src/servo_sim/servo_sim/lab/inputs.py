@@ -33,6 +33,8 @@ MAX_EXPRESSION = 500
 #: computes a tower like 9**9**9 exactly, for hours), quotes or attributes (the controller parses
 #: it with ``eval``); the experiment files, trusted, take any expression.
 EXPRESSION = re.compile(r"[A-Za-z0-9_ +\-*/(),;=.]*")
+#: Items of a list gain at most.
+MAX_ITEMS = 64
 #: Names an error message lists at most.
 MAX_OFFERED = 20
 #: Strings the page sends for infinite values (JSON has none).
@@ -155,14 +157,20 @@ def mapping(value: Any, where: str) -> dict[str, Any]:
 
 
 def scalar(value: Any, where: str) -> Any:
-    """A gain value as the page sends it: a number, ``"inf"``-like string, text or boolean."""
+    """A gain value as the page sends it: a number, ``"inf"``-like string, text, boolean, or
+    a list of numbers (an LTI law's coefficients)."""
     if isinstance(value, str):
         return INFINITIES.get(value.strip().lower(), text(value, where))
     if isinstance(value, bool):
         return value
     if isinstance(value, int | float):
         return number(value, where)
-    raise LabError(f"{where} must be a number, a string or a boolean, got {shown(value)}")
+    if isinstance(value, list) and len(value) <= MAX_ITEMS:
+        return [number(v, f"{where}[{i}]", infinite=True) for i, v in enumerate(value)]
+    raise LabError(
+        f"{where} must be a number, a string, a boolean or a list of at most {MAX_ITEMS} "
+        f"numbers, got {shown(value)}"
+    )
 
 
 def expression(value: str, where: str) -> str:

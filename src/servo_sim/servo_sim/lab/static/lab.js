@@ -101,14 +101,17 @@ function renderGains() {
 }
 
 async function changeGain(f, text, div) {
-  const value = f.type === "float" || f.type === "int" ? number(text) : text;
+  const listed = f.type === "tuple" || f.type === "list";  // coefficients: "1, 0.5"
+  const value = listed ? String(text).split(",").map(number)
+    : f.type === "float" || f.type === "int" ? number(text) : text;
   const msg = div.querySelector(".message");
   const running = state.current && state.current.status === "running" ? state.current.id : null;
   const form = state.form;
   let answer;
   try {
     answer = await api("/api/gain", { kind: state.kind, gains: state.gains, name: f.name,
-      value: Number.isNaN(value) ? text : value, run_id: running });
+      value: Number.isNaN(value) || (listed && value.some(Number.isNaN)) ? text : value,
+      run_id: running });
   } catch (err) {
     answer = { ok: false, message: err.message };
   }
