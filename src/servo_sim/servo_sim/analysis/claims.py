@@ -44,6 +44,8 @@ class Claim:
     holds: bool
     measured: str
     criterion: str = ""
+    #: a plausible wrong reproduction on which the criterion says false (tests/test_claims.py)
+    false_on: str = ""
 
 
 def _after(table: Table, t0: float) -> np.ndarray:
@@ -92,6 +94,7 @@ def overshoot_increases(ki: Sequence[float], overshoot: Sequence[float]) -> Clai
         increasing(overshoot),
         ", ".join(f"k_i = {k:g}: {o:.2f} %" for k, o in zip(ki, overshoot, strict=True)),
         "overshoot (python-control step_info) strictly increasing in k_i",
+        false_on="overdamped gains k_i = 10, 20, 40 (no overshoot to increase)",
     )
 
 
@@ -112,6 +115,7 @@ def overshoot_matches_continuous(
         ),
         f"|overshoot - continuous overshoot (python-control)| <= "
         f"{CONTINUOUS_OVERSHOOT_TOLERANCE:g} points for every k_i",
+        false_on="the 1 kHz drive with the filter charged (pid_speed_ki_sweep.yaml)",
     )
 
 
@@ -125,6 +129,7 @@ def trajectories_converge(tables: Sequence[Table]) -> Claim:
         final_e < 1e-3 and final_de < 1e-2,
         f"largest final |e| = {final_e:.2e} V, |e'| = {final_de:.2e} V/s",
         "final |e| < 1e-3 V and |e'| < 1e-2 V/s in every run",
+        false_on="k_i = 0 (P + D: e settles at 1/(1 + k_p k_t G(0)))",
     )
 
 
@@ -149,6 +154,7 @@ def position_error_increases(ki: Sequence[float], tables: Sequence[Table]) -> Cl
         ", ".join(f"k_i = {k:g}: {x * 1e3:.2f} mrad" for k, x in zip(sorted_ki, lags, strict=True)),
         "theta_d - theta at the last sample (theta_d = integral of omega_d) strictly increasing "
         "in k_i",
+        false_on="the paper's own sweep: the lag falls with k_i (it holds ordered by -k_i)",
     )
 
 
@@ -166,6 +172,7 @@ def smc_worse_than_arsmc(smc: Table, arsmc: Table) -> Claim:
         f"max |e| after 2 s: SMC {e_smc:.3g} rad vs ARSMC {e_arsmc:.3g} rad; speed error "
         f"SMC {w_smc:.3g} vs ARSMC {w_arsmc:.3g} rad/s",
         "after 2 s, max |theta - theta_d| and max |omega - omega_d| both larger for the SMC",
+        false_on="the two laws swapped",
     )
 
 
@@ -190,6 +197,7 @@ def sliding_decay(table: Table, c: float) -> Claim:
         f"reaches |s| <= {SLIDING_BAND:g} rad/s at t = {reach:.3f} s; then |e| decays at "
         f"{rate:.3f} 1/s (c = {c:g} 1/s, {100 * (rate / c - 1):+.1f} %)",
         _sliding_criterion(),
+        false_on="a surface slope c = 1, or no switching (k = 0)",
     )
 
 
@@ -215,6 +223,7 @@ def arsmc_tracks(table: Table) -> Claim:
         error < TRACKING_TOLERANCE,
         f"max |e| after 2 s = {error:.3g} rad",
         f"max |theta - theta_d| after {SETTLE_FROM:g} s < {TRACKING_TOLERANCE:g} rad",
+        false_on="the simple SMC of Fig 13",
     )
 
 
@@ -247,6 +256,7 @@ def projection_bounds(
         "; ".join((text("projected", clip), text("eq 19 unclipped", eq19), text("none", none))),
         "J_hat within the bounds with the projection, and its max |u| below both eq 19 as "
         "printed (no clip) and eq 18 with no projection, in the same loop",
+        false_on="eq 19 integrated without the clip, or bounds [0.1, 3]",
     )
 
 
@@ -265,6 +275,7 @@ def motor_position_tracks(table: Table) -> Claim:
         f"{late:.3g} rad",
         f"|e| < {MOTOR_REACH_BAND:g} rad before t = {MOTOR_REACH_TIME:g} s and max |e| after "
         f"{SETTLE_FROM:g} s < {MOTOR_POSITION_TOLERANCE:g} rad",
+        false_on="the 1 kHz sign(s) drive on the double-damping motor",
     )
 
 
@@ -280,6 +291,7 @@ def motor_speed_smooth(table: Table) -> Claim:
         f"after 2 s: rms(omega - omega_d) = {rms:.3g} rad/s, ripple = {ripple:.3g} rad/s^2",
         f"after {SETTLE_FROM:g} s, rms(omega - omega_d) < {SPEED_RMS_MAX:g} rad/s and its "
         f"total variation per second < {SPEED_RIPPLE_MAX:g} rad/s^2",
+        false_on="the 1 kHz sign(s) drive (arsmc_motor_1khz.yaml)",
     )
 
 
@@ -301,6 +313,7 @@ def less_oscillation(motor: Table, sign_motor: Table) -> Claim:
         f"TV(u)/T = {tv_motor:.3g} V/s with sat(s/phi) vs {tv_sign:.3g} V/s with sign(s), "
         "same motor, same 10 kHz",
         "total variation of u per second below that of the same drive with sign(s)",
+        false_on="sign(s) in place of sat(s/phi)",
     )
 
 
@@ -341,6 +354,7 @@ def inside_boundary_layer(table: Table, gains: Mapping[str, Any]) -> Claim:
         f"bound {r['time J_hat at a bound [s]']:.3g} s "
         f"({r['time J_hat at a bound [s]'] / duration:.0%})",
         f"after {SETTLE_FROM:g} s, |s| <= phi at every sample (false for sign(s): no layer)",
+        false_on="sign(s), or a layer of 1e-4 rad/s",
     )
 
 
@@ -358,6 +372,7 @@ def small_control(motor: Table, info: Mapping[str, Any]) -> Claim:
         f"max |u| = {u:.3g} V (limit {v_max:g} V); at a limit {at_limit:.3g} s of {duration:g} s",
         f"max |u| <= {SMALL_U_FRACTION:g} V_max and time at a limit (law or drive) <= "
         f"{LIMIT_TIME_FRACTION:.0%} of the run",
+        false_on="the 1 kHz sign(s) drive (arsmc_motor_1khz.yaml)",
     )
 
 
@@ -371,6 +386,7 @@ def bond_graph_equals_ode(bond_graph: Table, ode: Table) -> Claim:
         diff <= 1e-9 * scale,
         f"max |omega_BG - omega_ODE| = {diff:.2e} rad/s ({diff / scale:.1e} of the peak)",
         "max |omega_BG - omega_ODE| <= 1e-9 of the peak speed",
+        false_on="a changed armature resistance on one side",
     )
 
 
@@ -392,6 +408,7 @@ def same_samples(ros: Table, in_process: Table, columns: Sequence[str]) -> Claim
         same,
         f"{n} samples; largest difference {diffs[worst]:.3g} ({worst})",
         f"every sample of {', '.join(columns)} identical (difference exactly 0)",
+        false_on="another gain on one side",
     )
 
 

@@ -268,6 +268,7 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
             difference == 0,
             f"sympy: H_BG(s) - (k_p + k_i/s + k_d s/(T s + 1)) = {difference}",
             "the symbolic difference simplifies to 0",
+            false_on="a changed op-amp resistor (tests/test_bondgraph_signals.py)",
         ),
     ]
     rows = [
@@ -300,6 +301,7 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
             f"max abs(du) {worst_sampled:.1e} V",
             "continuous loops within 1e-9 rad/s and the sampled controllers within 1e-11 V, "
             "for every k_i of Fig 10",
+            false_on="a wrong plant model (tests/test_bondgraph_signals.py)",
         )
     )
     claims.append(
@@ -311,6 +313,7 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
             f"max abs(omega_node - omega_block) = {worst_shipped:.2g} rad/s over the four k_i "
             "(50 kHz from rest)",
             f"max abs(omega_node - omega_block) <= {SAME_RESULT_TOLERANCE:g} rad/s for every k_i",
+            false_on="the 1 kHz drives (0.44 rad/s, tests/test_pid_sampling.py)",
         )
     )
     claims.append(
@@ -321,17 +324,18 @@ def extend(rep, runs: dict[str, list], section: Section) -> None:
             f"replayed into controllers/arsmc.py (same gains, same update order): "
             f"max abs(du) {arsmc:.1e} V",
             "the block law fed the bond-graph run's measurements gives its commands within 1e-11 V",
+            false_on="another gain (tests/test_arsmc_bond_graph.py)",
         )
     )
     rep.claims.extend(claims)
     lines += [
         "",
-        "| figure | claim | criterion | holds | measured |",
-        "| --- | --- | --- | --- | --- |",
+        "| figure | claim | criterion | holds | measured | false on |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     lines += [
         f"| {c.figure} | {c.claim} | {c.criterion} | {'true' if c.holds else 'false'} | "
-        f"{c.measured} |"
+        f"{c.measured} | {c.false_on or '-'} |"
         for c in claims
     ]
     lines += [
