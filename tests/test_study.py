@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import math
 import os
 import signal
@@ -15,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import yaml
 from study_probe import blas_threads_variable, modules_after_a_chunk
 
 from servo_sim import blas_threads, cli, paths
@@ -28,6 +30,8 @@ from servo_sim.study.sets import EXPORTED_SIGNALS
 from servo_sim.study.spec import draw_values, parse_spec
 
 ARSMC = paths.config_dir() / "experiments" / "arsmc_motor.yaml"
+#: Figs 14/15: the ARSMC on the general model with Coulomb friction (the scalar loop's).
+GENERAL = paths.config_dir() / "experiments" / "arsmc_general.yaml"
 MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=normal(50,10)")
 N = 7
 
@@ -94,10 +98,141 @@ def test_row_metrics_equal_the_replayed_runs_metrics(reference, capsys):
             assert row[key] == value, key
 
 
-def test_worker_path_does_not_import_rclpy():
-    base = base_experiment(str(ARSMC), (("duration", 0.01),))
-    spec = parse_spec(base, monte_carlo=MC, samples=2, seed=1)
-    task = ChunkTask(str(ARSMC), (("duration", 0.01),), spec.parameters, 0, draw_values(spec), ())
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    """``servo-sim ARGS`` as a user runs it (its own process)."""
+    command = [sys.executable, "-m", "servo_sim.cli", *args]
+    return subprocess.run(command, capture_output=True, text=True, timeout=600)
+
+
+def _experiment_copy(source: Path, path: Path, values: dict) -> Path:
+    """``source`` written to ``path`` with dotted keys set (``plant.model.coulomb_friction``)
+    and its model and parameter files named by absolute path: a single run of one set."""
+    data = yaml.safe_load(source.read_text())
+    for key in ("model", "parameters"):
+        if key in data:
+            data[key] = str((source.parent / data[key]).resolve())
+    for dotted, value in values.items():
+        *parents, last = dotted.split(".")
+        node = data
+        for part in parents:
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        node[last] = value
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _single_run(experiment: Path, out: Path) -> tuple[dict, dict]:
+    """(summary.json's metrics, run.json) of ``servo-sim run EXPERIMENT --in-process``."""
+    done = _cli("run", str(experiment), "--in-process", "--out", str(out), "--no-progress")
+    assert done.returncode == 0, done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    return summary["metrics"], json.loads((out / "run.json").read_text())
+
+
+def test_a_friction_grid_of_figs_14_15_runs_and_each_row_is_its_single_run(tmp_path):
+    """The paper's own Fig 14 scenario studied over its Coulomb friction (the batch refused it
+    at set 0): every set runs through the in-process loop, and the row at 1.5 N m is
+    ``servo-sim run --in-process`` of the experiment at 1.5 N m, metric for metric, exactly
+    (the same loop on the same experiment: no round-off between them)."""
+    out = tmp_path / "study"
+    grid = "plant.model.coulomb_friction=1.0:2.0:3"
+    done = _cli("sweep", str(GENERAL), "--grid", grid, "--out", str(out), "--no-progress")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith(f"wrote {out / store.RESULTS}: 3 sets: 3 passed"), done.stdout
+    record = store.read_record(out)
+    assert record["engines"] == {"batch": 0, "scalar": 3}
+    assert (record["chunk_size"], record["chunks"]) == (1, 3)  # 20 s sets: one a chunk
+    rows = pq.read_table(out / store.RESULTS).to_pylist()
+    assert [r["plant.model.coulomb_friction"] for r in rows] == [1.0, 1.5, 2.0]
+    row = rows[1]
+    copy = _experiment_copy(
+        GENERAL, tmp_path / "at_1.5.yaml", {"plant.model.coulomb_friction": 1.5}
+    )
+    metrics, run = _single_run(copy, tmp_path / "run")
+    assert len(metrics) > 20 and metrics["iae"] is not None
+    assert {k: row[k] for k in metrics} == metrics
+    assert (row["rejected_commands"], row["clamped_commands"]) == (
+        run["rejected_commands"],
+        run["clamped_commands"],
+    )
+    assert rows[0]["iae"] != row["iae"] != rows[2]["iae"]  # the friction did vary
+
+
+def test_a_grid_of_batch_and_scalar_loop_sets_equals_their_single_runs(tmp_path, capsys):
+    """Zero friction is the batch's, 1.5 N m the loop's: both in one grid, chunked two ways,
+    give the same bytes, and each row is its set's single in-process run (exactly for the loop;
+    to the batch's round-off, its composed substep map, for the batch)."""
+    grid = ("plant.model.coulomb_friction=0,1.5", "controllers.0.gains.k_s=10,15")
+    results = []
+    for chunk_size, workers in ((3, 2), (1, 1)):
+        out = tmp_path / f"study-{chunk_size}"
+        req = StudyRequest(
+            experiment=GENERAL,
+            out=out,
+            grid=grid,
+            duration=0.5,
+            chunk_size=chunk_size,
+            workers=workers,
+            progress=False,
+        )
+        run_study(req)
+        results.append((out / store.RESULTS).read_bytes())
+    assert results[0] == results[1]
+    rows = pq.read_table(tmp_path / "study-1" / store.RESULTS).to_pylist()
+    assert [r["engine"] for r in rows] == ["batch", "batch", "scalar", "scalar"]
+    for row in rows:
+        values = {
+            "duration": 0.5,
+            "plant.model.coulomb_friction": row["plant.model.coulomb_friction"],
+            "controllers.0.gains.k_s": row["controllers.0.gains.k_s"],
+        }
+        copy = _experiment_copy(GENERAL, tmp_path / f"set-{row['set_id']}.yaml", values)
+        out = tmp_path / f"run-{row['set_id']}"
+        assert cli.main(["run", str(copy), "--in-process", "--out", str(out), "--no-progress"]) == 0
+        capsys.readouterr()
+        metrics = json.loads((out / "summary.json").read_text())["metrics"]
+        if row["engine"] == "scalar":
+            assert {k: row[k] for k in metrics} == metrics, row["set_id"]
+            continue
+        for key, value in metrics.items():
+            if isinstance(value, float):
+                assert math.isclose(row[key], value, rel_tol=1e-9, abs_tol=1e-12), key
+            else:
+                assert row[key] == value, key
+
+
+def test_a_study_applies_the_experiments_events_as_its_runs_do(tmp_path):
+    """A gain change at t = 0.02 s: the batch steps no such event, and a study used to run the
+    sets in it anyway, without the change. Now they run through the loop, as single runs."""
+    events = [
+        {"t": 0.02, "kind": "parameter", "node": "arsmc_controller", "name": "k_s", "value": 5.0}
+    ]
+    source = _experiment_copy(ARSMC, tmp_path / "gain_event.yaml", {"duration": 0.05})
+    data = yaml.safe_load(source.read_text())
+    source.write_text(yaml.safe_dump({**data, "events": events}))
+    out = tmp_path / "study"
+    done = _cli("sweep", str(source), "--grid", "controllers.0.gains.k=5,15", "--out", str(out),
+                "--workers", "1", "--no-progress")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    rows = pq.read_table(out / store.RESULTS).to_pylist()
+    for row in rows:
+        k = row["controllers.0.gains.k"]
+        copy = _experiment_copy(source, tmp_path / f"k_{k}.yaml", {"controllers.0.gains.k": k})
+        metrics, _ = _single_run(copy, tmp_path / f"run-{k}")
+        assert {key: row[key] for key in metrics} == metrics, k
+
+
+@pytest.mark.parametrize(
+    ("experiment", "mc"),
+    [(ARSMC, MC), (GENERAL, ("plant.model.coulomb_friction=uniform(1,2)",))],
+    ids=["batch", "scalar loop"],
+)
+def test_worker_path_does_not_import_rclpy(experiment, mc):
+    base = base_experiment(str(experiment), (("duration", 0.01),))
+    spec = parse_spec(base, monte_carlo=mc, samples=2, seed=1)
+    task = ChunkTask(
+        str(experiment), (("duration", 0.01),), spec.parameters, 0, draw_values(spec), ()
+    )
     with executors.local(1) as (pool, _):
         loaded = pool.submit(modules_after_a_chunk, task).result(timeout=300)
     assert "servo_sim" in loaded and "numpy" in loaded
@@ -136,12 +271,30 @@ SWEEP = [
 ]
 
 
-@pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory) -> Path:
-    """results.parquet of the study run without an interrupt."""
+#: The same kind of study through the scalar loop: 100 sets of the friction model, the two of
+#: zero friction in the batch (a chunk of its own), the other 98 in the loop (0.5 s each, so a
+#: chunk takes about as long as one of SWEEP's).
+SCALAR_SWEEP = [
+    *SWEEP[:4],
+    str(GENERAL),
+    "--grid",
+    "plant.model.coulomb_friction=0:2:50",
+    "--grid",
+    "controllers.0.gains.k_s=10,15",
+    "--duration",
+    "0.5",
+    *SWEEP[11:],
+]
+SWEEPS = {"batch": SWEEP, "scalar loop": SCALAR_SWEEP}
+
+
+@pytest.fixture(scope="module", params=sorted(SWEEPS))
+def uninterrupted(request, tmp_path_factory) -> tuple[list[str], Path]:
+    """A sweep command and the results.parquet of its study run without an interrupt."""
+    sweep = SWEEPS[request.param]
     whole = tmp_path_factory.mktemp("whole") / "study"
-    subprocess.run([*SWEEP, "--out", str(whole)], check=True, timeout=600)
-    return whole / store.RESULTS
+    subprocess.run([*sweep, "--out", str(whole)], check=True, timeout=600)
+    return sweep, whole / store.RESULTS
 
 
 def _pool_workers(pid: int) -> list[int]:
@@ -178,10 +331,12 @@ def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, 
     """Ctrl-C as a terminal sends it: SIGINT to the whole process group of a running
     ``servo-sim sweep`` (the study loop and its pool workers), once a chunk is kept or as soon
     as the pool exists (its workers still importing); the kept chunks stay and --resume
-    computes only the others, into the bytes of an uninterrupted run."""
+    computes only the others, into the bytes of an uninterrupted run; for batch and for
+    scalar-loop sets alike."""
+    sweep, expected = uninterrupted
     cut = tmp_path / "cut"
     proc = subprocess.Popen(
-        [*SWEEP, "--out", str(cut)], stderr=subprocess.PIPE, text=True, start_new_session=True
+        [*sweep, "--out", str(cut)], stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     if moment == "after the first chunk":
         chunks = cut / store.CHUNKS
@@ -212,11 +367,13 @@ def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, 
     if moment == "after the first chunk":
         assert kept and "--resume continues" in err
         assert store.read_record(cut)["status"] == "interrupted"
-    subprocess.run([*SWEEP[:4], str(cut), "--resume", "--no-progress"], check=True, timeout=600)
+    subprocess.run([*sweep[:4], str(cut), "--resume", "--no-progress"], check=True, timeout=600)
     record = store.read_record(cut)
     assert record["status"] == "complete"
     assert record["runs"][-1]["computed_chunks"] == n_chunks - len(kept), "kept chunks recomputed"
-    assert (cut / store.RESULTS).read_bytes() == uninterrupted.read_bytes()
+    assert (cut / store.RESULTS).read_bytes() == expected.read_bytes()
+    if sweep is SCALAR_SWEEP:
+        assert record["engines"] == {"batch": 2, "scalar": INTERRUPTED_SETS - 2}
 
 
 def test_ctrl_c_in_the_study_loop_is_a_flag_never_an_exception():
@@ -262,7 +419,7 @@ def _closed_port() -> int:
         (["--monte-carlo", "controllers.0.gains.k=uniform(2,1)", "--samples", "3"], "A < B"),
         (["--monte-carlo", "controllers.0.gains.k=normal(1,-1)", "--samples", "3"], "SIGMA > 0"),
         (["--grid", "plant.period=0.001:0.002:2"], "the same for every set"),
-        (["--grid", "plant.model.load_coulomb_friction=0.01:0.02:2"], "Coulomb friction"),
+        (["--grid", "controllers.1.gains.k=1:2:2"], "studies run one controller"),
         (["--grid", "controllers.0.gains.k=1:2:2", "--criterion", "iae<0.1"], "--criterion"),
         (
             ["--grid", "controllers.0.gains.k=1:2:2", "--scheduler", "tcp://127.0.0.1:{port}"],

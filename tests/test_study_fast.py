@@ -1,4 +1,5 @@
-"""A chunk set up and measured as arrays gives the per-set path's rows bit for bit."""
+"""A chunk set up and measured as arrays gives the per-set path's rows bit for bit; which sets
+the batch runs and which the scalar loop."""
 
 from __future__ import annotations
 
@@ -7,20 +8,24 @@ import io
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from motor_sim import models
 from motor_sim.equation_stack import equation_stack
 from servo_sim import paths
 from servo_sim.sim.batch import run_plan
-from servo_sim.study import fast_sets
+from servo_sim.study import engines, fast_sets
 from servo_sim.study.chunks import (
     ChunkTask,
     _run_chunk_per_set,
     base_experiment,
     check_runnable,
+    default_chunk_size,
     run_chunk,
 )
 from servo_sim.study.criteria import from_cli
+from servo_sim.study.scalar_sets import scalar_set
+from servo_sim.study.sets import set_experiment
 from servo_sim.study.spec import draw_values, parse_spec
 
 EXPERIMENTS = paths.config_dir() / "experiments"
@@ -143,3 +148,102 @@ def test_a_chunk_with_no_valid_set_has_nothing_to_check():
     base = base_experiment(path, ())
     spec = parse_spec(base, grid=["plant.model.load_inertia=-2e-6,-1e-6"])
     check_runnable(ChunkTask(path, (), spec.parameters, 0, draw_values(spec), ()))
+
+
+def _grid_task(name: str, grid: list[str], duration: float = 0.02) -> tuple[ChunkTask, object]:
+    path = str(EXPERIMENTS / name)
+    overrides = (("duration", duration),)
+    base = base_experiment(path, overrides)
+    spec = parse_spec(base, grid=grid)
+    return ChunkTask(path, overrides, spec.parameters, 0, draw_values(spec), ()), base
+
+
+@pytest.mark.parametrize(
+    "friction", ["0,1.5,0,0.7", "1.5,0", "0.7,1.5"], ids=["mixed", "one batch set", "no batch set"]
+)
+def test_friction_sets_take_the_scalar_loop_the_others_the_array_path(friction):
+    """Sets with Coulomb friction above zero leave the batch plan for the scalar loop, the
+    rest stay on the array path; the rows are the per-set path's (which decides per set too)
+    byte for byte, and each row names its engine."""
+    task, base = _grid_task(
+        "arsmc_general.yaml",
+        [f"plant.model.coulomb_friction={friction}", "controllers.0.gains.k_s=10,15"],
+    )
+    levels = task.values["plant.model.coulomb_friction"]
+    prepared = fast_sets.prepare(base, task.params, task.values)
+    assert prepared is not None, "the chunk did not take the array path"
+    assert prepared.scalar == [j for j in range(task.size) if levels[j] > 0]
+    assert prepared.valid == [j for j in range(task.size) if levels[j] == 0]
+    assert (prepared.plan is None) == (not prepared.valid)
+    fast = run_chunk(task)
+    engine = ["scalar" if v > 0 else "batch" for v in levels]
+    assert fast.column("engine").to_pylist() == engine
+    assert fast.column("error").null_count == task.size
+    assert _bytes(fast) == _bytes(_run_chunk_per_set(task, base))
+
+
+@pytest.mark.parametrize(
+    ("name", "engine", "refusal"),
+    [
+        ("arsmc_motor.yaml", "batch", None),
+        ("pid_speed_ki_sweep.yaml", "batch", None),
+        ("arsmc_motor_load_step.yaml", "batch", None),  # load-torque events: the load profile
+        ("arsmc_general.yaml", "scalar", None),  # its plant: Coulomb friction 1.5 N m
+        ("smc_general.yaml", "scalar", "controller type 'smc'"),
+        ("lti_position.yaml", "scalar", "controller type 'lti'"),
+        ("pid_speed_bond_graph.yaml", "scalar", "controller type 'bond_graph'"),
+        ("open_loop_step.yaml", "scalar", "open loop"),
+        ("pid_speed_loop_whole.yaml", "scalar", "open loop"),
+    ],
+)
+def test_the_engine_of_each_shipped_experiment(name, engine, refusal):
+    base = base_experiment(str(EXPERIMENTS / name))
+    assert engines.engine_of(base) == engine
+    found = engines.structure_refusal(base)
+    assert found == refusal if refusal is None else refusal in found
+
+
+def test_an_event_the_batch_does_not_step_sends_the_study_to_the_scalar_loop(tmp_path):
+    """The batch steps no scheduled event but load-torque ones (part of the load profile): a
+    gain change at t = 0.02 s was silently lost when such a study ran in the batch."""
+    data = yaml.safe_load((EXPERIMENTS / "arsmc_motor.yaml").read_text())
+    data["parameters"] = str((EXPERIMENTS / data["parameters"]).resolve())
+    data["events"] = [
+        {"t": 0.02, "kind": "parameter", "node": "arsmc_controller", "name": "k_s", "value": 5.0}
+    ]
+    path = tmp_path / "arsmc_motor_gain_event.yaml"
+    path.write_text(yaml.safe_dump(data))
+    base = base_experiment(str(path), (("duration", 0.05),))
+    assert "a parameter event at t = 0.02 s" in engines.structure_refusal(base)
+    spec = parse_spec(base, grid=["controllers.0.gains.k=5,15"])
+    task = ChunkTask(str(path), (("duration", 0.05),), spec.parameters, 0, draw_values(spec), ())
+    table = run_chunk(task)
+    assert table.column("engine").to_pylist() == ["scalar", "scalar"]
+    for j, k in enumerate((5.0, 15.0)):
+        exp = set_experiment(base, spec.parameters, {"controllers.0.gains.k": k})
+        metrics, _, _ = scalar_set(exp)
+        assert table.column("iae")[j].as_py() == metrics["iae"]
+
+
+def test_a_set_whose_plant_cannot_be_set_up_is_its_rows_error_on_either_engine():
+    """An initial current on a model without one: that set's row error, whether its engine
+    would have been the batch (ARSMC) or the scalar loop (SMC), and not the study's."""
+    for name, grid, engine in (
+        ("arsmc_general.yaml", ["plant.model.coulomb_friction=0", "plant.initial_current=0,0.5"],
+         "batch"),
+        ("smc_general.yaml", ["plant.initial_current=0,0.5"], "scalar"),
+    ):  # fmt: skip
+        task, _ = _grid_task(name, grid)
+        check_runnable(task)
+        table = run_chunk(task)
+        assert table.column("error").to_pylist() == [
+            None,
+            "initial_current: the model has no armature current",
+        ], name
+        assert table.column("engine").to_pylist() == [engine, None], name
+
+
+def test_scalar_chunks_are_sized_for_the_loop():
+    assert default_chunk_size(20_000, engines.SCALAR) == 1
+    assert default_chunk_size(999, engines.SCALAR) == 20
+    assert default_chunk_size(1000) == 999  # the batch's: ~128 MB of traces

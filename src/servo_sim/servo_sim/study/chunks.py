@@ -224,7 +224,11 @@ def _run_chunk_per_set(task: ChunkTask, base: Experiment) -> pa.Table:
     for j, exp in enumerate(exps):
         if exp is None:
             continue
-        plan, _ = engines.set_plan(exp)
+        try:
+            plan, _ = engines.set_plan(exp)
+        except USER_ERRORS as err:  # its plant cannot be set up at these values
+            errors[j] = str(err)
+            continue
         if plan is None:
             scalar.append(j)
         else:
@@ -240,22 +244,24 @@ def _run_chunk_per_set(task: ChunkTask, base: Experiment) -> pa.Table:
 
 def check_runnable(task: ChunkTask) -> None:
     """Run the chunk's first valid set for a few steps on its engine, so a spec that cannot run
-    fails before any worker starts. A set whose values are invalid is not the spec's fault: it
-    becomes its row's error, as any other set's would (a chunk with no valid set has nothing to
-    try)."""
+    fails before any worker starts. A set whose values are invalid (or whose plant cannot be set
+    up at them) is not the spec's fault: it becomes its row's error, as any other set's would (a
+    chunk with no valid set has nothing to try)."""
     base = base_experiment(task.experiment, task.overrides)
     for j in range(task.size):
         exp, _ = _set_or_error(task, base, j)
-        if exp is not None:
-            break
-    else:
+        if exp is None:
+            continue
+        short = variant(exp, plant={"duration": min(exp.duration, 5 * exp.plant_settings.period)})
+        try:
+            plan, _ = engines.set_plan(short)
+            if plan is None:
+                simulate(short)
+        except USER_ERRORS:
+            continue
+        if plan is not None:
+            run_plan(_twice_if_alone(plan))
         return
-    short = variant(exp, plant={"duration": min(exp.duration, 5 * exp.plant_settings.period)})
-    plan, _ = engines.set_plan(short)
-    if plan is not None:
-        run_plan(_twice_if_alone(plan))
-    else:
-        simulate(short)
 
 
 def default_chunk_size(steps: int, engine: str = engines.BATCH) -> int:

@@ -61,13 +61,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return termination.exit_code()  # 130, or 143 (SIGTERM), 129 (SIGHUP)
-    rate = f", {result.sets_per_s:.0f} sets/s" if result.computed_chunks else ""
+    rate = f", {rate_text(result.sets_per_s)} sets/s" if result.computed_chunks else ""
     print(
         f"wrote {out / store.RESULTS}: {result.n_sets} sets: {verdicts(result)} "
         f"({result.computed_chunks} of {result.chunks} chunks computed in "
         f"{result.wall_time:.1f} s{rate})"
     )
     return 0
+
+
+def rate_text(rate: float) -> str:
+    """Sets/s as the summary line shows it: whole numbers from 10 on, two digits below (a
+    study of long scalar-loop sets runs well under one set a second)."""
+    return f"{rate:.0f}" if rate >= 10 else f"{rate:.2g}"
 
 
 #: Errored sets whose errors the summary line quotes.
@@ -104,7 +110,8 @@ def add_subparsers(sub) -> None:
     """Add ``sweep`` and ``study-plot`` to the CLI's subcommands."""
     sweep = sub.add_parser(
         "sweep",
-        help="parameter grid or Monte-Carlo study through the vectorised batch (Parquet results)",
+        help="parameter grid or Monte-Carlo study of an experiment: the vectorised batch where it "
+        "applies, else the in-process loop (Parquet results)",
     )
     sweep.add_argument(
         "target", help="experiment file, or a study directory (--resume, --replay-set)"
