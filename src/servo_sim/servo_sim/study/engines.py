@@ -23,8 +23,9 @@ BATCH = "batch"
 SCALAR = "scalar"
 #: Events the batch steps (compiled into the load profile by the experiment loader).
 BATCH_EVENTS = ("load_torque",)
-#: Plant steps per chunk of sets the scalar loop runs (~2 s of one core here: per-chunk costs
-#: stay small, and a study of a few long sets still spreads over the workers).
+#: Plant steps per chunk of sets the scalar loop runs (~0.7 s of one core here for the Fig 14
+#: model at 10 substeps, against ~50 ms a chunk costs besides its sets; a study of a few long
+#: sets still spreads over the workers, one set a chunk).
 SCALAR_STEPS_PER_CHUNK = 20_000
 
 
