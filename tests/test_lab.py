@@ -101,7 +101,10 @@ def test_host_exposes_the_lab_with_a_warning(tmp_path) -> None:
     finally:
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
-    assert "warning: the lab listens on 0.0.0.0" in err, err
+    assert (
+        "warning: the lab listens on 0.0.0.0: anyone who can reach this machine can open the "
+        "lab's page, start runs (up to 2 at once), change their gains and download their bags"
+    ) in err, err
 
 
 @pytest.fixture(scope="module")
