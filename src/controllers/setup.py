@@ -25,6 +25,7 @@ setup(
             "arsmc_controller = controllers.ros.controller_node:arsmc_main",
             "lti_controller = controllers.ros.controller_node:lti_main",
             "bond_graph_controller = controllers.ros.controller_node:bond_graph_main",
+            "custom_controller = controllers.ros.controller_node:custom_main",
             "reference_generator = controllers.ros.reference_node:main",
         ],
     },

@@ -10,10 +10,11 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from controllers import custom
 from controllers.base import ControlLaw
 from controllers.errors import ControllersError
 from controllers.reference import ReferenceGenerator
-from controllers.registry import GAIN_RANGES, default_gains, gains_from_parameters
+from controllers.registry import GAIN_RANGES, default_gains, gain_ranges, gains_from_parameters
 from motor_sim import nodes
 from motor_sim.change_policy import STEPPING_NODE_FIXED, fixed
 from motor_sim.errors import MotorSimError
@@ -22,22 +23,25 @@ from motor_sim.profiles import load_spec_text
 #: Parameters of a controller node fixed for a run, besides the stepping node's own.
 CONTROLLER_FIXED = ("signals", "signal_topics", *STEPPING_NODE_FIXED)
 #: Gains fixed for a run where a law has them: another model file brings other signals than the
-#: node publishes, and RK4 substeps cost each step its time (1e6 of them stall lockstep).
-RUN_FIXED_GAINS = ("model_file", "substeps")
+#: node publishes, and RK4 substeps cost each step its time (1e6 of them stall lockstep); a
+#: custom law's class and module directory are what the node hosts.
+RUN_FIXED_GAINS = ("model_file", "substeps", *custom.IDENTITY)
 #: Parameters of the reference generator fixed for a run, besides the stepping node's own.
 REFERENCE_FIXED = ("quantity", "duration", *STEPPING_NODE_FIXED)
 #: rclpy's relative tolerance at the ends of a declared range (``Node.PARAM_REL_TOL``).
 RANGE_REL_TOL = 1e-6
 
 
-def range_reason(name: str, value: Any) -> str:
-    """Why a gain is outside its declared range (``GAIN_RANGES``, a ROS FloatingPointRange with
+def range_reason(
+    name: str, value: Any, ranges: Mapping[str, tuple[float, float]] = GAIN_RANGES
+) -> str:
+    """Why a gain is outside its declared range (``ranges``, a ROS FloatingPointRange with
     step 0), in rclpy's words, or "": the node refuses it before its callback runs, and the
     in-process loop and the lab refuse it here with the same line."""
-    if name not in GAIN_RANGES or isinstance(value, bool) or not isinstance(value, int | float):
+    if name not in ranges or isinstance(value, bool) or not isinstance(value, int | float):
         return ""
     value = float(value)
-    low, high = GAIN_RANGES[name]
+    low, high = ranges[name]
     if math.isclose(value, low, rel_tol=RANGE_REL_TOL) or math.isclose(
         value, high, rel_tol=RANGE_REL_TOL
     ):
@@ -52,7 +56,7 @@ def gain_reason(kind: str, gains: Mapping[str, Any], changes: Mapping[str, Any])
     a changed gain's declared range, then the law's validation of the whole set. What a
     controller checks at start and on every change; :class:`GainChanges` adds the rules of a
     running node (fixed parameters, the feedback signal)."""
-    reason = _declared_ranges(kind, changes)
+    reason = _declared_ranges(kind, gains, changes)
     if reason:
         return reason
     try:
@@ -62,11 +66,14 @@ def gain_reason(kind: str, gains: Mapping[str, Any], changes: Mapping[str, Any])
     return ""
 
 
-def _declared_ranges(kind: str, changes: Mapping[str, Any]) -> str:
-    """The first changed double gain of ``kind`` outside its declared range, rclpy's words."""
-    defaults = default_gains(kind)
+def _declared_ranges(kind: str, gains: Mapping[str, Any], changes: Mapping[str, Any]) -> str:
+    """The first changed double gain of ``kind`` outside its declared range, rclpy's words
+    (``gains`` name a custom law)."""
+    defaults = default_gains(kind, gains)
+    ranges = gain_ranges(kind, gains)
     for name, value in changes.items():
-        reason = range_reason(name, value) if isinstance(defaults.get(name), float) else ""
+        declared = isinstance(defaults.get(name), float)
+        reason = range_reason(name, value, ranges) if declared else ""
         if reason:
             return reason
     return ""
@@ -87,11 +94,11 @@ class GainChanges:
         self.node = nodes.controller(kind)
         self.law = law
         self.gains = dict(gains)
-        defaults = default_gains(kind)
+        defaults = default_gains(kind, gains)
         self._fixed_gains = {g: defaults[g] for g in RUN_FIXED_GAINS if g in defaults}
 
     def parameters(self) -> tuple[str, ...]:
-        return (*default_gains(self.kind), *CONTROLLER_FIXED)
+        return (*default_gains(self.kind, self.gains), *CONTROLLER_FIXED)
 
     def set(self, changes: Mapping[str, Any]) -> str:
         proposed = dict(self.gains)
@@ -102,7 +109,7 @@ class GainChanges:
                 return fixed(name)
             if name in proposed:
                 proposed[name] = value
-        reason = _declared_ranges(self.kind, changes)
+        reason = _declared_ranges(self.kind, self.gains, changes)
         if reason:
             return reason
         try:

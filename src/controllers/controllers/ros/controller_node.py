@@ -1,4 +1,5 @@
-"""One node shell hosting a control law: pid, smc, arsmc and bond_graph controllers.
+"""One node shell hosting a control law: pid, smc, arsmc, lti, bond_graph and custom controllers
+(a user's law named by the ``law`` and ``law_path`` parameters, :mod:`controllers.custom`).
 
 For every plant step it waits for the plant's ``/motor/state`` (angle, speed and the
 tachogenerator voltage in one message) and the reference stamped with that step, runs the law,
@@ -17,14 +18,15 @@ from typing import Any
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.parameter import Parameter
 
+from controllers import custom
 from controllers.base import Measurement, Reference
 from controllers.change_policy import GainChanges
 from controllers.errors import USER_ERRORS, ControllerConfigError
 from controllers.registry import (
-    GAIN_RANGES,
     default_gains,
     default_signals,
     gain_descriptions,
+    gain_ranges,
     gains_from_parameters,
     law_kind,
     signal_names,
@@ -38,10 +40,10 @@ from motor_sim.ros.node_main import run_node
 REFERENCE_TOPIC = topics.REFERENCE
 
 
-def _gain_descriptor(name: str, default: Any, text: str) -> ParameterDescriptor:
+def _gain_descriptor(name: str, default: Any, text: str, ranges: dict) -> ParameterDescriptor:
     d = ParameterDescriptor(description=text)
-    if isinstance(default, float) and name in GAIN_RANGES:
-        low, high = GAIN_RANGES[name]
+    if isinstance(default, float) and name in ranges:
+        low, high = ranges[name]
         d.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
     return d
 
@@ -58,15 +60,22 @@ class ControllerNode(LockstepNode):
     def __init__(self, kind: str, **kwargs: Any) -> None:
         super().__init__(nodes.controller(kind), **kwargs)
         self.kind = kind
-        law_cls, _ = law_kind(kind)
-        self._gain_names = list(default_gains(kind))
         self._declared = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        texts = gain_descriptions(kind)
-        for name, default in default_gains(kind).items():
-            self.declare_parameter(
-                name, default, _gain_descriptor(name, default, texts.get(name, ""))
-            )
+        identity = {}
+        if kind == custom.CUSTOM:  # the law's class first: it says which gains to declare
+            for name, text in custom.IDENTITY_TEXTS.items():
+                described = ParameterDescriptor(description=text)
+                identity[name] = self.declare_parameter(name, "", described).value
+        law_cls, _ = law_kind(kind, identity)
+        defaults = default_gains(kind, identity)
+        self._gain_names = list(defaults)
+        texts = gain_descriptions(kind, identity)
+        ranges = gain_ranges(kind, identity)
+        for name, default in defaults.items():
+            if name not in identity:
+                descriptor = _gain_descriptor(name, default, texts.get(name, ""), ranges)
+                self.declare_parameter(name, default, descriptor)
         self.law = law_cls(gains_from_parameters(kind, self._gain_values()))
         self.declare_parameter(
             "signals",
@@ -198,6 +207,11 @@ def lti_main(args: list[str] | None = None) -> int:
 def bond_graph_main(args: list[str] | None = None) -> int:
     """Entry point of ``bond_graph_controller``: a controller model file run as the law."""
     return _main("bond_graph", args)
+
+
+def custom_main(args: list[str] | None = None) -> int:
+    """Entry point of ``custom_controller``: a user's law, ``law:=module:ClassName``."""
+    return _main(custom.CUSTOM, args)
 
 
 if __name__ == "__main__":
