@@ -70,7 +70,7 @@ CASES = {
         {"kind": "lqr"},
         "- type: lqr",
         "controllers[0].type",
-        "expected one of ['arsmc', 'bond_graph', 'lti', 'pid', 'smc'], got 'lqr'",
+        "expected one of ['arsmc', 'bond_graph', 'custom', 'lti', 'pid', 'smc'], got 'lqr'",
     ),
     "unknown_gain": (
         {"gains": "kq: 1.0"},

@@ -112,7 +112,9 @@ def parse_event(spec: Any, where: str = "events[0]") -> Event:
     if isinstance(amount, bool) or not isinstance(amount, int | float) or not math.isfinite(amount):
         raise EventError(f"{where}.{key}: expected a number (N m or N m/s), got {amount!r}")
     unit = "N m" if key == "step" else "N m/s"
-    value = {"type": key, "amount": float(amount), "final": spec.get("final")}
+    # Keys in sorted order, as a node reads them back from its YAML ``events`` parameter: the
+    # event's record (``str(value)`` on /servo_sim/events) is then the same in both kinds of run.
+    value = {"amount": float(amount), "final": spec.get("final"), "type": key}
     return Event(
         t, kind, PLANT_NODE, key, value, spec.get("label", f"load {key} {amount:g} {unit}")
     )

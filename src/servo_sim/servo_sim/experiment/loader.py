@@ -17,7 +17,9 @@ from typing import Any
 
 import yaml
 
+from controllers import custom
 from controllers.base import GainError
+from controllers.change_policy import gain_reason
 from controllers.motor_design import MotorParameterError, voltage_referred_model
 from controllers.reference import QUANTITIES, ReferenceGenerator
 from controllers.registry import LAWS, default_gains, gains_from_parameters
@@ -46,7 +48,9 @@ TOP_LEVEL_KEYS = (
     "criteria",
 )
 PLANT_NODE = nodes.PLANT
-CONTROLLER_KEYS = ("type", "gains", "design")
+CONTROLLER_KEYS = ("type", "law", "path", "gains", "design")
+#: Controller types: the built-in laws and a user's own (``law: "module:ClassName"``).
+CONTROLLER_TYPES = (*LAWS, custom.CUSTOM)
 DESIGN_KEYS = ("voltage_referred", "inertia_bounds")
 
 
@@ -182,7 +186,20 @@ def load_experiments(path: str | Path, overrides: dict[str, Any] | None = None) 
     ``overrides`` maps dotted keys (``duration``, ``plant.period``) to values set before
     validation, e.g. to shorten a scenario.
     """
-    doc = LocatedYaml(path)
+    return _runs(LocatedYaml(path), overrides)
+
+
+def experiment_from_mapping(data: dict[str, Any], where: str = "simulate()") -> Experiment:
+    """The single run of an experiment given as the mapping a file would hold (paths absolute or
+    relative to the current directory), validated as a file is; errors name ``where``."""
+    runs = _runs(LocatedYaml.from_data(data, where), None)
+    if len(runs) != 1:
+        raise ConfigError(where, "sweep", f"the mapping defines {len(runs)} runs (a sweep)")
+    return runs[0]
+
+
+def _runs(doc: LocatedYaml, overrides: dict[str, Any] | None) -> list[Experiment]:
+    """Every run of the experiment document ``doc``."""
     data = copy.deepcopy(_mapping(doc, doc.data, ()))
     for dotted, value in (overrides or {}).items():
         _set_dotted(data, dotted, value)
@@ -296,11 +313,17 @@ def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings
         if k not in CONTROLLER_KEYS:
             raise doc.error((*key, k), f"unknown key (allowed: {', '.join(CONTROLLER_KEYS)})")
     kind = spec.get("type")
-    if not isinstance(kind, str) or kind not in LAWS:
-        raise doc.error((*key, "type"), f"expected one of {sorted(LAWS)}, got {kind!r}")
-    gains = default_gains(kind)
+    if not isinstance(kind, str) or kind not in CONTROLLER_TYPES:
+        raise doc.error((*key, "type"), f"expected one of {sorted(CONTROLLER_TYPES)}, got {kind!r}")
+    identity = _custom_law(doc, spec, key) if kind == custom.CUSTOM else {}
+    for k in ("law", "path"):
+        if k in spec and kind != custom.CUSTOM:
+            raise doc.error((*key, k), "only for type custom (a law of your own)")
+    gains = default_gains(kind, identity)
     given = _mapping(doc, spec.get("gains", {}), (*key, "gains"))
     for name in given:
+        if name in identity:
+            raise doc.error((*key, "gains", name), "give it as the controller's key, not a gain")
         if name not in gains:
             raise doc.error(
                 (*key, "gains", name),
@@ -346,11 +369,34 @@ def _controller(doc: LocatedYaml, spec: Any, key: tuple, settings: PlantSettings
             low, high = bounds
             gains["inertia_min"] = low * model.inertia
             gains["inertia_max"] = high * model.inertia
+    if kind == custom.CUSTOM:  # its ranges are its own: checked here as the node declares them
+        reason = gain_reason(kind, gains, given)
+        if reason:
+            raise doc.error((*key, "gains"), reason)
     try:
         gains_from_parameters(kind, gains)
     except (GainError, TypeError) as err:
         raise doc.error((*key, "gains"), str(err)) from err
     return ControllerSpec(kind=kind, gains=gains, true_inertia=true_inertia)
+
+
+def _custom_law(doc: LocatedYaml, spec: dict, key: tuple) -> dict[str, str]:
+    """``law`` and ``law_path`` of a custom controller, its class loaded and checked once here
+    (the node loads it again from the same two parameters)."""
+    law = spec.get("law")
+    if not isinstance(law, str):
+        raise doc.error((*key, "law"), f"expected 'module:ClassName', got {law!r}")
+    path = spec.get("path", "")
+    if not isinstance(path, str):
+        raise doc.error((*key, "path"), f"expected a directory, got {path!r}")
+    identity = {custom.LAW: law, custom.LAW_PATH: ""}
+    if path:
+        identity[custom.LAW_PATH] = str((doc.path.parent / path).resolve())
+    try:
+        default_gains(custom.CUSTOM, identity)
+    except custom.CustomLawError as err:
+        raise doc.error((*key, "law"), str(err)) from err
+    return identity
 
 
 def _build(doc: LocatedYaml, data: dict, variant: str = "", sweep_value: Any = None) -> Experiment:

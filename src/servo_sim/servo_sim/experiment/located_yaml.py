@@ -43,6 +43,16 @@ class LocatedYaml:
         if node is not None:
             self._index(node, ())
 
+    @classmethod
+    def from_data(cls, data: Any, path: str | Path) -> LocatedYaml:
+        """A document given as data, not read from a file: errors name ``path`` and the key,
+        without a line; relative paths in it are relative to ``path``'s directory."""
+        doc = cls.__new__(cls)
+        doc.path = Path(path)
+        doc.data = data
+        doc._lines = {}
+        return doc
+
     def _index(self, node: yaml.Node, key: tuple[Any, ...]) -> None:
         self._lines[key] = node.start_mark.line + 1
         if isinstance(node, yaml.MappingNode):

@@ -31,6 +31,7 @@ MODULES = {
     "arsmc_controller": ["controllers.ros.controller_node", "arsmc"],
     "lti_controller": ["controllers.ros.controller_node", "lti"],
     "bond_graph_controller": ["controllers.ros.controller_node", "bond_graph"],
+    "custom_controller": ["controllers.ros.controller_node", "custom"],  # controllers.custom
     RECORDER_NODE: ["servo_sim.recording.recorder_node"],
 }
 

@@ -8,7 +8,6 @@ publish, per step, so a bag written from it equals the recorder's bag of a ROS r
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -75,7 +74,6 @@ def simulate(
     else:
         references = changes[nodes.REFERENCE] = ReferenceChanges(reference, exp.reference.quantity)
     schedules = {node: Schedule(exp.events_for(node)) for node in (nodes.PLANT, *exp.driver_nodes)}
-    tach_fed = {node: getattr(law.gains, "feedback", "") == "tach_voltage" for node, law in laws}
     active = plant_changes.command_source or nodes.VOLTAGE_SOURCE
     # Each group of columns is one Fortran-order block: a step stores one row, and every
     # column stays a contiguous array (a view) that a live view sees filled as it goes.
@@ -94,7 +92,7 @@ def simulate(
         command = trace.commands[node] = np.empty(n)
         block = np.empty((n, len(law.SIGNALS)), order="F")
         trace.signals[node] = {name: block[:, i] for i, name in enumerate(law.SIGNALS)}
-        answering.append((law, command, block, tach_fed[node]))
+        answering.append((law, command, block))
     if reference is None:
         voltage_column = trace.commands[nodes.VOLTAGE_SOURCE] = np.empty(n)
     source = ""
@@ -118,9 +116,10 @@ def simulate(
         else:
             ref = references.generator(t)
             ref_block[k] = ref.theta, ref.omega, ref.accel
-            for law, command, block, fed in answering:
-                tach = s.tach_voltage if fed else math.nan
-                command[k] = law.update(t, Measurement(s.theta, s.omega, tach), ref)
+            # What /motor/state carries: the tach voltage too where the model has one (NaN else).
+            measured = Measurement(s.theta, s.omega, s.tach_voltage)
+            for law, command, block in answering:
+                command[k] = law.update(t, measured, ref)
                 block[k] = law.signal_values()
         if on_step is not None:
             on_step(k, t)
