@@ -54,6 +54,7 @@ def pytest_configure(config: pytest.Config) -> None:
 ROS_MODULES = frozenset(
     {
         "test_controller_node",
+        "test_custom_controller_ros",
         "test_faults",
         "test_foxglove_bridge",
         "test_hot_swap",
