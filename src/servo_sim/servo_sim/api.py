@@ -135,14 +135,14 @@ def simulate(
         An argument is invalid; the message names it as an experiment key
         (``simulate(): controllers[0].gains: ...``).
     """
-    exp = experiment(
+    exp = as_experiment(
         plant, controller, reference, duration, events=events, quantity=quantity,
         load_torque=load_torque, active=active, name=name,
     )  # fmt: skip
     return run(exp)
 
 
-def experiment(
+def as_experiment(
     plant: PlantConfig | str | Path,
     controller: ControlLaw | Mapping[str, Any] | Sequence[Any] | None,
     reference: float | Mapping[str, Any] | Sequence[Any],
