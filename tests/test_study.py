@@ -36,6 +36,16 @@ MC = ("plant.model.load_inertia=uniform(0,0.004)", "controllers.0.gains.k_s=norm
 N = 7
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _resource_tracker() -> None:
+    """multiprocessing's resource tracker, which the first local pool starts, lives as long as
+    this process: started by a module fixture, it is no test's leftover process (a test that
+    started the first pool of its pytest worker failed the leftover check)."""
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+
+
 def _study(out: Path, **kw) -> Path:
     req = StudyRequest(
         experiment=ARSMC,
@@ -199,6 +209,9 @@ def test_a_grid_of_batch_and_scalar_loop_sets_equals_their_single_runs(tmp_path,
                 assert math.isclose(row[key], value, rel_tol=1e-9, abs_tol=1e-12), key
             else:
                 assert row[key] == value, key
+    assert cli.main(["sweep", str(tmp_path / "study-1"), "--replay-set", "3"]) == 0
+    replayed = run_metrics(load_run(tmp_path / "study-1" / "replays" / "set-3"))
+    assert {k: rows[3][k] for k in replayed} == replayed  # a loop set's replay: the same run
 
 
 def test_a_study_applies_the_experiments_events_as_its_runs_do(tmp_path):

@@ -1,10 +1,12 @@
-"""Robustness studies: parameter grids and Monte-Carlo sets through the vectorised batch.
+"""Robustness studies: parameter grids and Monte-Carlo sets of any experiment.
 
-``spec`` parses what varies, ``chunks`` runs a chunk of sets (the worker function),
-``executors`` says where chunks run (this machine's cores or a Dask cluster), ``store`` keeps
-the study directory (study.json, results.parquet, resume), ``runner`` is the loop, ``plot`` and
-``replay`` read a finished study. Imports only go down: nothing here imports rclpy. The public
-names load lazily, so ``servo-sim`` commands that are not studies do not import pyarrow.
+``spec`` parses what varies, ``chunks`` runs a chunk of sets (the worker function), ``engines``
+says which sets the vectorised batch runs and ``scalar_sets`` runs the others through the
+in-process loop, ``executors`` says where chunks run (this machine's cores or a Dask cluster),
+``store`` keeps the study directory (study.json, results.parquet, resume), ``runner`` is the
+loop, ``plot`` and ``replay`` read a finished study. Imports only go down: nothing here imports
+rclpy. The public names load lazily, so ``servo-sim`` commands that are not studies do not
+import pyarrow.
 """
 
 from __future__ import annotations

@@ -156,6 +156,10 @@ def _scalar_row(exp: Experiment) -> tuple[SetRow | None, str | None]:
     return SetRow(metrics, rejected, clamped, engines.SCALAR), None
 
 
+#: The per-set arrays of a BatchPlan (first axis: the sets).
+PLAN_ARRAYS = ("A", "B", "G", "C", "D", "x0", "vmax")
+
+
 def _concat(plans: Sequence[BatchPlan]) -> BatchPlan:
     """One plan of the sets of ``plans``, in order (what ``plan_batch`` of all of them makes)."""
     if len(plans) == 1:
@@ -163,10 +167,6 @@ def _concat(plans: Sequence[BatchPlan]) -> BatchPlan:
     stacked = {k: np.concatenate([getattr(p, k) for p in plans]) for k in PLAN_ARRAYS}
     gains = [g for p in plans for g in p.gains]
     return dataclasses.replace(plans[0], **stacked, gains=gains)
-
-
-#: The per-set arrays of a BatchPlan (first axis: the sets).
-PLAN_ARRAYS = ("A", "B", "G", "C", "D", "x0", "vmax")
 
 
 def _twice_if_alone(plan: BatchPlan) -> BatchPlan:
