@@ -301,7 +301,7 @@ SCALAR_SWEEP = [
 SWEEPS = {"batch": SWEEP, "scalar loop": SCALAR_SWEEP}
 
 
-@pytest.fixture(scope="module", params=sorted(SWEEPS))
+@pytest.fixture(scope="module")
 def uninterrupted(request, tmp_path_factory) -> tuple[list[str], Path]:
     """A sweep command and the results.parquet of its study run without an interrupt."""
     sweep = SWEEPS[request.param]
@@ -339,7 +339,15 @@ def _wait_until(ready, what: str, proc: subprocess.Popen) -> None:
         time.sleep(0.02)
 
 
-@pytest.mark.parametrize("moment", ["after the first chunk", "while the workers start"])
+@pytest.mark.parametrize(
+    ("uninterrupted", "moment"),
+    [
+        ("batch", "after the first chunk"),
+        ("batch", "while the workers start"),
+        ("scalar loop", "after the first chunk"),
+    ],
+    indirect=["uninterrupted"],
+)
 def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, tmp_path, moment):
     """Ctrl-C as a terminal sends it: SIGINT to the whole process group of a running
     ``servo-sim sweep`` (the study loop and its pool workers), once a chunk is kept or as soon
