@@ -79,15 +79,22 @@ def test_arsmc_general_estimate_stays_in_bounds_and_tracks() -> None:
 
 
 def test_arsmc_on_the_real_motor_as_the_paper_describes_it_stays_far_from_the_limit() -> None:
-    """Figs 17/18 at 10 kHz with sat(s/phi): smooth u of about 2 V rms, max |u| 2.7 V of 12,
-    speed error 0.0045 rad/s rms after 2 s (measured)."""
+    """Figs 17/18 at 10 kHz with sat(s/phi): smooth u, max |u| 1.4 V of 12, speed error
+    0.0025 rad/s rms after 2 s (measured). Tracking sin t, u is the voltage the motor needs:
+    J_v theta_d'' + b_v theta_d' of the voltage-referred model (an independent law)."""
+    from controllers.motor_design import voltage_referred_model
+
     exp = load_experiment(EXPERIMENTS / "arsmc_motor.yaml")
     trace = simulate(exp)
     t = times(trace)
     u = trace.plant["voltage"]
     late = t >= 2.0
     assert np.max(np.abs(u)) < 3.0
-    assert 1.5 < np.sqrt(np.mean(u**2)) < 2.5
+    model = voltage_referred_model(exp.plant_settings.model_values)
+    needed = -model.inertia * np.sin(t) + model.damping * np.cos(t)
+    assert np.sqrt(np.mean(u[late] ** 2)) == pytest.approx(
+        np.sqrt(np.mean(needed[late] ** 2)), rel=0.05
+    )
     speed_error = trace.plant["omega"] - trace.reference["omega"]
     assert np.sqrt(np.mean(speed_error[late] ** 2)) < 0.01
     assert np.max(np.abs(trace.plant["theta"] - np.sin(t))[late]) < 0.01

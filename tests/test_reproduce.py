@@ -72,6 +72,10 @@ def test_bond_graph_and_ode_comparison_plots_their_difference(rep) -> None:
     assert np.max(np.abs(diff.y)) < 1e-9 * np.max(np.abs(ode))
 
 
+#: Claims of the paper that these runs show false: (figure, the claim's first 20 characters).
+KNOWN_FALSE = {("Fig 11", "The position error i")}
+
+
 def test_claims_are_judged_on_the_runs(rep) -> None:
     claims = {(c.figure, c.claim[:20]): c for c in rep.claims}
     overshoot = next(c for c in rep.claims if c.figure == "Fig 10")
@@ -82,12 +86,16 @@ def test_claims_are_judged_on_the_runs(rep) -> None:
     ]
     assert overshoot.holds == all(b > a for a, b in itertools.pairwise(measured))
     assert overshoot.holds
-    assert all(c.holds for c in rep.claims), [c for c in rep.claims if not c.holds]
+    # The paper's words read literally may be false, and are reported as false: Fig 11's
+    # "position error increases with k_i" (the angle lag falls with k_i).
+    false = {(c.figure, c.claim[:20]) for c in rep.claims if not c.holds}
+    assert false == KNOWN_FALSE, [c for c in rep.claims if not c.holds]
     assert len(claims) == len(rep.claims)
     report = (rep.out / "REPORT.md").read_text()
     for name in FIGURES:
         assert f"({name})" in report
-    assert report.count("| true |") == len(rep.claims)
+    assert report.count("| true |") == len(rep.claims) - len(KNOWN_FALSE)
+    assert report.count("| false |") == len(KNOWN_FALSE)
 
 
 def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None:
