@@ -4,6 +4,7 @@ reproduction's own runs (tests/test_reproduce.py asserts they all hold)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -12,7 +13,6 @@ import numpy as np
 import pytest
 
 from controllers.motor_design import voltage_referred_model
-from controllers.sampling import max_stable_period, reaching_gain
 from servo_sim.analysis import claims
 from servo_sim.experiment import load_experiments
 from servo_sim.paths import config_dir
@@ -174,21 +174,61 @@ def test_same_samples_claim_is_false_for_another_gain() -> None:
     assert not claims.same_samples(a, b, columns).holds
 
 
-def test_chattering_prediction_is_false_with_a_wrong_inertia() -> None:
-    """With the bound of 4 J_v the 1 kHz sat drive is predicted smooth, but it chatters."""
-    study = run_study(EXPERIMENTS / "arsmc_motor.yaml", duration=1.0, rates=(1000.0, 10000.0))
-    runs = [r.rate_run() for r in study.runs]
-    assert claims.bound_predicts_chattering(runs, study.max_period, study.k, study.v_max).holds
-    exp = load_experiments(EXPERIMENTS / "arsmc_motor.yaml")[0]
-    model = voltage_referred_model(exp.plant_settings.model_values)
-    from controllers.registry import gains_from_parameters
+@pytest.fixture(scope="module")
+def rates_study():
+    """The study around the two bounds of sat(s/phi): 1.4 kHz lies just past the exact loop's
+    0.70 ms, 1.6, 1.8 and 2 kHz between it and the first-order 0.50 ms."""
+    rates = (1000.0, 1400.0, 1600.0, 1800.0, 2000.0)
+    return run_study(EXPERIMENTS / "arsmc_motor.yaml", duration=2.5, rates=rates)
 
-    gains = gains_from_parameters("arsmc", exp.controllers[0].gains)
-    wrong = {
-        layer: max_stable_period(4.0 * model.inertia, reaching_gain(g), model.damping)
-        for layer, g in (("sat", gains), ("sign", _with(gains, "sign")))
-    }
-    assert not claims.bound_predicts_chattering(runs, wrong, study.k, study.v_max).holds
+
+def test_chattering_prediction_holds_with_the_inductance_and_fails_without(rates_study) -> None:
+    """The exact sampled loop predicts every run; predicting with the first-order bound (the
+    old claim's predictor, inductance neglected) mispredicts the sat runs between the bounds,
+    which run smooth (0 s at the limit) although |rho| > 1 there."""
+    study = rates_study
+    runs = study.rate_runs()
+    args = (study.loop_max_period, study.k, study.v_max, study.max_period)
+    claim = claims.bound_predicts_chattering(runs, *args)
+    assert claim.holds, claim.measured
+    assert "10 of 10 predicted; mispredicted: none" in claim.measured
+    assert "without L would mispredict 3: sat: 1.6, 1.8, 2 kHz" in claim.measured
+    by = {r.label: r for r in runs}
+    assert by["1.4 kHz sat"].radius > 1.0 and by["1.4 kHz sat"].steady_time_at_limit > 0.0
+    assert "at it less than 50% of that time: 1.4 kHz sat" in claim.measured  # the old rule
+    for label in ("1.6 kHz sat", "1.8 kHz sat", "2 kHz sat"):
+        run = by[label]
+        assert run.radius < 1.0 < run.radius_without_l and run.steady_time_at_limit == 0.0
+    first_order = [dataclasses.replace(r, radius=r.radius_without_l) for r in runs]
+    wrong = claims.bound_predicts_chattering(first_order, *args)
+    assert not wrong.holds
+    assert "7 of 10 predicted" in wrong.measured
+    for label in ("1.6 kHz sat", "1.8 kHz sat", "2 kHz sat"):
+        assert label in wrong.measured.split("mispredicted: ")[1]
+
+
+def test_chattering_prediction_lists_each_misprediction_and_the_count() -> None:
+    """Two runs the exact loop gets wrong (a stable loop at the limit, an unstable one smooth)
+    and one it gets right: false, '1 of 3 predicted', each named with its radius and share."""
+    runs = [
+        _rate_run(1 / 1250, steady=0.0, radius=1.07),
+        _rate_run(1 / 5000, steady=0.25, radius=0.99),
+        _rate_run(1 / 10000, steady=0.0, radius=0.99),
+    ]
+    claim = claims.bound_predicts_chattering(runs, {"sat": 7e-4}, 15.0, 12.0)
+    assert not claim.holds
+    assert "1 of 3 predicted; mispredicted: 1.25 kHz sat (radius 1.07, at the limit 0% of t " in (
+        claim.measured
+    )
+    assert "5 kHz sat (radius 0.99, at the limit 25% of t >= 2 s)" in claim.measured
+    sign = dataclasses.replace(runs[2], boundary_layer="sign", steady_time_at_limit=1.0)
+    assert claims.bound_predicts_chattering([sign], {"sign": 1e-3}, 15.0, 12.0).holds  # k >= V_max
+    assert not claims.bound_predicts_chattering([sign], {"sign": 1e-3}, 11.0, 12.0).holds
+
+
+def _rate_run(period: float, steady: float, radius: float) -> claims.RateRun:
+    """A sat run of 3 s with a 1 s steady window and the first-order |rho| = radius."""
+    return claims.RateRun(period, "sat", 0.0, 3.0, steady, 1.0, radius, radius)
 
 
 def test_a_study_sharing_the_scenario_run_equals_the_study_that_runs_it(tmp_path) -> None:
@@ -227,12 +267,6 @@ def test_a_study_sharing_the_scenario_run_equals_the_study_that_runs_it(tmp_path
     # Another experiment shares nothing: every case runs.
     other = load_experiments(path, {"duration": 0.5, "controllers.0.gains.k": 15.0})[0]
     assert len(submit_study(InlineExecutor(), path, 0.5, rates, shared=other)().runs) == 4
-
-
-def _with(gains, layer: str):
-    import dataclasses
-
-    return dataclasses.replace(gains, boundary_layer=layer)
 
 
 def test_metrics_cli_reports_over_9s_at_the_limit_for_the_1khz_drive(tmp_path) -> None:

@@ -107,8 +107,22 @@ def test_digital_rates_figure_plots_the_study_and_marks_both_bounds(rep) -> None
         np.testing.assert_array_equal(line.x, [r.rate_hz for r in runs])
         np.testing.assert_array_equal(line.y, [r.metrics["chattering"] for r in runs])
     marked = sorted(rate for rate, _ in fig.vlines["tv"])
-    expected = sorted(1.0 / study.bounds[layer].max_stable_period for layer in ("sign", "sat"))
+    bounds = [study.bounds[layer] for layer in ("sign", "sat")]
+    expected = sorted(
+        [1.0 / b.max_stable_period for b in bounds]
+        + [1.0 / b.loop_max_stable_period for b in bounds]
+    )
     np.testing.assert_allclose(marked, expected)
+    # >= 16 log-spaced rates from 1 to 10 kHz for each switching function, and the radii drawn
+    # are the ones the claim judged
+    for layer in ("sign", "sat"):
+        rates = np.array([r.rate_hz for r in study.runs if r.boundary_layer == layer])
+        assert len(rates) >= 16 and rates[0] == 1000.0 and rates[-1] == 10000.0
+        steps = np.diff(np.log10(rates))
+        np.testing.assert_allclose(steps, steps.mean(), rtol=0.25)
+        drawn = fig.axes_data["radius"][f"{layer}/with L"].y
+        judged = [r.radius for r in study.rate_runs() if r.boundary_layer == layer]
+        np.testing.assert_array_equal(drawn, judged)
     report = (rep.out / "REPORT.md").read_text()
     assert "why sliding mode chatters" in report
     assert "1 kHz, filter at rest [%]" in report and "derivative kick alone" in report

@@ -32,7 +32,7 @@ SPEED_RMS_MAX = 0.02  # rad/s, Fig 17 "no oscillation": 2 % of the reference spe
 SPEED_RIPPLE_MAX = 0.1  # rad/s^2: total variation of omega - omega_d per second
 SMALL_U_FRACTION = 0.5  # Fig 18 "small control signal": max |u| <= this times V_max
 LIMIT_TIME_FRACTION = 0.01  # ... and at a limit at most this fraction of the run
-CHATTER_LIMIT_FRACTION = 0.5  # the teaching runs: "chatters" = at a limit over half the run
+CHATTER_LIMIT_FRACTION = 0.5  # digital rates: chatter clipped less than this is named
 
 
 @dataclass
@@ -414,45 +414,111 @@ def same_samples(ros: Table, in_process: Table, columns: Sequence[str]) -> Claim
 
 @dataclass(frozen=True)
 class RateRun:
-    """One teaching run: its control period, switching function and what it measured."""
+    """One teaching run: its control period (s), switching function, what it measured (s) and
+    what the two sampled-data analyses predict at its period.
+
+    ``steady_time_at_limit`` is the time at a limit (law or drive) after the transient,
+    t >= SETTLE_FROM, over a window of ``steady_duration``; ``radius`` the spectral radius of the
+    exact sampled loop of the law's linear part around the whole plant (inductance included,
+    J_hat at its design value), ``radius_without_l`` |rho| of the first-order s-loop.
+    """
 
     period: float
     boundary_layer: str
     time_at_limit: float
     duration: float
+    steady_time_at_limit: float
+    steady_duration: float
+    radius: float
+    radius_without_l: float
+
+    @property
+    def label(self) -> str:
+        """``1.4 kHz sat``."""
+        return f"{1e-3 / self.period:.3g} kHz {self.boundary_layer}"
+
+    @property
+    def steady_share(self) -> float:
+        """Fraction of the steady window at a limit."""
+        return self.steady_time_at_limit / self.steady_duration if self.steady_duration else 0.0
+
+
+def _predicted_chatter(run: RateRun, radius: float, k: float, v_max: float) -> bool:
+    """An unstable sampled linear loop, or sign(s) whose k alone reaches the limit."""
+    return radius >= 1.0 or (run.boundary_layer == "sign" and k >= v_max)
+
+
+def _observed_chatter(run: RateRun) -> bool:
+    """At a limit after the transient."""
+    return run.steady_time_at_limit > 0.0
+
+
+def _rates_by_layer(chosen: Sequence[RateRun], runs: Sequence[RateRun]) -> str:
+    """``sign: all 21 rates; sat: 1, 1.12 kHz``: the rates of ``chosen`` per switching function."""
+    rates: dict[str, list[str]] = {}
+    for r in chosen:
+        rates.setdefault(r.boundary_layer, []).append(f"{1e-3 / r.period:.3g}")
+    total = {layer: sum(r.boundary_layer == layer for r in runs) for layer in rates}
+    return "; ".join(
+        f"{layer}: all {total[layer]} rates"
+        if len(values) == total[layer] > 1
+        else f"{layer}: {', '.join(values)} kHz"
+        for layer, values in rates.items()
+    )
 
 
 def bound_predicts_chattering(
-    runs: Sequence[RateRun], max_period: Mapping[str, float], k: float, v_max: float
+    runs: Sequence[RateRun],
+    bounds: Mapping[str, float],
+    k: float,
+    v_max: float,
+    bounds_without_l: Mapping[str, float] | None = None,
 ) -> Claim:
-    """Ours: which digital runs chatter at the limit is predicted by the sampled-data bound.
+    """Ours: which digital runs chatter at the limit is predicted by the exact sampled loop.
 
-    Predicted to chatter: a run past the bound of its linear gain (``max_period[layer]``), or a
-    sign(s) run whose switching gain alone reaches the drive limit (k >= V_max).
+    Predicted to chatter: a run whose sampled linear loop, closed around the exact zero-order
+    hold of the whole motor (inductance included), has a spectral radius >= 1 at its period
+    (``run.radius``), or a sign(s) run whose switching gain alone reaches the drive limit
+    (k >= V_max). Observed: the run is at a limit after the transient (t >= SETTLE_FROM). The
+    prediction is a yes/no on stability, so the observation is too: past the bound the
+    linear regime is lost to a limit cycle that only the voltage limit bounds, and the share of
+    time it spends clipped grows with the radius (35 % of the time at 1.4 kHz sat, radius 1.07;
+    70 % at 1 kHz, 2.4), while a stable run never comes near the limit after the transient
+    (max |u| ~ 1.4 V). ``bounds`` (layer -> T_max with L) and ``bounds_without_l`` (the
+    first-order bound, reported beside it with the runs it would mispredict) are for the text.
     """
-    wrong = []
-    for run in runs:
-        predicted = run.period > max_period[run.boundary_layer] or (
-            run.boundary_layer == "sign" and k >= v_max
-        )
-        observed = run.time_at_limit >= CHATTER_LIMIT_FRACTION * run.duration
-        if predicted != observed:
-            wrong.append(run)
-    chattering_runs = [
-        f"{1e-3 / r.period:g} kHz {r.boundary_layer}"
+    wrong = [r for r in runs if _predicted_chatter(r, r.radius, k, v_max) != _observed_chatter(r)]
+    wrong_free = [
+        r
         for r in runs
-        if r.time_at_limit >= CHATTER_LIMIT_FRACTION * r.duration
+        if _predicted_chatter(r, r.radius_without_l, k, v_max) != _observed_chatter(r)
     ]
-    bounds = ", ".join(f"{layer}: T < {t * 1e3:.3g} ms" for layer, t in max_period.items())
+
+    def why(r: RateRun) -> str:
+        at = f"at the limit {r.steady_share:.0%} of t >= {SETTLE_FROM:g} s"
+        return f"{r.label} (radius {r.radius:.3g}, {at})"
+
+    chattering = [r for r in runs if _observed_chatter(r)]
+    text = ", ".join(f"{layer}: T < {t * 1e3:.3g} ms" for layer, t in bounds.items())
+    if bounds_without_l:
+        free = ", ".join(f"{layer} {t * 1e3:.3g} ms" for layer, t in bounds_without_l.items())
+        text += f" (without L: {free})"
+    low = [r for r in chattering if r.steady_share < CHATTER_LIMIT_FRACTION]
+    shares = ", ".join(f"{r.label} {r.steady_share:.0%}" for r in low)
+    if shares:
+        shares = f" (at it less than {CHATTER_LIMIT_FRACTION:.0%} of that time: {shares})"
     return Claim(
         "Digital Figs 17/18 (ours)",
-        "The sampled-data bound and k vs V_max predict which digital drives chatter at the limit.",
+        "The exact sampled loop (with the inductance) and k vs V_max predict which digital "
+        "drives chatter at the limit.",
         not wrong,
-        f"bounds {bounds}; k = {k:g} V vs V_max = {v_max:g} V; at the limit: "
-        f"{', '.join(chattering_runs) or 'none'}; mispredicted: "
-        f"{', '.join(f'{1e-3 / r.period:g} kHz {r.boundary_layer}' for r in wrong) or 'none'}",
-        "for every run: (T > T_max of its linear gain, or sign(s) with k >= V_max) <=> at a "
-        f"limit >= {CHATTER_LIMIT_FRACTION:.0%} of the run",
+        f"bounds of the exact loop {text}; k = {k:g} V vs V_max = {v_max:g} V; at the limit "
+        f"after {SETTLE_FROM:g} s: {_rates_by_layer(chattering, runs) or 'none'}"
+        f"{shares}; {len(runs) - len(wrong)} of {len(runs)} predicted; mispredicted: "
+        f"{', '.join(why(r) for r in wrong) or 'none'}; the bound without L would mispredict "
+        f"{len(wrong_free)}: {_rates_by_layer(wrong_free, runs) or 'none'}",
+        "for every run: (spectral radius of the exact ZOH loop with L >= 1, or sign(s) with "
+        f"k >= V_max) <=> at a limit after {SETTLE_FROM:g} s",
     )
 
 

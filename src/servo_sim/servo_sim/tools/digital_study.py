@@ -1,8 +1,10 @@
 """Why digital sliding mode chatters: the Figs 17/18 controller at several rates, sign vs sat.
 
 The runs are in-process (``servo_sim.sim.loop``, the classes the nodes host) and keep no bag:
-the figure and the claim need only their tables. The sampled-data bound of each switching
-function (``controllers.sampling``) is marked on the figure.
+the figure and the claim need only their tables. Each run carries the two predictions of
+``controllers.sampling`` at its period: the spectral radius of the exact sampled loop of the
+whole motor (inductance included) and the pole of the first-order s-loop (inductance
+neglected); both bounds are marked on the figure.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import numpy as np
 
 from controllers.motor_design import voltage_referred_model
 from controllers.registry import SIGNAL_NAMES, gains_from_parameters
-from controllers.sampling import SamplingReport, sampling_report
+from controllers.sampling import LinearPlant, SamplingReport, sampling_report
+from motor_sim.plant_settings import plant_setup
 from servo_sim.analysis import plots
 from servo_sim.analysis.claims import SETTLE_FROM, RateRun, rms_after, speed_error
 from servo_sim.analysis.metrics import compute_metrics
@@ -25,33 +28,71 @@ from servo_sim.experiment import Experiment, load_experiments
 from servo_sim.sim.loop import Trace, simulate
 from servo_sim.tools.parallel import InlineExecutor
 
-RATES_HZ = (1000.0, 2500.0, 5000.0, 10000.0)
+#: The ISO 3 R20 preferred numbers from 1 to 10 kHz: 21 rates, 20 a decade, log-spaced to
+#: within 1.2 %, and round (they hold the old grid 1/2.5/5/10 kHz and the review's 1.25, 1.6
+#: and 1.8 kHz). Each period is rounded to whole ns (:func:`period_of`), as the plant steps.
+R20 = (1.0, 1.12, 1.25, 1.4, 1.6, 1.8, 2.0, 2.24, 2.5, 2.8, 3.15, 3.55, 4.0, 4.5, 5.0, 5.6, 6.3)
+RATES_HZ = tuple(1e3 * r for r in (*R20, 7.1, 8.0, 9.0, 10.0))
 LAYERS = ("sign", "sat")
 ZOOM = (2.0, 2.03)  # s: the window of the u(t) panel (after the transient, inside --quick)
 
 
+def period_of(rate: float) -> float:
+    """The control period (s) of ``rate`` Hz, rounded to whole ns as the plant requires; exact
+    for a rate whose period is a whole ns (1/10 kHz is the float 0.0001)."""
+    return round(1e9 / rate) / 1e9
+
+
+def steady_limit_time(
+    table: Mapping[str, np.ndarray], info: Mapping[str, Any]
+) -> tuple[float, float]:
+    """Time at a limit (law or drive, as ``time_at_limit``) after the transient, t >= SETTLE_FROM,
+    and the length of that window (s)."""
+    late = np.asarray(table["t"]) >= SETTLE_FROM
+    metrics = compute_metrics({name: np.asarray(v)[late] for name, v in table.items()}, info)
+    return float(metrics["time_at_limit"] or 0.0), float(metrics["duration"] or 0.0)
+
+
 @dataclass
 class StudyRun:
-    """One rate and switching function: its table, run info and metrics."""
+    """One rate and switching function: its table, run info, metrics and the sampled-data
+    report of its law at its period (set when the study assembles it)."""
 
     rate_hz: float
     boundary_layer: str
     table: dict[str, np.ndarray]
     info: dict[str, Any]
     metrics: dict[str, Any]
+    report: SamplingReport | None = None
 
     @property
     def label(self) -> str:
         """Legend text, e.g. ``1 kHz sign``."""
         return f"{self.rate_hz / 1e3:g} kHz {self.boundary_layer}"
 
+    @property
+    def period(self) -> float:
+        """The control period in s (whole ns)."""
+        return period_of(self.rate_hz)
+
+    def steady_limit(self) -> tuple[float, float]:
+        """Time at a limit after the transient and the length of that window (s)."""
+        return steady_limit_time(self.table, self.info)
+
     def rate_run(self) -> RateRun:
         """What the chattering claim needs."""
+        if self.report is None or self.report.loop_radius is None:
+            raise ValueError(f"{self.label}: no sampled-loop report")
+        steady, window = self.steady_limit()
         return RateRun(
-            1.0 / self.rate_hz,
+            self.period,
             self.boundary_layer,
             float(self.metrics["time_at_limit"]),
             float(self.metrics["duration"]),
+            steady,
+            window,
+            self.report.loop_radius,
+            abs(self.report.pole),
         )
 
 
@@ -66,8 +107,17 @@ class Study:
 
     @property
     def max_period(self) -> dict[str, float]:
-        """Switching function -> the longest stable period of its linear gain (s)."""
+        """Switching function -> the first-order bound, inductance neglected (s)."""
         return {layer: r.max_stable_period for layer, r in self.bounds.items()}
+
+    @property
+    def loop_max_period(self) -> dict[str, float]:
+        """Switching function -> the limit of the exact sampled loop, inductance included (s)."""
+        return {layer: float(r.loop_max_stable_period or 0.0) for layer, r in self.bounds.items()}
+
+    def rate_runs(self) -> list[RateRun]:
+        """Every run as the chattering claim reads it."""
+        return [run.rate_run() for run in self.runs]
 
 
 def trace_table(trace: Trace, node: str) -> dict[str, np.ndarray]:
@@ -102,7 +152,7 @@ def case_experiment(
 ) -> Experiment:
     """The run of the study at ``rate`` Hz with switching ``layer``: ``experiment`` with them."""
     overrides: dict[str, Any] = {
-        "plant.period": 1.0 / rate,
+        "plant.period": period_of(rate),
         "controllers.0.gains.boundary_layer": layer,
     }
     if duration is not None:
@@ -110,14 +160,30 @@ def case_experiment(
     return load_experiments(experiment, overrides)[0]
 
 
-def _case_result(exp: Experiment, run: StudyRun) -> tuple[StudyRun, SamplingReport, float, float]:
-    """``run`` with the sampled-data bound of its law at its rate, its switching gain k and
-    its voltage limit."""
+def linear_plant(exp: Experiment) -> LinearPlant:
+    """The linear part of the plant ``exp`` runs (its derived state equations, inductance
+    included): what the exact sampled-loop bound closes the law around."""
+    eqs, _, _ = plant_setup(exp.plant_settings)
+    return LinearPlant.from_equations(eqs)
+
+
+def case_report(exp: Experiment) -> SamplingReport:
+    """The sampled-data report of ``exp``'s law at its period: the first-order bound from J_v
+    and b_v, the exact sampled loop from the plant's state equations."""
     spec = exp.controllers[0]
     model = voltage_referred_model(exp.plant_settings.model_values)
     gains = gains_from_parameters(spec.kind, spec.gains)
-    bound = sampling_report(gains, model.inertia, model.damping, 1.0 / run.rate_hz)
-    return run, bound, float(gains.k), float(exp.plant_params.get("voltage_max", np.inf))
+    period = round(exp.plant_settings.period * 1e9) / 1e9  # the plant's whole-ns period
+    return sampling_report(gains, model.inertia, model.damping, period, linear_plant(exp))
+
+
+def _case_result(exp: Experiment, run: StudyRun) -> tuple[StudyRun, SamplingReport, float, float]:
+    """``run`` with the sampled-data report of its law at its rate, its switching gain k and
+    its voltage limit."""
+    spec = exp.controllers[0]
+    gains = gains_from_parameters(spec.kind, spec.gains)
+    run.report = case_report(exp)
+    return run, run.report, float(gains.k), float(exp.plant_params.get("voltage_max", np.inf))
 
 
 def run_case(
@@ -183,32 +249,89 @@ def run_study(
 
 
 def plot_study(study: Study, path: str | Path) -> plots.PlotResult:
-    """TV(u)/T and time at the limit against the rate (bounds marked), u(t) zoomed, and the
-    speed error of the slowest and fastest runs."""
+    """TV(u)/T, the steady share at the limit and the two predictions (spectral radius of the
+    exact loop, first-order pole) against the rate, both bounds marked; u(t) zoomed on runs
+    around the bounds; the speed error of the slowest and fastest runs."""
     result = plots.PlotResult(Path(path))
-    fig, axes = plots._new_figure(4, sharex=False)
-    colors = {"sign": "C3", "sat": "C0"}
-    ax_tv, ax_lim, ax_u, ax_w = axes
+    fig, axes = plots._new_figure(5, sharex=False)
+    ax_tv, ax_lim, ax_rho, ax_u, ax_w = axes
     for layer in LAYERS:
         runs = [r for r in study.runs if r.boundary_layer == layer]
         rates = np.array([r.rate_hz for r in runs])
         tv = np.array([r.metrics["chattering"] for r in runs])
-        lim = np.array([r.metrics["time_at_limit"] for r in runs])
-        style = {"color": colors[layer], "marker": "o"}
+        steady = [r.steady_limit() for r in runs]
+        share = np.array([100.0 * t / w if w > 0.0 else np.nan for t, w in steady])
+        style = {"color": _COLORS[layer], "marker": "o", "markersize": 4}
         plots._plot(result, ax_tv, "tv", layer, rates, tv, f"{layer}(s)", **style)
-        plots._plot(result, ax_lim, "limit", layer, rates, lim, f"{layer}(s)", **style)
+        plots._plot(result, ax_lim, "limit", layer, rates, share, f"{layer}(s)", **style)
+        reports = [r.report for r in runs]
+        if all(rep is not None and rep.loop_radius is not None for rep in reports):
+            exact = np.array([rep.loop_radius for rep in reports])  # type: ignore[union-attr]
+            plots._plot(
+                result,
+                ax_rho,
+                "radius",
+                f"{layer}/with L",
+                rates,
+                exact,
+                f"{layer}(s): exact loop, with L",
+                **style,
+            )
+        free = np.array([abs(rep.pole) for rep in reports if rep is not None])
+        if len(free) == len(rates):
+            plots._plot(
+                result,
+                ax_rho,
+                "radius",
+                f"{layer}/without L",
+                rates,
+                free,
+                f"{layer}(s): first order, without L",
+                color=_COLORS[layer],
+                marker="x",
+                markersize=4,
+                linestyle=":",
+            )
+    plots._hline(result, ax_rho, "radius", 1.0, "stability limit (radius 1)", **plots.LIMIT_STYLE)
     for layer, report in study.bounds.items():
-        rate = report.min_stable_rate
-        text = f"bound, {layer}: {rate:.0f} Hz (g = {report.gain:.0f} V s/rad)"
-        for key, ax in (("tv", ax_tv), ("limit", ax_lim)):
-            ax.axvline(rate, color=colors[layer], linestyle="--", linewidth=1.0, label=text)
-            result.vlines.setdefault(key, []).append((rate, text))
-    ax_tv.set_xscale("log")
+        marks = [(report.min_stable_rate, "without L", ":")]
+        if report.min_loop_stable_rate is not None:
+            marks.insert(0, (report.min_loop_stable_rate, "with L", "--"))
+        for rate, which, linestyle in marks:
+            text = f"bound {which}, {layer}: {rate:.0f} Hz = {1e3 / rate:.3g} ms"
+            for key, ax in (("tv", ax_tv), ("limit", ax_lim), ("radius", ax_rho)):
+                ax.axvline(
+                    rate,
+                    color=_COLORS[layer],
+                    linestyle=linestyle,
+                    linewidth=1.0,
+                    label=text if key == "tv" else "_nolegend_",
+                )
+                result.vlines.setdefault(key, []).append((rate, text))
+    for ax in (ax_tv, ax_lim, ax_rho):
+        ax.set_xscale("log")
+        ax.set_xticks(_RATE_TICKS, [f"{t:g}" for t in _RATE_TICKS], fontsize=8)
+        ax.minorticks_off()
+        period_axis = ax.secondary_xaxis("top", functions=(_to_ms, _to_ms))
+        period_axis.set_xticks(_PERIOD_TICKS, [f"{t:g}" for t in _PERIOD_TICKS], fontsize=8)
+        period_axis.minorticks_off()
+        period_axis.set_xlabel("period T [ms]")
     ax_tv.set_yscale("log")
-    ax_lim.set_xscale("log")
     plots._finish(ax_tv, "Chattering of u against the control rate", "TV(u)/T [V/s]", "rate [Hz]")
-    plots._finish(ax_lim, "Time at the 12 V limit (law or drive)", "time [s]", "rate [Hz]")
-    shown = [r for r in study.runs if (r.rate_hz, r.boundary_layer) in _ZOOMED]
+    plots._finish(
+        ax_lim,
+        f"Share of t >= {SETTLE_FROM:g} s at the {study.v_max:g} V limit (law or drive)",
+        "at the limit [%]",
+        "rate [Hz]",
+    )
+    plots._finish(
+        ax_rho,
+        "Predictions: spectral radius of the sampled linear loop (Ĵ = J_v; stable below 1)",
+        "spectral radius [-]",
+        "rate [Hz]",
+    )
+    present = {(r.rate_hz, r.boundary_layer) for r in study.runs}
+    shown = [r for r in study.runs if (r.rate_hz, r.boundary_layer) in _ZOOMED & present]
     for index, run in enumerate(shown):
         t = run.table["t"]
         mask = (t >= ZOOM[0]) & (t <= ZOOM[1])
@@ -222,7 +345,7 @@ def plot_study(study: Study, path: str | Path) -> plots.PlotResult:
             run.label,
             color=_ZOOM_COLORS[index % len(_ZOOM_COLORS)],
             drawstyle="steps-post",
-            linewidth=1.0,
+            **_ZOOM_LINES[index % len(_ZOOM_LINES)],
         )
     plots._hline(result, ax_u, "u", study.v_max, "±V_max", **plots.LIMIT_STYLE)
     plots._hline(result, ax_u, "u", -study.v_max, "±V_max", **plots.LIMIT_STYLE)
@@ -240,12 +363,31 @@ def plot_study(study: Study, path: str | Path) -> plots.PlotResult:
             color=("C5", "C6")[index],
             linewidth=0.8,
         )
-    plots._finish(ax_w, "Speed error ω - ω_d", "[rad/s]")
+    plots._finish(ax_w, "Speed error ω - ω_d", "ω - ω_d [rad/s]")
     return plots._save(fig, result)
 
 
+_COLORS = {"sign": "C3", "sat": "C0"}
+_RATE_TICKS = (1000, 1250, 1600, 2000, 2500, 3150, 4000, 5000, 6300, 8000, 10000)  # Hz
+_PERIOD_TICKS = (1.0, 0.7, 0.5, 0.3, 0.2, 0.15, 0.1)  # ms
 _ZOOM_COLORS = ("C0", "C1", "C2", "C4")  # not C3: the red of the limit lines
-_ZOOMED = {(1000.0, "sign"), (1000.0, "sat"), (2500.0, "sat"), (10000.0, "sat")}
+#: The 1.6 kHz run lies on the 10 kHz one: drawn wide and dashed so both show.
+_ZOOM_LINES: tuple[dict[str, Any], ...] = (
+    {"linewidth": 1.0},
+    {"linewidth": 1.0},
+    {"linewidth": 2.5, "linestyle": "--"},
+    {"linewidth": 1.0},
+)
+#: 1 kHz sign (bang-bang), 1.4 kHz sat (just past the bound with L: a period-2 cycle clipped at
+#: the limit), 1.6 kHz sat (past the bound without L, inside the one with L: smooth), 10 kHz sat.
+_ZOOMED = {(1000.0, "sign"), (1400.0, "sat"), (1600.0, "sat"), (10000.0, "sat")}
+
+
+def _to_ms(x: np.ndarray) -> np.ndarray:
+    """Rate in Hz <-> period in ms (the same map both ways)."""
+    x = np.asarray(x, dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.where(x > 0.0, 1e3 / np.where(x > 0.0, x, 1.0), np.inf)
 
 
 def _chatter_rank(run: StudyRun) -> tuple[float, float]:
@@ -254,20 +396,25 @@ def _chatter_rank(run: StudyRun) -> tuple[float, float]:
 
 
 def table_rows(study: Study) -> list[Mapping[str, Any]]:
-    """One row per run for REPORT.md: rate, switching, TV(u)/T, max |u|, time at limit, rms."""
+    """One row per run for REPORT.md: rate, switching, the two predictions, TV(u)/T, max |u|,
+    time at the limit (whole run and after the transient) and the speed error."""
     rows = []
     for run in study.runs:
-        bound = study.bounds[run.boundary_layer]
+        report = run.report
+        steady, window = run.steady_limit()
         rows.append(
             {
                 "run": run.label,
-                "T [ms]": 1e3 / run.rate_hz,
-                "T/T_max": (1.0 / run.rate_hz) / bound.max_stable_period,
+                "T [ms]": 1e3 * run.period,
+                "radius with L": np.nan if report is None else report.loop_radius,
+                "|ρ| without L": np.nan if report is None else abs(report.pole),
                 "TV(u)/T [V/s]": run.metrics["chattering"],
                 "max|u| [V]": run.metrics["max_abs_voltage"],
-                "u rms [V]": float(np.sqrt(np.nanmean(run.table["voltage"] ** 2))),
                 "at limit [s]": run.metrics["time_at_limit"],
-                "rms(ω-ω_d) after 2 s [rad/s]": rms_after(
+                f"at limit after {SETTLE_FROM:g} s [%]": 100.0 * steady / window
+                if window > 0.0
+                else np.nan,
+                f"rms(ω-ω_d) after {SETTLE_FROM:g} s [rad/s]": rms_after(
                     speed_error(run.table), run.table, SETTLE_FROM
                 ),
             }

@@ -275,7 +275,7 @@ def evaluate_claims(runs: dict[str, list[LoadedRun]], study: Study | None = None
     if study is not None:
         found.append(
             claims.bound_predicts_chattering(
-                [r.rate_run() for r in study.runs], study.max_period, study.k, study.v_max
+                study.rate_runs(), study.loop_max_period, study.k, study.v_max, study.max_period
             )
         )
     if "arsmc_motor_ros" in runs:
@@ -464,29 +464,45 @@ def _study_section(rep: Reproduction) -> list[str]:
         return []
     sign, sat = study.bounds["sign"], study.bounds["sat"]
     by = {(r.rate_hz, r.boundary_layer): r for r in study.runs}
-    slow, fast = (
-        by[(min(r.rate_hz for r in study.runs), "sign")],
-        by[(max(r.rate_hz for r in study.runs), "sat")],
-    )
+    rates = sorted({r.rate_hz for r in study.runs})
+    slow, fast = by[(rates[0], "sign")], by[(rates[-1], "sat")]
+    loop = study.loop_max_period
+    between = [
+        r
+        for r in study.runs
+        if r.boundary_layer == "sat" and sat.max_stable_period < r.period < loop["sat"]
+    ]
+    limited = [r for r in between if r.steady_limit()[0] > 0.0]
     return [
         "",
         "## Digital Figs 17/18: why sliding mode chatters on a 1 kHz drive",
         "",
         "![fig18_digital_rates.png](fig18_digital_rates.png)",
         "",
-        f"Held for one period T, the law's linear reaching gain g acts on the voltage-referred "
-        f"inertia J_v like a discrete integrator with pole 1 - g T/J_v: the s-loop is stable "
-        f"only for T < (2 J_v/b_v) artanh(b_v/g), {sign.max_stable_period * 1e3:.3g} ms "
-        f"({sign.min_stable_rate:.0f} Hz) for g = k_s = {sign.gain:g} V s/rad with sign(s) "
-        f"and {sat.max_stable_period * 1e3:.3g} ms ({sat.min_stable_rate:.0f} Hz) for "
-        f"g = k_s + k/phi = {sat.gain:.4g} V s/rad with sat(s/phi). At 1 kHz both are past "
-        f"it, and with sign(s) the switching gain k = {study.k:g} V alone exceeds the "
+        f"The law near s = 0 is linear, u = Ĵ w - g s (g = k_s = {sign.gain:g} V s/rad with "
+        f"sign(s), g = k_s + k/phi = {sat.gain:.4g} V s/rad inside the sat(s/phi) layer), and "
+        "it is held for one period T. Closed around the exact zero-order hold of the whole "
+        "motor (current, speed, angle; Ĵ at its design value J_v), that sampled loop is "
+        f"stable only for T < {loop['sign'] * 1e3:.3g} ms ({1 / loop['sign']:.0f} Hz) with "
+        f"sign(s) and T < {loop['sat'] * 1e3:.3g} ms ({1 / loop['sat']:.0f} Hz) with "
+        "sat(s/phi), where its spectral radius reaches 1. The first-order bound that neglects "
+        "the inductance, "
+        f"(2 J_v/b_v) artanh(b_v/g) = {sign.max_stable_period * 1e3:.3g} and "
+        f"{sat.max_stable_period * 1e3:.3g} ms, is shorter: the current's lag softens each held "
+        f"step. The study runs {len(rates)} rates from {rates[0] / 1e3:g} to "
+        f"{rates[-1] / 1e3:g} kHz (the R20 preferred numbers, log-spaced) with each switching "
+        "function; a run counts as chattering when it is at the limit after the transient. "
+        f"With sign(s) the switching gain k = {study.k:g} V alone exceeds the "
         f"{study.v_max:g} V limit at every rate, so u is bang-bang: {slow.label} is at the "
         f"limit {slow.metrics['time_at_limit']:.3g} s of {slow.metrics['duration']:.3g} s with "
-        f"TV(u)/T = {slow.metrics['chattering']:.3g} V/s. A boundary layer and a rate inside "
-        f"the bound remove it ({fast.label}: max |u| = {fast.metrics['max_abs_voltage']:.3g} V, "
-        f"TV(u)/T = {fast.metrics['chattering']:.3g} V/s): that is the default `arsmc_motor`, "
-        "and `arsmc_motor_1khz.yaml` the chattering drive (these runs are in-process).",
+        f"TV(u)/T = {slow.metrics['chattering']:.3g} V/s. Of the sat(s/phi) runs between the "
+        f"two bounds ({', '.join(r.label for r in between) or 'none'}), which only the "
+        f"first-order bound calls unstable, {len(limited)} of {len(between)} reach the limit "
+        "after the transient. "
+        f"Inside both bounds u is smooth ({fast.label}: max |u| = "
+        f"{fast.metrics['max_abs_voltage']:.3g} V, TV(u)/T = {fast.metrics['chattering']:.3g} "
+        "V/s): that is the default `arsmc_motor`, and `arsmc_motor_1khz.yaml` the chattering "
+        "drive (these runs are in-process).",
         "",
         *_rows_table(table_rows(study)),
     ]
