@@ -8,7 +8,9 @@ When ``spin`` returns, the node's work is done: it says so on stdout (``node_fin
 ``servo-sim run`` can stop a node whose teardown hangs without failing the run. ``spin`` must
 leave its executor through :func:`motor_sim.ros.executors.spinning`, so the node is destroyed
 only once no executor holds it. From there the process only ends (:mod:`motor_sim.ros.teardown`):
-a signal ends it at once, and once torn down it exits without the interpreter's finalization.
+a signal ends it at once, the participant's listener is detached with a bounded wait
+(:mod:`motor_sim.ros.participant_teardown`: rmw's unbounded one could spin for minutes), and once
+torn down it exits without the interpreter's finalization.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from motor_sim import run_events
 from motor_sim.errors import MotorSimError
-from motor_sim.ros import affinity, teardown
+from motor_sim.ros import affinity, participant_teardown, teardown
 
 USER_ERROR = 2
 #: Directory to write each node's cProfile of its spin to (unset: no profile).
@@ -64,6 +66,8 @@ def run_node(
     finally:
         teardown.begin()  # also when spin never reached its executor (an error, a signal)
         if node is not None:
+            # rmw's own wait for the participant's listener can livelock (participant_teardown)
+            participant_teardown.detach_listener(node)
             node.destroy_node()
         # try_shutdown also when a signal already shut the context down: it uninstalls rclpy's
         # signal handlers (and their thread); destroying the context deletes the DDS participant.

@@ -59,7 +59,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from motor_sim import nodes, run_events
-from motor_sim.ros import qos, teardown, wire
+from motor_sim.ros import participant_teardown, qos, teardown, wire
 from motor_sim.ros.batches import batch_topic, read_rows
 from motor_sim.ros.contract_wire import ContractBytes
 from motor_sim.ros.executors import spinning
@@ -544,6 +544,7 @@ def main(args: list[str] | None = None) -> int:
             teardown.begin()
             if reason == "timeout":
                 recorder.get_logger().error(incomplete_line(summary, recorder.finish_timeout))
+            participant_teardown.detach_listener(recorder)  # rmw's own wait can livelock
             recorder.destroy_node()
         rclpy.try_shutdown()
     # The bag is closed and the node torn down: end now, as every node does, without the
