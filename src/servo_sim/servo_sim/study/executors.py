@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
+from multiprocessing import resource_tracker
 
 from servo_sim import blas_threads, termination
 from servo_sim.study.spec import StudyError
@@ -54,14 +55,17 @@ def _signals_held() -> Iterator[None]:
     the mask, so a signal reaches it only as pending until its initializer ignores it (which
     drops it), also while it imports its modules; a terminal's Ctrl-C (sent to the whole process
     group) in those seconds killed a worker and broke the pool, and SIGHUP killed the
-    multiprocessing resource tracker started with the pool. Here the signals stay pending and
-    arrive when the block ends. (This is how multiprocessing starts its resource tracker.)
+    multiprocessing resource tracker. Here the signals stay pending and arrive when the block
+    ends. The resource tracker is started first: starting it unblocks SIGINT and SIGTERM in this
+    thread (it blocks them only around its own start), which would expose the workers.
     """
     if threading.current_thread() is not threading.main_thread():
         yield  # the initializer covers the workers
         return
     signal.pthread_sigmask(signal.SIG_BLOCK, termination.SIGNALS)
     try:
+        resource_tracker.ensure_running()  # with the three blocked: the tracker keeps SIGHUP so
+        signal.pthread_sigmask(signal.SIG_BLOCK, termination.SIGNALS)  # (and it ignores the rest)
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, termination.SIGNALS)
