@@ -10,8 +10,11 @@ the command documents, never -2 (killed by SIGINT's default action).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import pty
+import select
 import signal
 import subprocess
 import sys
@@ -159,6 +162,52 @@ def _pending(pid: int, sig: int) -> bool:
     status = Path(f"/proc/{pid}/status").read_text()
     pending = next(line.split()[1] for line in status.splitlines() if line.startswith("ShdPnd"))
     return bool(int(pending, 16) & (1 << (sig - 1)))
+
+
+def _on_terminal(argv: list[str], env: dict[str, str]) -> tuple[int, int]:
+    """``argv`` started on a new pseudo-terminal, as in a terminal window: (pid, master fd)."""
+    pid, master = pty.fork()
+    if pid == 0:  # the child: its session's controlling terminal is the pty
+        try:
+            os.execve(argv[0], argv, env)
+        finally:
+            os._exit(127)
+    return pid, master
+
+
+@pytest.mark.deadline(300)
+def test_closing_the_terminal_stops_a_run_like_ctrl_c(tmp_path, ros_env) -> None:
+    """A terminal window closed under a run with its progress bar: the kernel hangs the terminal
+    up (SIGHUP, and every write to it fails); the nodes stop, the bag is closed, run.json names
+    SIGHUP and the exit code is 129 (before: the last message's write failed, exit 1)."""
+    out = tmp_path / "run"
+    pid, master = _on_terminal(
+        [*CLI, "run", str(_experiment(tmp_path)), "--out", str(out)], ros_env
+    )
+    seen = bytearray()
+    try:
+        deadline = time.monotonic() + START_TIMEOUT
+        while _sim_time(out) <= 0.5:  # drain the terminal meanwhile: a full one blocks writers
+            assert time.monotonic() < deadline, f"the run did not get going: {bytes(seen)!r}"
+            if select.select([master], [], [], 0.1)[0]:
+                with contextlib.suppress(OSError):
+                    seen += os.read(master, 65536)
+        tree = descendants(pid)
+        assert len(tree) >= 4, f"the run's node processes: {tree}"
+    finally:
+        os.close(master)  # the window closes
+    deadline = time.monotonic() + STOP_TIMEOUT
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0:
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            pytest.fail(f"still running {STOP_TIMEOUT:g} s after the terminal closed")
+        time.sleep(0.05)
+    assert os.waitstatus_to_exitcode(done[1]) == 129
+    assert not (left := _left(tree)), f"processes left after the hang-up: {left}"
+    info = json.loads((out / "run.json").read_text())
+    assert info["interrupted_by"] == "SIGHUP" and info["recording_complete"] is True
+    assert not read_bag(out / "bag").truncated
 
 
 def _subscriber(rclpy_context):

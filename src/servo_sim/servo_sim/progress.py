@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import sys
 
 
@@ -32,11 +33,15 @@ class Progress:
     def update(self, t: float) -> None:
         """Advance the bar to simulated time ``t`` (s)."""
         if self._bar is not None and t > self._last:
-            self._bar.update(t - self._last)
+            try:
+                self._bar.update(t - self._last)
+            except OSError:  # the terminal went away (SIGHUP): the bar stops, the run goes on
+                self._bar = None
             self._last = t
 
     def close(self) -> None:
         """Finish the bar."""
         if self._bar is not None:
-            self._bar.close()
-            self._bar = None
+            bar, self._bar = self._bar, None
+            with contextlib.suppress(OSError):  # the terminal went away
+                bar.close()

@@ -28,6 +28,7 @@ KeyboardInterrupt had passed through an ``exec`` of a string).
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -39,6 +40,8 @@ from servo_sim.errors import INTERRUPTED
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 _received: list[int] = []
+#: the standard streams that were a terminal when :func:`as_ctrl_c` was entered
+_terminal_fds: list[int] = []
 
 
 def received() -> int | None:
@@ -69,6 +72,23 @@ def describe(signum: int | None = None) -> str:
 def note(signum: int) -> None:
     """Remember ``signum`` as received (for a handler that is not one of this module's)."""
     _received.append(int(signum))
+    if signum == signal.SIGHUP:
+        _leave_terminal()
+
+
+def _leave_terminal() -> None:
+    """After SIGHUP the terminal is usually gone and every write to it fails (EIO): a closed
+    terminal window otherwise turned the last message of a cleanly stopped run into a traceback
+    and exit 1. Output that went to a terminal goes to /dev/null from here on (pipes and files
+    are left alone), as ``nohup`` would have arranged. (A hung-up terminal no longer answers
+    ``isatty``: the streams are the ones found at the start.)"""
+    for fd in _terminal_fds:
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, fd)
+            os.close(null)
+        except OSError:
+            continue
 
 
 def _raise(signum: int, frame: object) -> None:
@@ -135,6 +155,7 @@ def as_ctrl_c(whole_process: bool = False) -> Iterator[None]:
         yield
         return
     _received.clear()
+    _terminal_fds[:] = [fd for fd in (1, 2) if os.isatty(fd)]
     previous = _install(_raise)
     try:
         yield
